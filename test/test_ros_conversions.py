@@ -162,7 +162,9 @@ def test_scene_markers(pipe):
     floor = by_name["floor"]
     assert floor.type == floor.CUBE and floor.scale.z < 0.05 and floor.scale.x >= 10
     assert floor.pose.position.z + 0.5 * floor.scale.z == pytest.approx(0.0)       # top face on the plane
-    assert by_name["valve"].type == floor.CUBE and by_name["valve"].scale.z == pytest.approx(0.35)
+    valve = next(o for o in scenario.obstacles if o.name == "valve")
+    assert by_name["valve"].type == floor.CUBE
+    assert (by_name["valve"].scale.x, by_name["valve"].scale.z) == pytest.approx((valve.size[0], valve.size[2]))
     assert all(m.header.frame_id == "world" for m in markers)
 
 

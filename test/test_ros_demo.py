@@ -50,12 +50,12 @@ def test_demo_runs_to_success_and_writes_its_report(tmp_path):
           f"{report['wall_time_s']:.1f} s")
     assert execution["executed_vs_predicted_tip"]["max_m"] < 0.02       # generous: a loaded machine
     assert execution["executed_vs_predicted_tip"]["samples"] > 100
-    assert report["node_exit_status"] == {"simulator_node": 0, "controller_node": 0, "planner_node": 0}
+    assert report["node_exit_status"] == {"simulator_node": 0, "controller_node": 0, "planner_node": 0}, output
     for key in ("tracking", "plan"):
-        assert os.path.getsize(report["files"][key]) > 10_000
+        assert os.path.getsize(report["files"][key]) > 10_000, (key, output)
     for phrase in ("nodes up", "planner: success", "executing", "executed vs predicted tip", "stopped"):
-        assert phrase in output, phrase
-    assert all(gone(pid) for pid in started_pids(output).values())
+        assert phrase in output, (phrase, output)
+    assert all(gone(pid) for pid in started_pids(output).values()), output
 
 
 def test_demo_interrupted_stops_every_node(tmp_path):

@@ -86,7 +86,7 @@ def run(args) -> int:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     table = table_one(records)
-    name = scenario.name + ("" if config.flexible == "local" else f"_flexible_{config.flexible}")
+    name = scenario.name + ("" if config.flexible == "global" else f"_flexible_{config.flexible}")
     (out / f"benchmark_{name}.md").write_text(markdown(scenario.name, config, args.runs, table))
     write_csv(out / f"benchmark_{name}.csv", records)
     write_json(out / f"benchmark_{name}.json", {"scenario": scenario.name, "config": asdict(config), "summary": table,

@@ -26,17 +26,19 @@ samples. Spearman rank correlation with the generator's synchronized duration (3
 pairs, states uniform within the admissible limits): 0.99 with limits shared by all pairs and 0.97 with
 random limits for positions uniform in +-3 m; 0.92 and 0.96 for short moves (+-5 cm .. +-1 m), where the
 generator's duration jumps wherever a move at speed becomes too short to be made without reversing.
-Cost: about 70 vectorized numpy passes over the (m, N) state arrays, ~0.15-0.2 ms for N = 1000, m = 3.
+Cost: one compiled pass over the tree (numba), scalar arithmetic per vertex and axis.
 """
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from numba import njit
 
-from .trajectory import AxisLimits, nearest_equivalent_angle
+from .trajectory import AxisLimits
 
 _RAMP_OVERHEAD = 0.3     # K: fraction of tau charged per velocity change by the double-integrator model
 
@@ -66,86 +68,102 @@ class LimitsArray:
         return self.v_max.shape[0]
 
     @functools.cached_property
-    def _columns(self) -> "_Constants":
-        return _Constants(*(x[:, None] for x in (self.v_max, self.a_max, self.j_max, self.s_max)))
+    def constants(self) -> np.ndarray:
+        """(m, 9) per-axis constants of the estimate: V, A, C = J^2/S, 1/J, 2/sqrt(S), (1/2S)^(1/3), J/S,
+        tau (the duration of the acceleration change 0 -> A) and K tau."""
+        V, A, J, S = self.v_max, self.a_max, self.j_max, self.s_max
+        C, inv_J, two_over_sqrtS = J * J / S, 1.0 / J, 2.0 / np.sqrt(S)
+        tau = two_over_sqrtS * np.sqrt(np.minimum(A, C)) + np.maximum(A - C, 0.0) * inv_J
+        return np.stack([V, A, C, inv_J, two_over_sqrtS, np.cbrt(0.5 / S), J / S, tau, _RAMP_OVERHEAD * tau], axis=1)
 
 
-class _Constants:
-    """Per-axis constants, shaped to broadcast against (m, N) arrays."""
-
-    def __init__(self, V, A, J, S):
-        self.V, self.A = V, A
-        self.C = J * J / S                                   # smallest change whose jerk pulse reaches J
-        self.inv_J = 1.0 / J
-        self.two_over_sqrtS = 2.0 / np.sqrt(S)
-        self.cbrt_inv_2S = np.cbrt(0.5 / S)
-        self.J_S = J / S
-        self.full_pulse = _pulse_time(A, self)               # tau: duration of the change 0 -> A
-        self.ktau = _RAMP_OVERHEAD * self.full_pulse
-
-
-def _pulse_time(d, k: _Constants):
+@njit(cache=True)
+def _pulse_time(d, C, inv_J, two_over_sqrtS):
     """Duration of the fastest acceleration change of size d >= 0: 2 sqrt(d/S) if d <= C, else d/J + J/S."""
-    return k.two_over_sqrtS * np.sqrt(np.minimum(d, k.C)) + np.maximum(d - k.C, 0.0) * k.inv_J
+    return two_over_sqrtS * math.sqrt(min(d, C)) + max(d - C, 0.0) * inv_J
 
 
-def _symmetric_change_time(dv, k: _Constants):
+@njit(cache=True)
+def _symmetric_change_time(dv, A, inv_J, cbrt_inv_2S, J_S, full_pulse):
     """Duration of the fastest velocity change dv >= 0 with zero acceleration at both ends, within 5 %.
 
     The maximum of its regimes: two snap-limited triangles 4 (dv / 2S)^(1/3), jerk-saturated pulses
     2 sqrt(dv / J) + J/S (their asymptote) and the held acceleration tau + dv / A (exact).
     """
-    jerk_limited = 2.0 * np.sqrt(dv * k.inv_J) + k.J_S
-    return np.maximum(np.maximum(4.0 * k.cbrt_inv_2S * np.cbrt(dv), jerk_limited), k.full_pulse + dv / k.A)
+    jerk_limited = 2.0 * math.sqrt(dv * inv_J) + J_S
+    return max(4.0 * cbrt_inv_2S * np.cbrt(dv), jerk_limited, full_pulse + dv / A)
 
 
-def _axis_estimates(p0, v0, a0, p1, v1, a1, k: _Constants) -> np.ndarray:
-    """Estimated minimum time per axis (module docstring). Rows: axes; inputs broadcast against (m, 1)."""
-    A = k.A
+@njit(cache=True)
+def _axis_estimate(p0, v0, a0, p1, v1, a1, k, i):
+    """Estimated minimum time of axis i (module docstring); k = LimitsArray.constants."""
+    V, A, C, inv_J, two_over_sqrtS = k[i, 0], k[i, 1], k[i, 2], k[i, 3], k[i, 4]
+    cbrt_inv_2S, J_S, full_pulse, ktau = k[i, 5], k[i, 6], k[i, 7], k[i, 8]
     # 1. Acceleration to 0 at the start and from 0 at the end. The mean velocity of a fastest change
     #    a -> 0 from v is v + kappa (c - v), kappa = 17/24 for a triangular jerk pulse, 2/3 for a long one.
-    t0, t1 = _pulse_time(np.abs(a0), k), _pulse_time(np.abs(a1), k)
+    t0 = _pulse_time(abs(a0), C, inv_J, two_over_sqrtS)
+    t1 = _pulse_time(abs(a1), C, inv_J, two_over_sqrtS)
     dv0, dv1 = 0.5 * a0 * t0, 0.5 * a1 * t1
     c0, c1 = v0 + dv0, v1 - dv1
     D = (p1 - t1 * (v1 - 0.69 * dv1)) - p0 - t0 * (v0 + 0.69 * dv0)
     # 2. Direction sg of the velocity peak from the distance of the direct change c0 -> c1.
-    gap = np.abs(c1 - c0)
-    sg = 2.0 * (D >= 0.5 * (c0 + c1) * _symmetric_change_time(gap, k)) - 1.0
+    gap = abs(c1 - c0)
+    sg = 1.0 if D >= 0.5 * (c0 + c1) * _symmetric_change_time(gap, A, inv_J, cbrt_inv_2S, J_S, full_pulse) else -1.0
     # 3. Mirrored peak w = sg v_p >= u0, u1: w^2 / A + K tau w + K tau (u0 + u1)/2 - (u0^2 + u1^2)/(2 A) = sg D.
     half_sum = 0.5 * sg * (c0 + c1)
     mean_sq = 0.5 * (c0 * c0 + c1 * c1)
-    excess = sg * D - k.ktau * half_sum
-    ktau_A = k.ktau * A
-    w = 0.5 * (np.sqrt(np.maximum(ktau_A * ktau_A + 4.0 * (mean_sq + A * excess), 0.0)) - ktau_A)
-    w = np.minimum(np.maximum(w, half_sum + 0.5 * gap), k.V)           # max(u0, u1) <= w <= V
-    cruise = np.maximum(excess - (w * w - mean_sq) / A - k.ktau * w, 0.0) / k.V
-    return (t0 + t1) + 2.0 * ((w - half_sum) / A + k.ktau) + cruise
+    excess = sg * D - ktau * half_sum
+    ktau_A = ktau * A
+    w = 0.5 * (math.sqrt(max(ktau_A * ktau_A + 4.0 * (mean_sq + A * excess), 0.0)) - ktau_A)
+    w = min(max(w, half_sum + 0.5 * gap), V)                          # max(u0, u1) <= w <= V
+    cruise = max(excess - (w * w - mean_sq) / A - ktau * w, 0.0) / V
+    return (t0 + t1) + 2.0 * ((w - half_sum) / A + ktau) + cruise
 
 
-def quasi_metric_many(X0: np.ndarray, x1: np.ndarray, limits, wrap=None) -> np.ndarray:
-    """Estimated trajectory durations from every row of X0 (N, 3m), layout [y, yd, ydd], to x1 (3m,)."""
+@njit(cache=True)
+def _estimates(X0, columns, x1, constants, wrap):
+    """max over axes of _axis_estimate for every row of X0 (columns select [y, yd, ydd] of the m axes)."""
+    m = x1.shape[0] // 3
+    out = np.zeros(X0.shape[0])
+    two_pi = 2.0 * math.pi
+    for r in range(X0.shape[0]):
+        equal = True
+        worst = 0.0
+        for i in range(m):
+            p0, v0, a0 = X0[r, columns[i]], X0[r, columns[m + i]], X0[r, columns[2 * m + i]]
+            p1, v1, a1 = x1[i], x1[m + i], x1[2 * m + i]
+            if wrap[i]:
+                # As the generator: a wrapped target is replaced by its equivalent nearest to the start.
+                d = p1 - p0
+                delta = d - two_pi * np.round(d / two_pi)
+                roundoff = 8.0 * 2.220446049250313e-16 * (abs(p0) + abs(p1) + two_pi)
+                p1 = p0 + (0.0 if abs(delta) <= roundoff else delta)
+            if p0 != p1 or v0 != v1 or a0 != a1:
+                equal = False
+            worst = max(worst, _axis_estimate(p0, v0, a0, p1, v1, a1, constants, i))
+        # Equal states are connected by the zero-duration trajectory.
+        out[r] = 0.0 if equal else worst
+    return out
+
+
+def quasi_metric_many(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> np.ndarray:
+    """Estimated trajectory durations from every row of X0 to x1 (3m,), layout [y, yd, ydd].
+
+    X0 is (N, 3m), or wider with `columns` (3m indices) selecting the [y, yd, ydd] entries of the m axes,
+    which spares the planner a copy of its tree.
+    """
     lim = LimitsArray.of(limits)
     m = lim.dim
     X0 = np.asarray(X0, dtype=float)
     x1 = np.asarray(x1, dtype=float).reshape(-1)
-    if X0.ndim != 2 or X0.shape[1] != 3 * m or x1.shape[0] != 3 * m:
+    columns = np.arange(3 * m) if columns is None else np.asarray(columns, dtype=np.int64)
+    if X0.ndim != 2 or columns.shape[0] != 3 * m or x1.shape[0] != 3 * m or (
+            columns.size and columns.max() >= X0.shape[1]):
         raise ValueError(f"quasi_metric_many: expected X0 of shape (N, {3 * m}) and x1 of shape ({3 * m},)")
-    rows = np.ascontiguousarray(X0.T)          # (3m, N): every quantity below is a contiguous (m, N) block
-    p0, v0, a0 = rows[:m], rows[m:2 * m], rows[2 * m:]
-    p1, v1, a1 = (x1[i * m:(i + 1) * m, None] for i in range(3))
-    if wrap is not None:
-        mask = np.asarray(wrap, dtype=bool).reshape(-1)
-        if mask.shape[0] != m:
-            raise ValueError("wrap must have one entry per task axis")
-        if mask.any():
-            # As the generator: a wrapped target is replaced by its equivalent nearest to the start.
-            p1 = np.broadcast_to(p1, p0.shape).copy()
-            p1[mask] = nearest_equivalent_angle(p0[mask], p1[mask])
-    estimate = _axis_estimates(p0, v0, a0, p1, v1, a1, lim._columns).max(axis=0)
-    # Equal states are connected by the zero-duration trajectory.
-    equal = ((p0 == p1) & (v0 == v1) & (a0 == a1)).all(axis=0)
-    estimate[equal] = 0.0
-    return estimate
+    mask = np.zeros(m, dtype=np.bool_) if wrap is None else np.asarray(wrap, dtype=np.bool_).reshape(-1)
+    if mask.shape[0] != m:
+        raise ValueError("wrap must have one entry per task axis")
+    return _estimates(X0, columns, x1, lim.constants, mask)
 
 
 def quasi_metric(x0: np.ndarray, x1: np.ndarray, limits, wrap=None) -> float:

@@ -9,10 +9,11 @@ task state at rest and the robot stays valid while holding it.
 
 Flexible task (Sec. IV): when the distance to the goal has not improved for `stall_iterations`, the
 search space is enlarged by the next flexible component (vehicle height, then yaw, ...), which the planner
-samples and the controller tracks. `local` enlargement applies only to samples within `flexible_radius`
-of the tip position where the search stalled; everywhere else (and on every edge that leaves that region) the
-task shrinks back to the surface coordinates, the controller taking the component back into its null space.
-`global` enlarges everywhere.
+samples and the controller tracks. `global` (the default) enlarges it everywhere and shrinks back to the
+surface coordinates once the search has come `shrink_distance` closer to the goal than where it stalled
+(the paper's temporary enlargement); `local` enlarges it only for samples within `flexible_radius` of the tip
+position where the search stalled. An edge planned in the smaller space hands the component back to the
+controller's null space.
 
 This module is free of OMPL and ROS; ompl_planner.py wraps it as an ompl.base.Planner.
 """
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .closed_loop import ClosedLoop, StartStateError
-from .metric import quasi_metric_many
+from .metric import LimitsArray, quasi_metric_many
 from .search_space import SearchSpace
 from .simulation import ClosedLoopState, SimulationResult
 from .solution import Plan, PlannedTrajectory, PlanStats, concatenate_motions, path_length
@@ -47,9 +48,10 @@ class PlannerConfig:
     keep_valid_prefix: bool = True       # an invalid extension still adds its valid part ...
     prefix_backoff: float = 0.2          # ... ending this long before the violation ...
     min_extension_time: float = 0.2      # ... if that part is at least this long
-    flexible: str = "local"              # "off" | "local" | "global"
+    flexible: str = "global"             # "off" | "local" | "global"
     stall_iterations: int = 60           # iterations without progress before enlarging the search space
-    flexible_radius: float = 0.8         # m: extent of a local enlargement around the stalled tip
+    flexible_radius: float = 0.8         # m: "local": extent of an enlargement around the stalled tip
+    shrink_distance: float = 1.5         # m: "global": shrink back once this much closer to the goal
     record_tree: bool = True
 
     def __post_init__(self):
@@ -117,18 +119,19 @@ class ControlAwarePlanner:
         """Plan from a closed-loop state to a tip goal. `should_stop()` may end the search early."""
         began = time.perf_counter()
         stats = PlanStats()
+        # Every query starts (and the loop is left) with the base task: a previous query may have switched
+        # the controller to an enlarged one.
+        self.loop.set_task_space(self.space.task_space(0))
         try:
             goal_s = self.goal_point(goal_tip)
-        except GoalError as exc:
-            stats.planning_time_s = time.perf_counter() - began
-            return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
-        try:
             self._check_goal_rest(goal_s)
         except GoalError as exc:
             stats.planning_time_s = time.perf_counter() - began
             return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
-        search = _Search(self, start, goal_s, stats, should_stop)
-        plan = search.run(began)
+        try:
+            plan = _Search(self, start, goal_s, stats, should_stop).run(began)
+        finally:
+            self.loop.set_task_space(self.space.task_space(0))
         plan.goal = np.asarray(goal_tip, dtype=float)
         return plan
 
@@ -188,6 +191,11 @@ class _Search:
         self.best_distance = math.inf
         self.last_progress = 0
         self.controller_level = -1
+        self.global_level = 0              # flexible == "global": the current level everywhere
+        self.enlarged_distance = math.inf  # best goal distance when the global level was last raised
+        # Per level: the columns of X the quasi-metric reads, its limits and wrapped axes (built once).
+        self.metric_args = [(self.space.columns(lvl).astype(np.int64), LimitsArray.of(self.space.axis_limits(lvl)),
+                             self.space.axis_wrap(lvl)) for lvl in range(self.space.levels)]
         self._add_root(start)
 
     # ------------------------------------------------------------------ tree
@@ -291,11 +299,9 @@ class _Search:
 
     def _level_at(self, tip: np.ndarray, goal: bool = False) -> int:
         """Search level of a sample at this tip position (flexible task, Sec. IV)."""
-        if not self.enlargements:
-            return 0
         if self.cfg.flexible == "global":
-            return self.enlargements[-1][0]
-        if goal:
+            return self.global_level
+        if goal or not self.enlargements:
             return 0
         level = 0
         for lvl, centre in self.enlargements:
@@ -304,9 +310,8 @@ class _Search:
         return level
 
     def _nearest(self, x_rand: np.ndarray, level: int) -> int:
-        cols = self.space.columns(level)
-        distances = quasi_metric_many(self.X[:self.n][:, cols], x_rand[cols], self.space.axis_limits(level),
-                                      self.space.axis_wrap(level))
+        cols, limits, wrap = self.metric_args[level]
+        distances = quasi_metric_many(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
         return int(np.argmin(distances))
 
     def _extend(self, near: int, x_rand: np.ndarray, level: int) -> int | None:
@@ -389,6 +394,10 @@ class _Search:
         if distance < self.best_distance - 0.05:
             self.best_distance = distance
             self.last_progress = self.stats.iterations
+            if self.global_level and distance < self.enlarged_distance - self.cfg.shrink_distance:
+                # Past the place where the search was stuck: shrink back to the original task space.
+                self.global_level = 0
+                self._record_change("shrink", 0, self.tip[i])
 
     def _at_goal(self, i: int) -> bool:
         """The vertex's task state rests (planned coordinates) within tolerance of the goal."""
@@ -417,25 +426,27 @@ class _Search:
     def _maybe_enlarge(self) -> None:
         if self.p._levels_allowed <= 1 or self.stats.iterations - self.last_progress < self.cfg.stall_iterations:
             return
-        current = max((lvl for lvl, _ in self.enlargements), default=0)
-        if current + 1 >= self.p._levels_allowed and self.cfg.flexible == "global":
-            return
+        self.last_progress = self.stats.iterations
         best = int(np.argmin(np.linalg.norm(self.tip[:self.n] - self.goal_tip, axis=1)))
         centre = self.tip[best].copy()
-        if self.cfg.flexible == "local":
+        if self.cfg.flexible == "global":
+            if self.global_level + 1 >= self.p._levels_allowed:
+                return
+            self.global_level += 1
+            self.enlarged_distance = self.best_distance
+            level = self.global_level
+        else:
             # A stall near an earlier local enlargement enlarges that region by one more component.
             level = 1 + max((lvl for lvl, c in self.enlargements
                              if np.linalg.norm(c - centre) <= self.cfg.flexible_radius), default=0)
             if level >= self.p._levels_allowed:
-                self.last_progress = self.stats.iterations
                 return
-        else:
-            level = current + 1
         self.enlargements.append((level, centre))
-        self.stats.enlargements.append({"iteration": self.stats.iterations, "level": level,
-                                        "components": list(self.space.names[:level]),
-                                        "center": centre.tolist()})
-        self.last_progress = self.stats.iterations
+        self._record_change("enlarge", level, centre)
+
+    def _record_change(self, kind: str, level: int, centre: np.ndarray) -> None:
+        self.stats.enlargements.append({"kind": kind, "iteration": self.stats.iterations, "level": level,
+                                        "components": list(self.space.names[:level]), "center": centre.tolist()})
 
     # ------------------------------------------------------------------ result
     def _path(self, i: int) -> list[int]:

@@ -49,6 +49,7 @@ def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = 
         if candidate is not None and _arrival(candidate[0]) < _arrival(edges) - 1e-9:
             edges, states = candidate
             accepted += 1
+    planner.loop.set_task_space(planner.space.task_space(0))
     trajectory, motion = stitch(edges, planner.space)
     stats = plan.stats
     after_time = _arrival(edges) - float(edges[0].t[0])

@@ -141,11 +141,14 @@ def replay(loop, start: ClosedLoopState, trajectory: PlannedTrajectory, search_s
     """Execute a planned trajectory through the closed loop of `loop`, switching the task level by level."""
     base_dim = 3 + (3 if loop.scenario.pointing else 0)
     state, motions = start, []
-    for level, reference in trajectory.segments(base_dim):
-        loop.set_task_space(search_space.task_space(level))
-        motion = loop.simulator.run(state, reference)
-        motions.append(motion)
-        state = motion.final
-        if not motion.valid and loop.simulator.config.stop_at_violation:
-            break
+    try:
+        for level, reference in trajectory.segments(base_dim):
+            loop.set_task_space(search_space.task_space(level))
+            motion = loop.simulator.run(state, reference)
+            motions.append(motion)
+            state = motion.final
+            if not motion.valid and loop.simulator.config.stop_at_violation:
+                break
+    finally:
+        loop.set_task_space(search_space.task_space(0))
     return concatenate_motions(motions)

@@ -87,7 +87,7 @@ SETTINGS = {
     "time_limit": (10.0, "search budget per request [s of wall clock] (> 0)"),
     "max_iterations": (20000, "search iterations per request (> 0)"),
     "seed": (0, "random seed of the search (the same request gives the same plan)"),
-    "flexible": ("local", "flexible task: off | local | global (enlarge the search space when stalled)"),
+    "flexible": ("global", "flexible task: off | local | global (enlarge the search space when stalled)"),
     "shortcut_attempts": (30, "control-aware shortcut attempts after a success (0: none)"),
     "shortcut_time_limit": (3.0, "shortcutting budget [s of wall clock] (> 0)"),
     "goal_tolerance": (0.02, "goal tolerance [m] when the request's tolerance is 0 (> 0)"),

@@ -14,7 +14,7 @@
     time_limit: 10.0             # s of wall clock per request
     max_iterations: 20000
     seed: 0                      # the same request from the same state gives the same plan
-    flexible: local              # off | local | global: enlarge the search space with the flexible components
+    flexible: global             # off | local | global: enlarge the search space with the flexible components
     shortcut_attempts: 30        # control-aware shortcutting after a success (0: none)
     shortcut_time_limit: 3.0     # s of wall clock
     goal_tolerance: 0.02         # m, used when a request's tolerance is 0

@@ -9,7 +9,7 @@ obstacles:
   - {name: pipe, type: cylinder, radius: 0.2, length: 6.0, position: [0.0, 0.0, 1.4], rpy: [0.0, 1.5707963267948966, 0.0], inspection: true}
   - {name: support_west, type: box, size: [0.2, 0.4, 1.2], position: [-1.8, 0.0, 0.6]}
   - {name: support_east, type: box, size: [0.2, 0.4, 1.2], position: [1.8, 0.0, 0.6]}
-  - {name: valve, type: box, size: [0.3, 0.3, 0.35], position: [0.0, 0.0, 1.725]}
+  - {name: valve, type: box, size: [0.24, 0.24, 0.3], position: [0.0, 0.0, 1.75]}
   - {name: cable_tray, type: box, size: [6.0, 0.3, 0.08], position: [0.0, 0.75, 2.35]}
   - {name: wall, type: box, size: [6.0, 0.2, 3.0], position: [0.0, -1.6, 1.5]}
 task:
