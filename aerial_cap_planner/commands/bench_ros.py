@@ -102,7 +102,7 @@ def _bench(args, scenario, goal, env) -> dict:
         # before anything is timed.
         request_plan(client, launcher, [0.0, 0.0, 0.0], 30.0, say, frame="warm-up")
         if not args.skip_execution:
-            say(f"part 1: plan to {list(goal)} and execute it")
+            say(f"part 1: plan to {[round(float(x), 4) for x in goal]} and execute it")
             began = time.perf_counter()
             response, response_time, status = request_plan(client, launcher, goal, time_limit + 60.0, say)
             if not response.plan.poses:

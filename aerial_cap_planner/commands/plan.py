@@ -11,7 +11,7 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                         help="tip goal on the inspection surface (world) [m]; default: the scenario's goal")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--time-limit", type=float, default=10.0, help="search budget [s of wall clock]")
+    parser.add_argument("--time-limit", type=float, default=30.0, help="search budget [s of wall clock]")
     parser.add_argument("--max-iterations", type=int, default=20000)
     parser.add_argument("--flexible", choices=("off", "local", "global"), default="global",
                         help="enlarge the search space with the scenario's flexible components when stalled")

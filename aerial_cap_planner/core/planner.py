@@ -36,7 +36,7 @@ from .trajectory import TaskState, TrajectoryInfeasible, plan_task_trajectory
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    time_limit: float = 10.0             # s of wall clock for the search
+    time_limit: float = 30.0             # s of wall clock for the search
     max_iterations: int = 20000
     seed: int = 0
     goal_bias: float = 0.1
