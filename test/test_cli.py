@@ -47,6 +47,49 @@ def test_bench_sim_prints_one_json_line():
     assert figures["us_per_step"] > 0 and figures["steps"] >= 2000
 
 
+def test_plan_writes_the_documented_plan_file(tmp_path):
+    aerial_cap("plan", "--scenario", "pipe", "--seed", "3", "--max-iterations", "1500", "--time-limit", "300",
+               "--shortcut", "3", "--out", str(tmp_path))
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    assert plan["success"] is True and plan["failure_reason"] is None
+    assert plan["goal"] == pytest.approx([1.0, -0.11, 1.57])
+    stats = plan["stats"]
+    for key in ("planning_time_s", "accepted_nodes", "rejected_nodes", "trajectory_time_s", "path_length_m"):
+        assert stats[key] > 0, key
+    assert set(stats["time_share"]) == {"steering", "collision", "neighbor", "path"}
+    assert sum(stats["time_share"].values()) == pytest.approx(1.0)
+    task, robot = plan["task_trajectory"], plan["robot_trajectory"]
+    assert max(b - a for a, b in zip(task["t"], task["t"][1:])) <= 0.010 + 1e-9
+    assert len(task["y"]) == len(task["yd"]) == len(task["ydd"]) == len(task["t"])
+    assert len(robot["q"][0]) == 9 and len(robot["v"][0]) == 8 and len(robot["u"][0]) == 8
+    assert len(plan["tree"]["vertices"]) == len(plan["tree"]["parents"]) >= 2
+    assert {o["name"] for o in plan["scenario"]["obstacles"]} >= {"pipe", "valve"}
+    for name in ("plan_tree.png", "plan_tracking.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_plan_exits_2_with_the_reason_on_a_bad_goal(tmp_path):
+    result = aerial_cap("plan", "--scenario", "pipe", "--goal", "0", "0", "1.62", "--out", str(tmp_path), check=False)
+    assert result.returncode == 2
+    assert "inside obstacle 'valve'" in result.stdout
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    assert plan["success"] is False and "valve" in plan["failure_reason"]
+
+
+def test_benchmark_writes_table_i_and_figures(tmp_path):
+    result = aerial_cap("benchmark", "--scenario", "pipe", "--runs", "2", "--max-iterations", "1500",
+                        "--time-limit", "300", "--shortcut", "2", "--processes", "2", "--out", str(tmp_path))
+    assert "2/2" in result.stdout + result.stderr
+    table = (tmp_path / "benchmark_pipe.md").read_text()
+    assert "2/2 runs succeeded" in table and "Neighbor search" in table and "median" in table
+    rows = (tmp_path / "benchmark_pipe.csv").read_text().strip().splitlines()
+    assert len(rows) >= 2
+    for name in ("benchmark_pipe_tree.png", "benchmark_pipe_tracking.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    runs = json.loads((tmp_path / "benchmark_pipe.json").read_text())["runs"]
+    assert [r["seed"] for r in runs] == [0, 1] and all(r["replay"]["valid"] for r in runs)
+
+
 @pytest.mark.parametrize("argv", [["--help"], ["simulate", "--help"]])
 def test_help(argv):
     assert "usage" in aerial_cap(*argv).stdout

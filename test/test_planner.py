@@ -114,3 +114,40 @@ def test_runs_inside_ompl_simple_setup_and_benchmark(scenarios, start_states):
     assert len(runs) == 2
     assert all(run.to_dict()["solved BOOLEAN"] == "1" for run in runs)
     del bench
+
+
+@pytest.fixture(scope="module")
+def low_passage():
+    from aerial_cap_planner.core.scene import load_scenario
+    scenario = load_scenario("low_passage")
+    loop = ClosedLoop.build(scenario)
+    return scenario, loop, loop.start_state()
+
+
+def test_flexible_task_passes_under_the_beam_and_shrinks_back(low_passage):
+    scenario, loop, start = low_passage
+    config = PlannerConfig(seed=14, time_limit=300.0, max_iterations=3000, flexible="global")
+    plan = ControlAwarePlanner(loop, config).solve(start, scenario.goal)
+    assert plan.success, plan.failure_reason
+    assert [(e["kind"], e["level"]) for e in plan.stats.enlargements] == [("enlarge", 1), ("shrink", 0)]
+    assert plan.trajectory.components[-1] == "base_height"
+    assert set(np.unique(plan.trajectory.level)) == {0, 1}       # planned height under the beam only
+    q = plan.motion.q
+    beam = next(o for o in scenario.obstacles if o.name == "beam")
+    beam_bottom = beam.placement.translation[2] - 0.5 * beam.size[2]
+    under = np.abs(q[:, 0] - beam.placement.translation[0]) < 0.5 * beam.size[0]
+    assert under.any() and q[under, 2].max() < beam_bottom      # the vehicle's centre went below the beam
+    assert plan.motion.valid
+    # the shared closed loop is back at the scenario's own task for the next query
+    assert loop.controller.task.names == ("tip_position",)
+
+
+def test_without_the_flexible_task_the_beam_blocks_the_search(low_passage):
+    scenario, loop, start = low_passage
+    config = PlannerConfig(seed=14, time_limit=300.0, max_iterations=1500, flexible="off")
+    plan = ControlAwarePlanner(loop, config).solve(start, scenario.goal)
+    assert not plan.success and "no valid path within the budget" in plan.failure_reason
+    assert plan.stats.enlargements == []
+    # the tip never got past the beam (start 1.8 m before it, goal 1.8 m after it)
+    assert plan.stats.closest_goal_distance_m > 1.8
+    assert plan.stats.rejections.get("collision", 0) > 0

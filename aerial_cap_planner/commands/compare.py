@@ -72,6 +72,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 # ---------------------------------------------------------------------------------------------------- workers
 def _init(options: dict) -> None:
+    from ompl import util as ou
+    # OMPL's info and debug lines (KPIECE1 prints one per cost reset) would drown the progress bar.
+    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
     _WORKER.clear()
     _WORKER["options"] = options
     _WORKER["scenarios"] = {}
@@ -701,9 +704,6 @@ def _command(args) -> list[str]:
 
 
 def run(args) -> int:
-
-    import numpy as np
-
     from ..core.baselines.common import goal_on_surface
     from ..core.config import ConfigError
     from ..core.scene import load_scenario

@@ -16,7 +16,6 @@ The controller's model may differ from the plant's (`RobotModel.with_model_error
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
