@@ -138,7 +138,12 @@ def test_flexible_task_passes_under_the_beam_and_shrinks_back(low_passage):
     under = np.abs(q[:, 0] - beam.placement.translation[0]) < 0.5 * beam.size[0]
     assert under.any() and q[under, 2].max() < beam_bottom      # the vehicle's centre went below the beam
     assert plan.motion.valid
-    # the shared closed loop is back at the scenario's own task for the next query
+    # the shared closed loop is left with the scenario's own task after the query, a replay and shortcutting
+    assert loop.controller.task.names == ("tip_position",)
+    planner = ControlAwarePlanner(loop, config)
+    assert replay(loop, plan.start, plan.trajectory, planner.space).valid
+    assert loop.controller.task.names == ("tip_position",)
+    shortcut(planner, plan, ShortcutConfig(attempts=3, time_budget=120.0))
     assert loop.controller.task.names == ("tip_position",)
 
 

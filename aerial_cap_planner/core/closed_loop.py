@@ -5,7 +5,9 @@ baselines, the CLI and the ROS nodes all build their closed loop here.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 
@@ -46,6 +48,16 @@ class ClosedLoop:
         """Flexible task: the controller now tracks the extra components the planner searches over."""
         self.task_space = task_space
         self.controller.set_task(task_space.controller_task())
+
+    @contextmanager
+    def switching_task_space(self, task_space: TaskSpace) -> Iterator[None]:
+        """`task_space` in force now; whatever the body switches to, the loop leaves with this one in force
+        again (the loop is shared: the next planning query, replay or node callback expects it)."""
+        self.set_task_space(task_space)
+        try:
+            yield
+        finally:
+            self.set_task_space(task_space)
 
     def search_point(self, tip: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
         """Search-space coordinates of a tip position (and the extra components measured on q)."""

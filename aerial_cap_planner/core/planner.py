@@ -119,19 +119,16 @@ class ControlAwarePlanner:
         """Plan from a closed-loop state to a tip goal. `should_stop()` may end the search early."""
         began = time.perf_counter()
         stats = PlanStats()
-        # Every query starts (and the loop is left) with the base task: a previous query may have switched
-        # the controller to an enlarged one.
-        self.loop.set_task_space(self.space.task_space(0))
-        try:
-            goal_s = self.goal_point(goal_tip)
-            self._check_goal_rest(goal_s)
-        except GoalError as exc:
-            stats.planning_time_s = time.perf_counter() - began
-            return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
-        try:
+        # Every query starts, and leaves the shared loop, with the base task: the search switches the
+        # controller to enlarged ones (flexible task).
+        with self.loop.switching_task_space(self.space.task_space(0)):
+            try:
+                goal_s = self.goal_point(goal_tip)
+                self._check_goal_rest(goal_s)
+            except GoalError as exc:
+                stats.planning_time_s = time.perf_counter() - began
+                return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
             plan = _Search(self, start, goal_s, stats, should_stop).run(began)
-        finally:
-            self.loop.set_task_space(self.space.task_space(0))
         plan.goal = np.asarray(goal_tip, dtype=float)
         return plan
 
@@ -477,19 +474,5 @@ class _Search:
 def stitch(edges: list[Edge], space: SearchSpace) -> tuple[PlannedTrajectory, SimulationResult]:
     """Consecutive edges as one planned trajectory (controller layout, all flexible columns) and one motion."""
     components = space.base.controller_task().names + space.names
-    base_dim = 3 + (3 if space.base.pointing else 0)
-    width = base_dim + len(space.names)
-    t, level, blocks = [], [], {"y": [], "yd": [], "ydd": []}
-    for k, edge in enumerate(edges):
-        rows = slice(0 if k == 0 else 1, None)
-        ref = edge.reference
-        t.append(ref.t[rows])
-        level.append(np.full(ref.t[rows].shape[0], edge.level))
-        for name in blocks:
-            values = getattr(ref, name)[rows]
-            padded = np.full((values.shape[0], width), np.nan)
-            padded[:, :values.shape[1]] = values
-            blocks[name].append(padded)
-    trajectory = PlannedTrajectory(np.concatenate(t), np.concatenate(level), components,
-                                   np.vstack(blocks["y"]), np.vstack(blocks["yd"]), np.vstack(blocks["ydd"]))
+    trajectory = PlannedTrajectory.join([(edge.level, edge.reference) for edge in edges], components)
     return trajectory, concatenate_motions([e.motion for e in edges])

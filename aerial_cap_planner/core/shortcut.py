@@ -30,6 +30,12 @@ def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = 
     """A shortened copy of a successful plan (the plan itself when nothing shorter is valid)."""
     if not plan.success or len(plan.edges) < 3:
         return plan
+    # Re-simulated edges switch the shared loop's task level by level (flexible task).
+    with planner.loop.switching_task_space(planner.space.task_space(0)):
+        return _shortcut(planner, plan, config)
+
+
+def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig) -> Plan:
     began = time.perf_counter()
     rng = np.random.default_rng(config.seed)
     edges = list(plan.edges)                     # path edges, the last one the hold at the goal
@@ -49,7 +55,6 @@ def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = 
         if candidate is not None and _arrival(candidate[0]) < _arrival(edges) - 1e-9:
             edges, states = candidate
             accepted += 1
-    planner.loop.set_task_space(planner.space.task_space(0))
     trajectory, motion = stitch(edges, planner.space)
     stats = plan.stats
     after_time = _arrival(edges) - float(edges[0].t[0])

@@ -2,7 +2,8 @@
 
 The task trajectory is stored in the controller's reference layout (what Gamma_IK takes): the tip position,
 the pointing axis when the task has one, then every flexible component, NaN where a component is not part
-of the task at that instant (its search level is lower). Feeding it, level by level, to the same controller
+of the task at that instant (its search level is lower); a sample where the level changes carries the
+components of both motions it joins. Feeding it, level by level, to the same controller
 from the same start state reproduces the predicted motion (`replay`).
 """
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .simulation import ClosedLoopState, SimulationResult
-from .tasks import TaskReference
+from .tasks import COMPONENTS, TaskReference
 
 
 @dataclass
@@ -24,6 +25,28 @@ class PlannedTrajectory:
     y: np.ndarray                    # (N, m) NaN where inactive
     yd: np.ndarray
     ydd: np.ndarray
+
+    @staticmethod
+    def join(runs: list[tuple[int, TaskReference]], components: tuple[str, ...]) -> "PlannedTrajectory":
+        """Consecutive references (level, reference), each starting at the previous one's last sample, as one
+        trajectory; the shared sample keeps the earlier values and gains the columns the later run adds."""
+        width = sum(COMPONENTS[name].dim for name in components)
+        t, level, blocks = [], [], {"y": [], "yd": [], "ydd": []}
+        for k, (run_level, ref) in enumerate(runs):
+            rows = slice(0 if k == 0 else 1, None)
+            t.append(ref.t[rows])
+            level.append(np.full(ref.t[rows].shape[0], run_level))
+            for name, block in blocks.items():
+                values = getattr(ref, name)
+                m = values.shape[1]
+                if k:
+                    shared = block[-1][-1, :m]
+                    shared[np.isnan(shared)] = values[0][np.isnan(shared)]
+                padded = np.full((values[rows].shape[0], width), np.nan)
+                padded[:, :m] = values[rows]
+                block.append(padded)
+        return PlannedTrajectory(np.concatenate(t), np.concatenate(level), components,
+                                 np.vstack(blocks["y"]), np.vstack(blocks["yd"]), np.vstack(blocks["ydd"]))
 
     @property
     def duration(self) -> float:
@@ -141,7 +164,7 @@ def replay(loop, start: ClosedLoopState, trajectory: PlannedTrajectory, search_s
     """Execute a planned trajectory through the closed loop of `loop`, switching the task level by level."""
     base_dim = 3 + (3 if loop.scenario.pointing else 0)
     state, motions = start, []
-    try:
+    with loop.switching_task_space(search_space.task_space(0)):
         for level, reference in trajectory.segments(base_dim):
             loop.set_task_space(search_space.task_space(level))
             motion = loop.simulator.run(state, reference)
@@ -149,6 +172,4 @@ def replay(loop, start: ClosedLoopState, trajectory: PlannedTrajectory, search_s
             state = motion.final
             if not motion.valid and loop.simulator.config.stop_at_violation:
                 break
-    finally:
-        loop.set_task_space(search_space.task_space(0))
     return concatenate_motions(motions)

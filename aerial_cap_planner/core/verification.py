@@ -13,25 +13,17 @@ import numpy as np
 from .plan_io import PERIOD
 from .search_space import SearchSpace
 from .solution import Plan, PlannedTrajectory, replay
+from .tasks import TaskReference
 
 
 def upsample(trajectory: PlannedTrajectory, base_dim: int, dt: float) -> PlannedTrajectory:
     """The trajectory at period dt, segment by segment (samples at the same instants as the plan's)."""
-    times, levels, ys, yds, ydds = [], [], [], [], []
-    width = trajectory.y.shape[1]
-    for k, (level, segment) in enumerate(trajectory.segments(base_dim)):
+    runs = []
+    for level, segment in trajectory.segments(base_dim):
         n = int(round((segment.t[-1] - segment.t[0]) / dt))
         t = segment.t[0] + np.arange(n + 1) * dt
-        y, yd, ydd = segment.interpolate(t)
-        rows = slice(0 if k == 0 else 1, None)
-        pad = np.full((n + 1, width - y.shape[1]), np.nan)
-        times.append(t[rows])
-        levels.append(np.full(n + 1, level)[rows])
-        ys.append(np.hstack([y, pad])[rows])
-        yds.append(np.hstack([yd, pad])[rows])
-        ydds.append(np.hstack([ydd, pad])[rows])
-    return PlannedTrajectory(np.concatenate(times), np.concatenate(levels), trajectory.components,
-                             np.vstack(ys), np.vstack(yds), np.vstack(ydds))
+        runs.append((level, TaskReference(t, *segment.interpolate(t))))
+    return PlannedTrajectory.join(runs, trajectory.components)
 
 
 def max_deviation(a_t, a, b_t, b) -> float:

@@ -109,7 +109,14 @@ def run(node_class, args=None) -> int:
         # spin_once in a loop rather than spin(): rclpy's EventsExecutor.spin() does not return when the
         # context is shut down (SIGINT/SIGTERM) and keeps a core busy (measured with rclpy 7.1.6).
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except Exception:
+                # A SIGINT/SIGTERM shuts the context down from the signal handler; a callback running at that
+                # moment then fails to publish ("publisher's context is invalid"). That is a clean stop.
+                if rclpy.ok(context=node.context):
+                    raise
+                break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except NodeConfigError as exc:

@@ -145,7 +145,6 @@ class PlannerNode(Node):
         scenario = load_scenario_parameters(self)
         self._scenario = scenario
         self._loop = ClosedLoop.build(scenario)
-        self._base_task_space = self._loop.task_space
         self._robot = self._loop.plant
         self._workspace = (scenario.limits.workspace_min.copy(), scenario.limits.workspace_max.copy())
         try:
@@ -276,7 +275,6 @@ class PlannerNode(Node):
             goal = self._goal(request.goal)
             values.update(goal_x=goal[0], goal_y=goal[1], goal_z=goal[2])
             tolerance = self._tolerance(request.tolerance, settings["goal_tolerance"])
-            self._loop.set_task_space(self._base_task_space)     # a previous search may have left another level
             config = PlannerConfig(time_limit=settings["time_limit"], max_iterations=settings["max_iterations"],
                                    seed=settings["seed"], flexible=settings["flexible"], goal_tolerance=tolerance)
             planner = ControlAwarePlanner(self._loop, config)
