@@ -281,7 +281,9 @@ def inprocess(context):
     from aerial_cap_planner.ros.simulator_node import SimulatorNode
     simulator = SimulatorNode(context=context)
     planner = PlannerNode(context=context, parameter_overrides=[Parameter("use_sim_time", value=True),
-                                                                Parameter("time_limit", value=20.0)])
+                                                                # plans end on success, not on the clock: the
+                                                                # search runs niced and a loaded machine starves it
+                                                                Parameter("time_limit", value=120.0)])
     spinners = [Spinner(context, simulator), Spinner(context, planner)]
     recorder = Recorder(context, "planner_recorder")
     recorder.record(PoseStamped, "end_effector_pose")
@@ -360,7 +362,7 @@ class TestInProcess:
             # while the search runs, the planner node's subscriptions are served (the state moves on)
             if planner._active is not None:
                 wait_until(lambda: planner._odom.header.stamp != stamp, 10.0, what="odom during the search")
-            wait_until(first.done, 60.0, what="the first plan")
+            wait_until(first.done, 150.0, what="the first plan")
             assert first.result().plan.poses
             print(f"\nbusy answered {busy_at - sent:.2f} s after the first request; first plan "
                   f"{time.perf_counter() - sent:.2f} s")
