@@ -67,7 +67,7 @@ class SimulatorNode(Node):
         declare_scenario(self)
         rate = declare(self, "rate", 1000.0, "integration rate [Hz] (plant step 1/rate of simulated time)")
         rtf = declare(self, "real_time_factor", 1.0, "simulated seconds per wall-clock second (> 0)", read_only=False)
-        publish_rate = declare(self, "publish_rate", 200.0, "odom, joint_states, end_effector_pose rate [Hz, sim]")
+        publish_rate = declare(self, "publish_rate", 250.0, "odom, joint_states, end_effector_pose rate [Hz, sim]")
         clock_rate = declare(self, "clock_rate", 250.0,
                              "/clock rate [Hz, simulated time]; at least the rate of any timer on use_sim_time")
         self._timeout = declare(self, "command_timeout", 0.1, "a command is held this long [s, sim], then fail-safe")

@@ -7,7 +7,7 @@
     scenario_file: ""            # any scenario YAML; overrides `scenario` when not empty
     rate: 1000.0                 # integration rate [Hz]: plant step 1 ms of simulated time
     real_time_factor: 1.0        # simulated s per wall-clock s (changeable at run time)
-    publish_rate: 200.0          # odom, joint_states, end_effector_pose [Hz of simulated time]
+    publish_rate: 250.0          # odom, joint_states, end_effector_pose [Hz of simulated time]
     clock_rate: 250.0            # /clock [Hz of simulated time]: >= the rate of every timer on use_sim_time
                                  # (the controller's 250 Hz); 1000 gives 1 ms resolution for more CPU in
                                  # every sim-time node (each /clock message is a callback there)
