@@ -88,7 +88,7 @@ def _bench(args, scenario, goal, env) -> dict:
     result["logs"] = str(log_dir)
     launcher = NodeLauncher(log_dir, node_overrides(args, scenario))
     client = None
-    time_limit = args.time_limit if args.time_limit is not None else 10.0
+    time_limit = args.time_limit if args.time_limit is not None else 30.0
     try:
         launcher.start("simulator_node")
         launcher.start("controller_node")

@@ -90,7 +90,7 @@ def _demo(args, scenario, goal, env) -> int:
         time.sleep(1.0)      # the robot rests at the scenario's start, the controller holding
         tip = client.tip_now()
         say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
-        time_limit = args.time_limit if args.time_limit is not None else 10.0
+        time_limit = args.time_limit if args.time_limit is not None else 30.0
         plan_began = time.perf_counter()
         response, response_time, plan_status = request_plan(client, launcher, goal, time_limit + 60.0, say)
         report["planning"] = _numbers(plan_status)

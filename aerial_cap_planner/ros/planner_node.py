@@ -84,7 +84,7 @@ class RequestError(ValueError):
 # name -> (default, description). All of them can be changed at run time (`ros2 param set /planner ...`);
 # a request uses the values in force when it arrives.
 SETTINGS = {
-    "time_limit": (10.0, "search budget per request [s of wall clock] (> 0)"),
+    "time_limit": (30.0, "search budget per request [s of wall clock] (> 0)"),
     "max_iterations": (20000, "search iterations per request (> 0)"),
     "seed": (0, "random seed of the search (the same request gives the same plan)"),
     "flexible": ("global", "flexible task: off | local | global (enlarge the search space when stalled)"),

@@ -11,7 +11,7 @@
     search_niceness: 10          # the search thread runs this much nicer (0: as the process): the simulator and
                                  # the controller keep their CPU share while a plan is computed
     # Search (changeable at run time; a request uses the values in force when it arrives)
-    time_limit: 10.0             # s of wall clock per request
+    time_limit: 30.0             # s of wall clock per request (the CLI's default too)
     max_iterations: 20000
     seed: 0                      # the same request from the same state gives the same plan
     flexible: global             # off | local | global: enlarge the search space with the flexible components
