@@ -55,6 +55,14 @@ def test_identical_seed_gives_an_identical_plan(pipe, scenarios, start_states):
     assert plan.stats.accepted_nodes == again.stats.accepted_nodes
 
 
+def test_warm_up_leaves_the_next_plan_unchanged(pipe, scenarios, start_states):
+    loop, planner, plan = pipe
+    fresh = ControlAwarePlanner(ClosedLoop.build(scenarios["pipe"]), BUDGET)
+    fresh.warm_up(start_states["pipe"])
+    again = fresh.solve(start_states["pipe"], scenarios["pipe"].goal)
+    assert np.array_equal(plan.motion.q, again.motion.q)
+
+
 def test_shortcut_is_no_longer_and_stays_control_aware(pipe):
     loop, planner, plan = pipe
     short = shortcut(planner, plan, ShortcutConfig(attempts=15, time_budget=120.0))

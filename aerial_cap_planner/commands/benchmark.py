@@ -28,16 +28,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _init(scenario_name, scenario_file, config, goal, shortcut_attempts):
-    from ..core.closed_loop import ClosedLoop
-    from ..core.scene import load_scenario
     from ompl import util as ou
+
+    from ..core.closed_loop import ClosedLoop
+    from ..core.planner import ControlAwarePlanner
+    from ..core.scene import load_scenario
     # OMPL's per-run info lines and SimpleSetup's warning that our tip goal region cannot be sampled (only its
     # path simplifier, which we do not use, needs that) would drown the progress bar.
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
     scenario = load_scenario(path=scenario_file) if scenario_file else load_scenario(scenario_name)
     loop = ClosedLoop.build(scenario)
-    _WORKER.update(scenario=scenario, loop=loop, start=loop.start_state(), config=config, goal=goal,
-                   shortcut=shortcut_attempts)
+    start = loop.start_state()
+    ControlAwarePlanner(loop, config).warm_up(start)      # no compilation inside the first run's planning time
+    _WORKER.update(scenario=scenario, loop=loop, start=start, config=config, goal=goal, shortcut=shortcut_attempts)
 
 
 def _work(seed: int) -> dict:

@@ -114,6 +114,17 @@ class ControlAwarePlanner:
             raise GoalError(f"the goal is inside obstacle {blocked!r}")
         return s
 
+    def warm_up(self, start: ClosedLoopState) -> None:
+        """Compile (or load from numba's cache) the kernels a search runs, outside any planning budget: 20 ms
+        of the closed loop holding the start, and one quasi-metric evaluation."""
+        with self.loop.switching_task_space(self.space.task_space(0)):
+            tip = self.loop.plant.end_effector(self.loop.plant.create_data(), start.q).position
+            t = start.t + np.arange(21) * self.loop.simulator.config.dt
+            self.loop.simulator.run(start, self.loop.task_space.hold(t, self.loop.search_point(tip)))
+        top = self.space.levels - 1
+        n = 3 * (2 + top)
+        quasi_metric_many(np.zeros((1, n)), np.ones(n), self.space.axis_limits(top), self.space.axis_wrap(top))
+
     # ------------------------------------------------------------------ the search
     def solve(self, start: ClosedLoopState, goal_tip: np.ndarray, should_stop=None) -> Plan:
         """Plan from a closed-loop state to a tip goal. `should_stop()` may end the search early."""

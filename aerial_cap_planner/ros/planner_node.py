@@ -148,9 +148,11 @@ class PlannerNode(Node):
         self._robot = self._loop.plant
         self._workspace = (scenario.limits.workspace_min.copy(), scenario.limits.workspace_max.copy())
         try:
-            self._loop.start_state()          # the scenario itself must be valid (and kernels compiled now)
+            start = self._loop.start_state()          # the scenario itself must be valid
         except StartStateError as exc:
             raise NodeConfigError(str(exc)) from exc
+        # Kernels compiled now, not inside the first request's budget (about 15 s on a cold numba cache).
+        ControlAwarePlanner(self._loop).warm_up(start)
 
         self._state_lock = threading.Lock()
         self._odom = None
