@@ -70,8 +70,33 @@ def _cylinder_lines(center, rotation, radius, length, n=24):
     return lines
 
 
-def draw_scene(ax, scenario, extent=None) -> None:
-    """Obstacles as wireframes on a 3D axis (the inspection surface in green, planes as their extent)."""
+def _clip_segment(a, b, lo, hi):
+    """The part of segment a-b inside the box [lo, hi] (Liang-Barsky), or None."""
+    d = b - a
+    t0, t1 = 0.0, 1.0
+    for i in range(3):
+        if abs(d[i]) < 1e-12:
+            if not lo[i] <= a[i] <= hi[i]:
+                return None
+            continue
+        ta, tb = sorted(((lo[i] - a[i]) / d[i], (hi[i] - a[i]) / d[i]))
+        t0, t1 = max(t0, ta), min(t1, tb)
+        if t0 > t1:
+            return None
+    return np.array([a + t0 * d, a + t1 * d])
+
+
+def _clipped(line, view):
+    """A polyline cut to the view box: matplotlib's 3D axes draw whatever lies outside their limits."""
+    if view is None:
+        return [line]
+    lo, hi = view
+    return [seg for a, b in zip(line[:-1], line[1:]) if (seg := _clip_segment(a, b, lo, hi)) is not None]
+
+
+def draw_scene(ax, scenario, extent=None, view=None) -> None:
+    """Obstacles as wireframes on a 3D axis (the inspection surface in green, planes as their extent), cut to
+    the view box (lo, hi) when given."""
     for obstacle in scenario.obstacles:
         color = "tab:green" if obstacle.inspection else "0.45"
         if obstacle.kind == "box":
@@ -87,10 +112,13 @@ def draw_scene(ax, scenario, extent=None) -> None:
                 continue
             xs, ys = np.meshgrid([x0, x1], [y0, y1])
             zs = (d - n[0] * xs - n[1] * ys) / n[2]
+            if view is not None and not view[0][2] <= zs.mean() <= view[1][2]:
+                continue
             ax.plot_surface(xs, ys, zs, color=color, alpha=0.15 if obstacle.inspection else 0.08)
             continue
         for line in lines:
-            ax.plot(line[:, 0], line[:, 1], line[:, 2], color=color, lw=0.8)
+            for piece in _clipped(np.asarray(line, dtype=float), view):
+                ax.plot(piece[:, 0], piece[:, 1], piece[:, 2], color=color, lw=0.8)
 
 
 def plan_figure(path: Path, scenario, plan, title: str) -> Path:
@@ -100,7 +128,16 @@ def plan_figure(path: Path, scenario, plan, title: str) -> Path:
     ax = fig.add_subplot(111, projection="3d")
     lim = scenario.limits
     extent = [(lim.workspace_min[i], lim.workspace_max[i]) for i in range(3)]
-    draw_scene(ax, scenario, extent)
+    # Equal scaling around the workspace and the vehicle's path; the scene is cut to that box.
+    mins = np.array([e[0] for e in extent])
+    maxs = np.array([e[1] for e in extent])
+    if plan.success:
+        base = plan.motion.q[:, :3]
+        mins, maxs = np.minimum(mins, base.min(0)), np.maximum(maxs, base.max(0))
+    centre, span = (mins + maxs) / 2, (maxs - mins).max() / 2
+    lo = np.array([centre[0] - span, centre[1] - span, max(centre[2] - span, mins[2] - 0.1)])
+    hi = centre + span
+    draw_scene(ax, scenario, extent, view=(lo, hi))
     if plan.tree_vertices is not None:
         for edge in plan.tree_edges:
             edge = np.asarray(edge)
@@ -115,16 +152,9 @@ def plan_figure(path: Path, scenario, plan, title: str) -> Path:
         ax.plot(base[:, 0], base[:, 1], base[:, 2], color="tab:blue", lw=1.0, label="vehicle (predicted)")
     if plan.goal is not None:
         ax.scatter(*plan.goal, color="red", marker="*", s=120, label="goal")
-    # equal scaling
-    mins = np.array([e[0] for e in extent])
-    maxs = np.array([e[1] for e in extent])
-    if plan.success:
-        base = plan.motion.q[:, :3]
-        mins, maxs = np.minimum(mins, base.min(0)), np.maximum(maxs, base.max(0))
-    centre, span = (mins + maxs) / 2, (maxs - mins).max() / 2
-    ax.set_xlim(centre[0] - span, centre[0] + span)
-    ax.set_ylim(centre[1] - span, centre[1] + span)
-    ax.set_zlim(max(centre[2] - span, mins[2] - 0.1), centre[2] + span)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
