@@ -283,3 +283,58 @@ def executed_error(poses: list, reference, origin: float, margin: float = 0.2) -
     p = np.array([r[1] for r in rows])
     y = reference.interpolate(t - origin)[0][:, :3]
     return t, np.linalg.norm(p - y, axis=1)
+
+
+def plain_reference_msg(reference, task, stamp: float = 0.0, stride: int = 1, position=None):
+    """conversions.reference_to_msg written the plain way (keyword-constructed messages), the oracle its faster
+    field-assigning build is compared with."""
+    import math
+
+    from geometry_msgs.msg import Quaternion, Transform, Twist, Vector3
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+    from aerial_cap_planner.ros import conversions as C
+
+    idx = np.arange(0, reference.t.shape[0], max(1, int(stride)))
+    if idx[-1] != reference.t.shape[0] - 1:
+        idx = np.append(idx, reference.t.shape[0] - 1)
+    t = reference.t[idx] - reference.t[0]
+    y, yd, ydd = reference.y[idx], reference.yd[idx], reference.ydd[idx]
+    tip = task.slice("tip_position")
+    n = idx.shape[0]
+    if task.has("tip_pointing"):
+        s = task.slice("tip_pointing")
+        quat, omega, alpha = C.angular_from_pointing(y[:, s], yd[:, s], ydd[:, s])
+    else:
+        quat, omega, alpha = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
+    base = [name for name in ("base_height", "base_yaw") if task.has(name)]
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = C.time_msg(stamp)
+    msg.header.frame_id = C.WORLD_FRAME
+    msg.joint_names = [C.TIP_JOINT] + ([C.BASE_JOINT] if base else [])
+    xy = np.zeros(2) if position is None else np.asarray(position, dtype=float)[:2]
+    for k in range(n):
+        point = MultiDOFJointTrajectoryPoint()
+        point.time_from_start = C.duration_msg(float(t[k]))
+        point.transforms.append(Transform(translation=Vector3(x=float(y[k, tip][0]), y=float(y[k, tip][1]),
+                                                              z=float(y[k, tip][2])),
+                                          rotation=C._quaternion(quat[k])))
+        point.velocities.append(Twist(linear=C._vector3(yd[k, tip]), angular=C._vector3(omega[k])))
+        point.accelerations.append(Twist(linear=C._vector3(ydd[k, tip]), angular=C._vector3(alpha[k])))
+        if base:
+            z = zd = zdd = psi = psid = psidd = 0.0
+            if task.has("base_height"):
+                s = task.slice("base_height").start
+                z, zd, zdd = float(y[k, s]), float(yd[k, s]), float(ydd[k, s])
+            if task.has("base_yaw"):
+                s = task.slice("base_yaw").start
+                psi, psid, psidd = float(y[k, s]), float(yd[k, s]), float(ydd[k, s])
+            point.transforms.append(Transform(
+                translation=Vector3(x=float(xy[0]), y=float(xy[1]), z=z),
+                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi), w=math.cos(0.5 * psi))))
+            point.velocities.append(Twist(linear=Vector3(z=zd), angular=Vector3(z=psid)))
+            point.accelerations.append(Twist(linear=Vector3(z=zdd), angular=Vector3(z=psidd)))
+        msg.points.append(point)
+    return msg
+
+

@@ -34,7 +34,7 @@ from aerial_cap_planner.core.search_space import SearchSpace  # noqa: E402
 from aerial_cap_planner.core.solution import PlannedTrajectory  # noqa: E402
 from aerial_cap_planner.core.task_space import hover_then_move  # noqa: E402
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
-from ros_helpers import Recorder, seconds, status_of, tip_position, wait_until  # noqa: E402
+from ros_helpers import Recorder, plain_reference_msg, seconds, status_of, tip_position, wait_until  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP = 90.0
@@ -59,20 +59,20 @@ def near_plan(loop):
 
 # ====================================================================================================== no DDS
 class TestMessages:
-    def test_trajectory_msg_is_reference_to_msg(self, loop):
+    def test_reference_to_msg_is_the_plain_message(self, loop):
         x0 = loop.search_point(loop.scenario.start_tip)
         reference = hover_then_move(loop.task_space, x0, x0 + np.array([0.3, 0.4]), 0.1, 1.0, dt=0.001, settle=0.1)
         task = loop.task_space.controller_task()
-        fast = C.trajectory_msg(reference, task, stamp=3.25, stride=10)
-        assert fast == C.reference_to_msg(reference, task, stamp=3.25, stride=10)
+        fast = C.reference_to_msg(reference, task, stamp=3.25, stride=10)
+        assert fast == plain_reference_msg(reference, task, stamp=3.25, stride=10)
         flexible = ClosedLoop.build(load_scenario("low_passage"))
         space = flexible.task_space.with_extra("base_height")
         x0 = np.append(flexible.search_point(flexible.scenario.start_tip), 1.2)
         reference = hover_then_move(space, x0, x0 + np.array([0.2, 0.0, -0.1]), 0.1, 1.0, dt=0.01)
-        fast = C.trajectory_msg(reference, space.controller_task(), stamp=1.0, stride=3, position=[0.5, 0.2, 0.0])
+        fast = C.reference_to_msg(reference, space.controller_task(), stamp=1.0, stride=3, position=[0.5, 0.2, 0.0])
         assert fast.joint_names == ["end_effector", "base_link"]
-        assert fast == C.reference_to_msg(reference, space.controller_task(), stamp=1.0, stride=3,
-                                          position=[0.5, 0.2, 0.0])
+        assert fast == plain_reference_msg(reference, space.controller_task(), stamp=1.0, stride=3,
+                                           position=[0.5, 0.2, 0.0])
 
     def test_plan_messages(self, loop, near_plan):
         planner, plan = near_plan
@@ -87,7 +87,7 @@ class TestMessages:
         np.testing.assert_allclose(C._axis_x(quat[-1:])[0], plan.trajectory.y[-1, 3:6], atol=1e-9)
         reference, task = C.planned_reference(plan.trajectory, plan.motion, planner.space, loop.plant)
         assert task == loop.task_space.controller_task()
-        msg = C.trajectory_msg(reference, task, stamp=10.0, stride=10)
+        msg = C.reference_to_msg(reference, task, stamp=10.0, stride=10)
         parsed = C.reference_from_msg(msg, task)
         assert parsed.stamp == pytest.approx(10.0)
         assert parsed.reference.t[-1] == pytest.approx(plan.trajectory.duration)

@@ -368,55 +368,6 @@ def _unit_quaternions(quat: np.ndarray, j: int) -> np.ndarray:
     return quat / norm[:, None]
 
 
-def reference_to_msg(reference: TaskReference, task: Task, stamp: float = 0.0, stride: int = 1,
-                     position: np.ndarray | None = None) -> MultiDOFJointTrajectory:
-    """A MultiDOFJointTrajectory in world for a TaskReference of `task` (every `stride`-th sample and the
-    last one). time_from_start = reference.t - reference.t[0]; header.stamp = stamp (0: start on receipt).
-    Without a tip_pointing component the orientation is the identity; base components, when in the task,
-    go to a base_link entry (z, yaw), whose x, y are taken from `position` (default 0)."""
-    idx = np.arange(0, reference.t.shape[0], max(1, int(stride)))
-    if idx[-1] != reference.t.shape[0] - 1:
-        idx = np.append(idx, reference.t.shape[0] - 1)
-    t = reference.t[idx] - reference.t[0]
-    y, yd, ydd = reference.y[idx], reference.yd[idx], reference.ydd[idx]
-    tip = task.slice("tip_position")
-    n = idx.shape[0]
-    if task.has("tip_pointing"):
-        s = task.slice("tip_pointing")
-        quat, omega, alpha = angular_from_pointing(y[:, s], yd[:, s], ydd[:, s])
-    else:
-        quat, omega, alpha = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
-    base = [name for name in ("base_height", "base_yaw") if task.has(name)]
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = time_msg(stamp)
-    msg.header.frame_id = WORLD_FRAME
-    msg.joint_names = [TIP_JOINT] + ([BASE_JOINT] if base else [])
-    xy = np.zeros(2) if position is None else np.asarray(position, dtype=float)[:2]
-    for k in range(n):
-        point = MultiDOFJointTrajectoryPoint()
-        point.time_from_start = duration_msg(float(t[k]))
-        point.transforms.append(Transform(translation=Vector3(x=float(y[k, tip][0]), y=float(y[k, tip][1]),
-                                                              z=float(y[k, tip][2])),
-                                          rotation=_quaternion(quat[k])))
-        point.velocities.append(Twist(linear=_vector3(yd[k, tip]), angular=_vector3(omega[k])))
-        point.accelerations.append(Twist(linear=_vector3(ydd[k, tip]), angular=_vector3(alpha[k])))
-        if base:
-            z = zd = zdd = psi = psid = psidd = 0.0
-            if task.has("base_height"):
-                s = task.slice("base_height").start
-                z, zd, zdd = float(y[k, s]), float(yd[k, s]), float(ydd[k, s])
-            if task.has("base_yaw"):
-                s = task.slice("base_yaw").start
-                psi, psid, psidd = float(y[k, s]), float(yd[k, s]), float(ydd[k, s])
-            point.transforms.append(Transform(
-                translation=Vector3(x=float(xy[0]), y=float(xy[1]), z=z),
-                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi), w=math.cos(0.5 * psi))))
-            point.velocities.append(Twist(linear=Vector3(z=zd), angular=Vector3(z=psid)))
-            point.accelerations.append(Twist(linear=Vector3(z=zdd), angular=Vector3(z=psidd)))
-        msg.points.append(point)
-    return msg
-
-
 def _vector3(x) -> Vector3:
     return Vector3(x=float(x[0]), y=float(x[1]), z=float(x[2]))
 
@@ -499,11 +450,16 @@ def path_msg(t: np.ndarray, positions: np.ndarray, quaternions: np.ndarray | Non
     return msg
 
 
-def trajectory_msg(reference: TaskReference, task: Task, stamp: float = 0.0, stride: int = 1,
-                   position: np.ndarray | None = None) -> MultiDOFJointTrajectory:
-    """The same message as reference_to_msg (the controller's reference format), built about 2.5x faster by
-    assigning fields of default-constructed messages (the planner publishes long plans inside its service
-    call)."""
+def reference_to_msg(reference: TaskReference, task: Task, stamp: float = 0.0, stride: int = 1,
+                     position: np.ndarray | None = None) -> MultiDOFJointTrajectory:
+    """A MultiDOFJointTrajectory in world for a TaskReference of `task` (every `stride`-th sample and the
+    last one). time_from_start = reference.t - reference.t[0]; header.stamp = stamp (0: start on receipt).
+    Without a tip_pointing component the orientation is the identity; base components, when in the task,
+    go to a base_link entry (z, yaw), whose x, y are taken from `position` (default 0).
+
+    Built by assigning fields of default-constructed messages, about 2.5x faster than keyword construction
+    (the planner publishes long plans inside its service call); test/ros_helpers.plain_reference_msg is the
+    straightforward version the tests compare it with."""
     idx = np.arange(0, reference.t.shape[0], max(1, int(stride)))
     if idx[-1] != reference.t.shape[0] - 1:
         idx = np.append(idx, reference.t.shape[0] - 1)

@@ -396,7 +396,7 @@ class PlannerNode(Node):
                     self.get_logger().error(f"publishing after a plan failed: {exc!r}")
 
     def _publish_trajectory(self, reference, task, origin: float, stride: int) -> None:
-        self._pub_trajectory.publish(C.trajectory_msg(reference, task, stamp=origin, stride=stride))
+        self._pub_trajectory.publish(C.reference_to_msg(reference, task, stamp=origin, stride=stride))
 
     def _publish_prediction(self, plan, offset: float) -> None:
         tip_path, base_path = C.predicted_paths(plan.motion, self._robot, offset)
