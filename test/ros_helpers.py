@@ -208,8 +208,9 @@ class Recorder:
         self.node.destroy_node()
 
 
-def wait_until(predicate, timeout: float, period: float = 0.02, what: str = "condition"):
-    """Poll `predicate` until it returns a truthy value (returned) or raise AssertionError after `timeout` s."""
+def wait_until(predicate, timeout: float, period: float = 0.02, what: str = "condition", step=None):
+    """Poll `predicate` until it returns a truthy value (returned) or raise AssertionError after `timeout` s;
+    between polls sleep `period` s, or call `step()` instead when given."""
     deadline = time.perf_counter() + timeout
     while True:
         value = predicate()
@@ -217,19 +218,25 @@ def wait_until(predicate, timeout: float, period: float = 0.02, what: str = "con
             return value
         if time.perf_counter() > deadline:
             raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
-        time.sleep(period)
+        if step is None:
+            time.sleep(period)
+        else:
+            step()
 
 
 def spin_until(executor, predicate, timeout: float, what: str = "condition"):
     """Spin `executor` in this thread until `predicate()` holds (returned) or raise after `timeout` s."""
-    deadline = time.perf_counter() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.perf_counter() > deadline:
-            raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
-        executor.spin_once(timeout_sec=0.02)
+    return wait_until(predicate, timeout, what=what, step=lambda: executor.spin_once(timeout_sec=0.02))
+
+
+def stop_in_process(recorder, spinners, nodes) -> None:
+    """Tear down an in-process test system: the recorder, the spinning threads, then the nodes."""
+    recorder.close()
+    for spinner in spinners:
+        spinner.stop()
+    for node in nodes:
+        node.close()
+        node.destroy_node()
 
 
 def wait_for_subscribers(publisher, count: int = 1, timeout: float = 30.0):

@@ -30,7 +30,7 @@ from aerial_cap_planner.core.closed_loop import ClosedLoop  # noqa: E402
 from aerial_cap_planner.core.scene import load_scenario  # noqa: E402
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from ros_helpers import (ExecutorThread, Processes, Recorder, executed_error, rate_over, seconds,  # noqa: E402
-                         status_of, surface_move, tip_position, wait_for_subscribers, wait_until)
+                         status_of, stop_in_process, surface_move, tip_position, wait_for_subscribers, wait_until)
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP = 90.0       # s: a node process imports rclpy, Pinocchio, numba kernels and builds the closed loop
@@ -117,12 +117,7 @@ def inprocess(context):
         wait_running(recorder)
         yield simulator, controller, recorder
     finally:
-        recorder.close()
-        for spinner in spinners:
-            spinner.stop()
-        for node in (controller, simulator):
-            node.close()
-            node.destroy_node()
+        stop_in_process(recorder, spinners, (controller, simulator))
         assert all(s.error is None for s in spinners), [s.error for s in spinners]
 
 
@@ -232,12 +227,7 @@ class TestInProcessFlexibleTask:
             time.sleep(1.0)
             assert recorder.last("odom").pose.pose.position.z == pytest.approx(height - 0.12, abs=0.01)
         finally:
-            recorder.close()
-            for spinner in spinners:
-                spinner.stop()
-            for node in (controller, simulator):
-                node.close()
-                node.destroy_node()
+            stop_in_process(recorder, spinners, (controller, simulator))
 
 
 # ====================================================================================================== processes

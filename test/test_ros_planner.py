@@ -34,7 +34,8 @@ from aerial_cap_planner.core.search_space import SearchSpace  # noqa: E402
 from aerial_cap_planner.core.solution import PlannedTrajectory  # noqa: E402
 from aerial_cap_planner.core.task_space import hover_then_move  # noqa: E402
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
-from ros_helpers import Recorder, plain_reference_msg, seconds, status_of, tip_position, wait_until  # noqa: E402
+from ros_helpers import (Recorder, plain_reference_msg, seconds, status_of, stop_in_process, tip_position,  # noqa: E402
+                         wait_until)
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP = 90.0
@@ -293,12 +294,7 @@ def inprocess(context):
         time.sleep(0.5)
         yield simulator, planner, recorder
     finally:
-        recorder.close()
-        for spinner in spinners:
-            spinner.stop()
-        for node in (planner, simulator):
-            node.close()
-            node.destroy_node()
+        stop_in_process(recorder, spinners, (planner, simulator))
 
 
 class TestInProcess:
@@ -383,10 +379,7 @@ class TestInProcessWithoutState:
             response, status, _ = call(recorder, plan_request(NEAR_GOAL), service="plan_blind")
             assert not response.plan.poses and "no current state" in status["reason"]
         finally:
-            recorder.close()
-            spinner.stop()
-            planner.close()
-            planner.destroy_node()
+            stop_in_process(recorder, [spinner], [planner])
 
 
 # ====================================================================================================== processes
