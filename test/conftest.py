@@ -14,17 +14,17 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 100)
 
 @pytest.fixture(scope="session")
 def robot():
-    from aerial_cap_planner.core.robot import RobotModel
+    from aerial_cap_planner.core.model.robot import RobotModel
     return RobotModel.from_yaml()
 
 
 @pytest.fixture(scope="session")
 def scenarios():
-    from aerial_cap_planner.core.scene import load_scenario
+    from aerial_cap_planner.core.scene.scenario import load_scenario
     return {name: load_scenario(name) for name in ("pipe", "cluttered")}
 
 
 @pytest.fixture(scope="session")
 def start_states(scenarios):
-    from aerial_cap_planner.core.closed_loop import ClosedLoop
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
     return {name: ClosedLoop.build(s).start_state() for name, s in scenarios.items()}

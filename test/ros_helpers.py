@@ -124,7 +124,7 @@ class ExecutorThread:
 
     def __init__(self, context, nodes, kind: str = "single_threaded"):
         import rclpy
-        from aerial_cap_planner.ros.common import make_executor
+        from aerial_cap_planner.ros.node_runtime import make_executor
         self.rclpy = rclpy
         self.context = context
         if kind == "single_threaded":
@@ -274,7 +274,7 @@ def rate_over(records: list, window: float) -> float:
 def surface_move(loop, tip: np.ndarray, displacement, hover: float, duration: float, settle: float, dt: float = 0.01):
     """Core reference: hold at the surface point of `tip`, minimum-jerk move by `displacement` (surface
     coordinates), hold (core TaskSpace + hover_then_move), sampled every dt."""
-    from aerial_cap_planner.core.task_space import hover_then_move
+    from aerial_cap_planner.core.planning.task_space import hover_then_move
     x0 = loop.search_point(np.asarray(tip, dtype=float))
     return hover_then_move(loop.task_space, x0, x0 + np.asarray(displacement, dtype=float), hover, duration, dt=dt,
                            settle=settle)
@@ -325,7 +325,7 @@ def plain_reference_msg(reference, task, stamp: float = 0.0, stride: int = 1, po
         point.time_from_start = C.duration_msg(float(t[k]))
         point.transforms.append(Transform(translation=Vector3(x=float(y[k, tip][0]), y=float(y[k, tip][1]),
                                                               z=float(y[k, tip][2])),
-                                          rotation=C._quaternion(quat[k])))
+                                          rotation=C.quaternion_msg(quat[k])))
         point.velocities.append(Twist(linear=C._vector3(yd[k, tip]), angular=C._vector3(omega[k])))
         point.accelerations.append(Twist(linear=C._vector3(ydd[k, tip]), angular=C._vector3(alpha[k])))
         if base:

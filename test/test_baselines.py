@@ -7,14 +7,19 @@ import numpy as np
 import pytest
 
 from aerial_cap_planner.core.baselines import kinematic as K
-from aerial_cap_planner.core.baselines.common import MethodResult, goal_on_surface
-from aerial_cap_planner.core.baselines.kinodynamic import (KinodynamicConfig, KinodynamicPlan, plan_kinodynamic,
-                                                           replay, run_kinodynamic)
+from aerial_cap_planner.core.baselines.execution import MethodResult, goal_on_surface
+from aerial_cap_planner.core.baselines.kinodynamic import (
+    KinodynamicConfig,
+    KinodynamicPlan,
+    plan_kinodynamic,
+    replay,
+    run_kinodynamic,
+)
 from aerial_cap_planner.core.baselines.nsb import NSBConfig, NSBLayer, run_nsb
-from aerial_cap_planner.core.closed_loop import ClosedLoop
-from aerial_cap_planner.core.planner import ControlAwarePlanner, PlannerConfig
-from aerial_cap_planner.core.robustness import NOMINAL, execute, perturbation
-from aerial_cap_planner.core.scene import load_scenario
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
+from aerial_cap_planner.core.baselines.robustness import NOMINAL, execute, perturbation
+from aerial_cap_planner.core.scene.scenario import load_scenario
 
 METRIC_KEYS = {"success", "valid", "violation", "reached", "final_tip_distance_m", "max_tip_error_m",
                "max_contact_error_m", "collision", "input_saturation", "bound_violation", "min_clearance_m",

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 
 
 @pytest.fixture(scope="module")

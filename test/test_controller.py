@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop
-from aerial_cap_planner.core.robot import ModelError
-from aerial_cap_planner.core.simulation import SimulationConfig
-from aerial_cap_planner.core.task_space import hover_then_move
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.model.robot import ModelError
+from aerial_cap_planner.core.simulation.simulator import SimulationConfig
+from aerial_cap_planner.core.planning.task_space import hover_then_move
 
 # Tracking only: obstacles are not the controller's business.
 NO_COLLISIONS = SimulationConfig(check_collisions=False, stop_at_violation=False)

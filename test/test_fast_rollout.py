@@ -8,11 +8,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop
-from aerial_cap_planner.core.robot import ArmLimits, ModelError
-from aerial_cap_planner.core.simulation import ClosedLoopSimulator, SimulationConfig
-from aerial_cap_planner.core.task_space import hover_then_move
-from aerial_cap_planner.core.tasks import TaskReference
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.model.robot import ArmLimits, ModelError
+from aerial_cap_planner.core.simulation.simulator import ClosedLoopSimulator, SimulationConfig
+from aerial_cap_planner.core.planning.task_space import hover_then_move
+from aerial_cap_planner.core.control.tasks import TaskReference
 
 SERIES = ("t", "q", "v", "v_dot", "u", "u_required", "tip", "tip_desired", "task_error", "controller")
 

@@ -1,12 +1,17 @@
-"""Tests of the approximate quasi-metric (aerial_cap_planner.core.metric)."""
+"""Tests of the approximate quasi-metric (aerial_cap_planner.core.planning.metric)."""
 import math
 
 import numpy as np
 import pytest
 from scipy.stats import spearmanr
 
-from aerial_cap_planner.core.metric import LimitsArray, quasi_metric, quasi_metric_many
-from aerial_cap_planner.core.trajectory import AxisLimits, TaskState, admissible_velocity_range, plan_task_trajectory
+from aerial_cap_planner.core.planning.metric import LimitsArray, quasi_metric, quasi_metric_many
+from aerial_cap_planner.core.planning.trajectory import (
+    AxisLimits,
+    TaskState,
+    admissible_velocity_range,
+    plan_task_trajectory,
+)
 
 PLANNER_LIMITS = [AxisLimits(1.0, 2.0, 10.0, 100.0), AxisLimits(1.0, 2.0, 10.0, 100.0),
                   AxisLimits(2.0, 3.0, 15.0, 150.0)]

@@ -5,9 +5,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from aerial_cap_planner.core.actuation import Actuation, star_rotors
+from aerial_cap_planner.core.model.actuation import Actuation, star_rotors
 from aerial_cap_planner.core.config import ConfigError
-from aerial_cap_planner.core.robot import ModelError, RobotModel
+from aerial_cap_planner.core.model.robot import ModelError, RobotModel
 
 GRAVITY = 9.81
 

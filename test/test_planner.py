@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop
-from aerial_cap_planner.core.planner import ControlAwarePlanner, PlannerConfig
-from aerial_cap_planner.core.shortcut import ShortcutConfig, shortcut
-from aerial_cap_planner.core.solution import replay
-from aerial_cap_planner.core.verification import max_deviation, replay_from_file_samples
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
+from aerial_cap_planner.core.plan.result import replay
+from aerial_cap_planner.core.plan.verification import max_deviation, replay_from_file_samples
 
 # Budgets are iterations, not seconds, so that a loaded CI machine plans the same thing.
 BUDGET = PlannerConfig(seed=3, time_limit=300.0, max_iterations=1500)
@@ -106,7 +106,7 @@ def test_unreachable_within_the_budget_reports_the_closest_approach(scenarios, s
 def test_runs_inside_ompl_simple_setup_and_benchmark(scenarios, start_states):
     from ompl import tools as ot
 
-    from aerial_cap_planner.core.ompl_planner import simple_setup
+    from aerial_cap_planner.core.planning.ompl_planner import simple_setup
     loop = ClosedLoop.build(scenarios["pipe"])
     setup, planner = simple_setup(loop, start_states["pipe"], scenarios["pipe"].goal, BUDGET)
     setup.solve(600.0)
@@ -126,7 +126,7 @@ def test_runs_inside_ompl_simple_setup_and_benchmark(scenarios, start_states):
 
 @pytest.fixture(scope="module")
 def low_passage():
-    from aerial_cap_planner.core.scene import load_scenario
+    from aerial_cap_planner.core.scene.scenario import load_scenario
     scenario = load_scenario("low_passage")
     loop = ClosedLoop.build(scenario)
     return scenario, loop, loop.start_state()

@@ -12,9 +12,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from aerial_cap_planner.core import kernels as K
-from aerial_cap_planner.core import rigid_body as rb
-from aerial_cap_planner.core.robot import ModelError, RobotModel
+from aerial_cap_planner.core.simulation import compiled_loop as K
+from aerial_cap_planner.core.model import rigid_body as rb
+from aerial_cap_planner.core.model.robot import ModelError, RobotModel
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 TOLERANCE = 1e-10

@@ -4,11 +4,11 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop  # noqa: E402
-from aerial_cap_planner.core.scene import load_scenario  # noqa: E402
-from aerial_cap_planner.core.task_space import hover_then_move  # noqa: E402
-from aerial_cap_planner.core.tasks import Task  # noqa: E402
-from aerial_cap_planner.ros import conversions as C  # noqa: E402
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.scene.scenario import load_scenario
+from aerial_cap_planner.core.planning.task_space import hover_then_move
+from aerial_cap_planner.core.control.tasks import Task
+from aerial_cap_planner.ros import conversions as C
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,7 @@ def test_reference_round_trip_with_pointing(pipe):
     np.testing.assert_allclose(parsed.reference.ydd, reference.ydd, atol=1e-12)
     # The orientation's x axis is the pointing direction.
     rot = msg.points[40].transforms[0].rotation
-    axis = C._axis_x(np.array([[rot.x, rot.y, rot.z, rot.w]]))[0]
+    axis = C.axis_x(np.array([[rot.x, rot.y, rot.z, rot.w]]))[0]
     np.testing.assert_allclose(axis, reference.y[40, 3:6], atol=1e-12)
 
 

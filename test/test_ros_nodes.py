@@ -26,9 +26,9 @@ from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop  # noqa: E402
-from aerial_cap_planner.core.scene import load_scenario  # noqa: E402
-from aerial_cap_planner.ros import conversions as C  # noqa: E402
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.scene.scenario import load_scenario
+from aerial_cap_planner.ros import conversions as C
 from ros_helpers import (ExecutorThread, Processes, Recorder, executed_error, rate_over, seconds,  # noqa: E402
                          status_of, stop_in_process, surface_move, tip_position, wait_for_subscribers, wait_until)
 
@@ -195,7 +195,7 @@ class TestInProcessFlexibleTask:
     """low_passage: the vehicle height is a flexible component, carried by a base_link entry of the reference."""
 
     def test_base_height_from_the_reference(self, context):
-        from aerial_cap_planner.core.task_space import hover_then_move
+        from aerial_cap_planner.core.planning.task_space import hover_then_move
         from aerial_cap_planner.ros.controller_node import ControllerNode
         from aerial_cap_planner.ros.simulator_node import SimulatorNode
         scenario = [Parameter("scenario", value="low_passage")]

@@ -27,13 +27,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop  # noqa: E402
-from aerial_cap_planner.core.planner import ControlAwarePlanner, PlannerConfig  # noqa: E402
-from aerial_cap_planner.core.scene import load_scenario  # noqa: E402
-from aerial_cap_planner.core.search_space import SearchSpace  # noqa: E402
-from aerial_cap_planner.core.solution import PlannedTrajectory  # noqa: E402
-from aerial_cap_planner.core.task_space import hover_then_move  # noqa: E402
-from aerial_cap_planner.ros import conversions as C  # noqa: E402
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
+from aerial_cap_planner.core.scene.scenario import load_scenario
+from aerial_cap_planner.core.planning.search_space import SearchSpace
+from aerial_cap_planner.core.plan.result import PlannedTrajectory
+from aerial_cap_planner.core.planning.task_space import hover_then_move
+from aerial_cap_planner.ros import conversions as C
 from ros_helpers import (Recorder, plain_reference_msg, seconds, status_of, stop_in_process, tip_position,  # noqa: E402
                          wait_until)
 
@@ -85,7 +85,7 @@ class TestMessages:
         assert t[-1] == pytest.approx(10.0 + plan.trajectory.duration)
         np.testing.assert_allclose(xyz[-1], plan.trajectory.tip[-1], atol=1e-12)
         # orientation: x axis along the desired direction of the last link
-        np.testing.assert_allclose(C._axis_x(quat[-1:])[0], plan.trajectory.y[-1, 3:6], atol=1e-9)
+        np.testing.assert_allclose(C.axis_x(quat[-1:])[0], plan.trajectory.y[-1, 3:6], atol=1e-9)
         reference, task = C.planned_reference(plan.trajectory, plan.motion, planner.space, loop.plant)
         assert task == loop.task_space.controller_task()
         msg = C.reference_to_msg(reference, task, stamp=10.0, stride=10)
@@ -391,7 +391,7 @@ def system(context, tmp_path_factory):
     """simulator, controller, planner, and a second planner in namespace /exec whose planned_trajectory is
     remapped onto the controller's reference_trajectory (every plan it makes is executed). Started and stopped
     by the demo's NodeLauncher (the real executables with their parameter files)."""
-    from aerial_cap_planner.ros.demo import NodeLauncher
+    from aerial_cap_planner.ros.launcher import NodeLauncher
     launcher = NodeLauncher(tmp_path_factory.mktemp("planner_nodes"))
     recorder = None
     try:

@@ -3,8 +3,8 @@ points of a reference message (pure numpy, no ROS)."""
 import numpy as np
 import pytest
 
-from aerial_cap_planner.core.task_space import hover_then_move
-from aerial_cap_planner.core.tasks import TaskReference
+from aerial_cap_planner.core.planning.task_space import hover_then_move
+from aerial_cap_planner.core.control.tasks import TaskReference
 
 P = np.polynomial.polynomial
 
@@ -88,7 +88,7 @@ def test_a_single_sample_is_held():
 
 def test_a_minimum_jerk_manoeuvre_sampled_at_10_ms_is_recovered_exactly(scenarios):
     """The reference the ROS tests send: hover, minimum-jerk move along the pipe, hold (core TaskSpace)."""
-    from aerial_cap_planner.core.closed_loop import ClosedLoop
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
     loop = ClosedLoop.build(scenarios["pipe"])
     x0 = loop.search_point(scenarios["pipe"].start_tip)
     x1 = x0 + np.array([0.3, 0.2])

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import yaml
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.config import ConfigError, package_config_dir
-from aerial_cap_planner.core.scene import load_scenario, parse_scenario
+from aerial_cap_planner.core.scene.scenario import load_scenario, parse_scenario
 
 SHIPPED = sorted(p.stem for p in (package_config_dir() / "scenarios").glob("*.yaml"))
 

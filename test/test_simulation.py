@@ -5,10 +5,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from aerial_cap_planner.core.closed_loop import ClosedLoop
-from aerial_cap_planner.core.plant import Plant
-from aerial_cap_planner.core.robot import ArmLimits
-from aerial_cap_planner.core.task_space import hover_then_move
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.simulation.plant import Plant
+from aerial_cap_planner.core.model.robot import ArmLimits
+from aerial_cap_planner.core.planning.task_space import hover_then_move
 
 G = 9.81
 
@@ -74,7 +74,7 @@ def test_continuing_from_the_final_state_equals_one_run(scenarios, start_states)
 
 
 def reference_slice(reference, a, b):
-    from aerial_cap_planner.core.tasks import TaskReference
+    from aerial_cap_planner.core.control.tasks import TaskReference
     return TaskReference(reference.t[a:b], reference.y[a:b], reference.yd[a:b], reference.ydd[a:b])
 
 
@@ -137,7 +137,7 @@ def test_detects_input_saturation(scenarios, start_states):
 
 def test_detects_tracking_error(scenarios, start_states):
     """10 % too heavy: the tip sags about 3 mm before the integral action catches up; bound it at 1 mm."""
-    from aerial_cap_planner.core.robot import ModelError
+    from aerial_cap_planner.core.model.robot import ModelError
     loop = ClosedLoop.build(scenarios["cluttered"], plant_error=ModelError(mass_scale=1.1))
     loop.plant.limits = replace(loop.plant.limits, tracking_error=1e-3)
     violation = expect(loop.simulator.run(start_states["cluttered"],

@@ -1,13 +1,21 @@
-"""Tests of the snap-limited local trajectory generator (aerial_cap_planner.core.trajectory)."""
+"""Tests of the snap-limited local trajectory generator (aerial_cap_planner.core.planning.trajectory)."""
 import math
 
 import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from aerial_cap_planner.core.trajectory import (
-    NEAR_OPTIMAL_FACTOR, AxisLimits, AxisProfile, TaskState, TaskTrajectory, TrajectoryInfeasible,
-    admissible_velocity_range, min_time_profile, plan_task_trajectory, profile_with_duration,
+from aerial_cap_planner.core.planning.trajectory import (
+    NEAR_OPTIMAL_FACTOR,
+    AxisLimits,
+    AxisProfile,
+    TaskState,
+    TaskTrajectory,
+    TrajectoryInfeasible,
+    admissible_velocity_range,
+    min_time_profile,
+    plan_task_trajectory,
+    profile_with_duration,
 )
 
 RTOL = 1e-9

@@ -20,7 +20,12 @@ import sys
 import time
 from pathlib import Path
 
-from .common import add_scenario_arguments, fail, load_scenario_from_args, write_json
+from aerial_cap_planner.commands.options import (
+    add_scenario_arguments,
+    fail,
+    load_scenario_from_args,
+    write_json,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,7 +53,7 @@ def rss_mb(pid: int) -> float:
 
 
 def run(args) -> int:
-    from ..ros.demo import ros_environment
+    from aerial_cap_planner.ros.launcher import ros_environment
     if args.requests < 0 or args.warmup < 0:
         fail("--requests and --warmup must be >= 0")
     scenario = load_scenario_from_args(args)
@@ -79,10 +84,18 @@ def _bench(args, scenario, goal, env) -> dict:
 
     import numpy as np
 
-    from ..core.closed_loop import ClosedLoop
-    from ..ros.demo import (DemoClient, DemoError, NodeLauncher, compare_execution, execute_plan, real_time_factor,
-                            request_plan, wait_for, wait_ready)
-    from .demo import node_overrides
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+    from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
+    from aerial_cap_planner.ros.client import (
+        DemoClient,
+        compare_execution,
+        execute_plan,
+        real_time_factor,
+        request_plan,
+        wait_for,
+        wait_ready,
+    )
+    from aerial_cap_planner.commands.demo import node_overrides
     result = {"scenario": scenario.name, "ros": env, "error": None}
     log_dir = Path(tempfile.mkdtemp(prefix="bench_ros_"))
     result["logs"] = str(log_dir)

@@ -24,8 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _back_and_forth(loop, seconds: float, dt: float):
     import numpy as np
 
-    from ..core.tasks import TaskReference
-    from ..core.task_space import hover_then_move
+    from aerial_cap_planner.core.control.tasks import TaskReference
+    from aerial_cap_planner.core.planning.task_space import hover_then_move
     x0 = loop.search_point(loop.scenario.start_tip)
     x1 = x0 + np.array([0.6, 0.5])
     leg = 3.0
@@ -43,9 +43,9 @@ def _back_and_forth(loop, seconds: float, dt: float):
 def run(args) -> int:
     import numpy as np
 
-    from ..core.closed_loop import ClosedLoop
-    from ..core.scene import load_scenario
-    from ..core.simulation import SimulationConfig
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+    from aerial_cap_planner.core.scene.scenario import load_scenario
+    from aerial_cap_planner.core.simulation.simulator import SimulationConfig
 
     scenario = load_scenario("pipe")
     loop = ClosedLoop.build(scenario, config=SimulationConfig(stop_at_violation=False))

@@ -13,8 +13,13 @@ import csv
 from dataclasses import asdict
 from pathlib import Path
 
-from .common import add_scenario_arguments, fail, load_scenario_from_args, write_json
-from .plan import add_planner_arguments, planner_config_from_args
+from aerial_cap_planner.commands.options import (
+    add_scenario_arguments,
+    fail,
+    load_scenario_from_args,
+    write_json,
+)
+from aerial_cap_planner.commands.plan import add_planner_arguments, planner_config_from_args
 
 _WORKER: dict = {}
 
@@ -30,9 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _init(scenario_name, scenario_file, config, goal, shortcut_attempts):
     from ompl import util as ou
 
-    from ..core.closed_loop import ClosedLoop
-    from ..core.planner import ControlAwarePlanner
-    from ..core.scene import load_scenario
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+    from aerial_cap_planner.core.planning.planner import ControlAwarePlanner
+    from aerial_cap_planner.core.scene.scenario import load_scenario
     # OMPL's per-run info lines and SimpleSetup's warning that our tip goal region cannot be sampled (only its
     # path simplifier, which we do not use, needs that) would drown the progress bar.
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
@@ -46,10 +51,10 @@ def _init(scenario_name, scenario_file, config, goal, shortcut_attempts):
 def _work(seed: int) -> dict:
     from dataclasses import replace
 
-    from ..core.ompl_planner import simple_setup
-    from ..core.planner import ControlAwarePlanner
-    from ..core.shortcut import ShortcutConfig, shortcut
-    from ..core.verification import replay_from_file_samples
+    from aerial_cap_planner.core.planning.ompl_planner import simple_setup
+    from aerial_cap_planner.core.planning.planner import ControlAwarePlanner
+    from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
+    from aerial_cap_planner.core.plan.verification import replay_from_file_samples
     w = _WORKER
     config = replace(w["config"], seed=seed)
     setup, ompl_planner = simple_setup(w["loop"], w["start"], w["goal"], config)
@@ -73,8 +78,8 @@ def _work(seed: int) -> dict:
 def run(args) -> int:
     import numpy as np
 
-    from ..plots import plan_figure, tracking_figure
-    from ..runs import run_parallel
+    from aerial_cap_planner.plots import plan_figure, tracking_figure
+    from aerial_cap_planner.runs import run_parallel
     if args.runs <= 0:
         fail("--runs must be > 0")
     scenario = load_scenario_from_args(args)
@@ -116,7 +121,7 @@ def run(args) -> int:
 
 
 def table_one(records: list[dict]) -> dict:
-    from ..runs import summarize
+    from aerial_cap_planner.runs import summarize
     ok = [r for r in records if r["success"]]
     stats = [r["stats"] for r in records]
     table = {

@@ -28,7 +28,7 @@ import platform
 import time
 from pathlib import Path
 
-from .common import fail, write_json
+from aerial_cap_planner.commands.options import fail, write_json
 
 SCENARIOS = ("u_trap", "cluttered", "pipe")
 METHODS = ("control-aware", "nsb", "kinematic", "kinematic-joint", "kinodynamic-RRT", "kinodynamic-KPIECE1",
@@ -81,7 +81,7 @@ def _init(options: dict) -> None:
 
 
 def _scenario(name: str):
-    from ..core.scene import load_scenario
+    from aerial_cap_planner.core.scene.scenario import load_scenario
     cache = _WORKER["scenarios"]
     if name not in cache:
         cache[name] = load_scenario(name)
@@ -114,8 +114,8 @@ def _record(method, scenario, seed, planned, planning_time, trajectory_time, rea
 def _work(job: dict) -> dict:
     import numpy as np
 
-    from ..core import robustness
-    from ..core.baselines.common import goal_on_surface
+    from aerial_cap_planner.core.baselines import robustness
+    from aerial_cap_planner.core.baselines.execution import goal_on_surface
     opts = _WORKER["options"]
     scenario = _scenario(job["scenario"])
     goal = goal_on_surface(scenario, scenario.goal)
@@ -125,9 +125,9 @@ def _work(job: dict) -> dict:
     kind = job["kind"]
     records = []
     if kind == "control-aware":
-        from ..core.closed_loop import ClosedLoop
-        from ..core.planner import ControlAwarePlanner, PlannerConfig
-        from ..core.shortcut import ShortcutConfig, shortcut
+        from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+        from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
+        from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
         loop = ClosedLoop.build(scenario)
         config = PlannerConfig(time_limit=opts["planner_time_limit"], max_iterations=opts["planner_max_iterations"],
                                seed=seed, record_tree=False)
@@ -147,7 +147,7 @@ def _work(job: dict) -> dict:
                                plan.stats.trajectory_time_s if plan.success else None, plan.failure_reason,
                                nominal, perturbed, pert, info, goal))
     elif kind == "kinematic":
-        from ..core.baselines.kinematic import KinematicConfig, plan_kinematic
+        from aerial_cap_planner.core.baselines.kinematic import KinematicConfig, plan_kinematic
         config = KinematicConfig(time_limit=opts["kinematic_budget"], seed=seed,
                                  clearance_margin=opts["kinematic_margin"])
         variants = tuple(job["variants"])
@@ -163,14 +163,14 @@ def _work(job: dict) -> dict:
                 trajectory_time = ref.trajectory_time_s
                 nominal = robustness.execute(variant, scenario, plan, robustness.NOMINAL, config=config)
                 perturbed = robustness.execute(variant, scenario, plan, pert, config=config)
-                from ..core.baselines.kinematic import vehicle_deviation
+                from aerial_cap_planner.core.baselines.kinematic import vehicle_deviation
                 info["max_vehicle_deviation_m"] = vehicle_deviation(nominal[0], ref)
                 info["max_vehicle_deviation_perturbed_m"] = vehicle_deviation(perturbed[0], ref)
             reason = None if plan.planned else plan.info.get("reason")
             records.append(_record(variant, scenario, seed, plan.planned, planning_time, trajectory_time, reason,
                                    nominal, perturbed, pert, info, goal))
     elif kind == "nsb":
-        from ..core.baselines.nsb import NSBConfig
+        from aerial_cap_planner.core.baselines.nsb import NSBConfig
         config = NSBConfig(duration=opts["nsb_duration"])
         nominal = robustness.execute("nsb", scenario, None, robustness.NOMINAL, config=config) if job["nominal"] \
             else None
@@ -184,14 +184,14 @@ def _work(job: dict) -> dict:
                     trace = r["trace_" + key]
                     m["time_to_goal_s"] = trace["t"][-1] if trace else None
     elif kind == "nsb-sweep":
-        from ..core.baselines.nsb import NSBConfig, run_nsb
+        from aerial_cap_planner.core.baselines.nsb import NSBConfig, run_nsb
         config = NSBConfig(duration=opts["nsb_duration"], **job["params"])
         result = run_nsb(scenario, scenario.goal, config)
         records.append({"method": "nsb-sweep", "scenario": scenario.name, "params": job["params"],
                         "metrics": result.metrics, "outcome": result.info["outcome"],
                         "trace": _trace(result.motion, goal)})
     elif kind == "kinodynamic":
-        from ..core.baselines.kinodynamic import KinodynamicConfig, plan_kinodynamic
+        from aerial_cap_planner.core.baselines.kinodynamic import KinodynamicConfig, plan_kinodynamic
         config = KinodynamicConfig(planner=job["planner"], time_limit=opts["kinodynamic_budget"], seed=seed)
         plan = plan_kinodynamic(scenario, scenario.goal, config)
         nominal = perturbed = None
@@ -622,7 +622,7 @@ def _verdicts(by: dict, args) -> list[str]:
 def sweep_table(sweep: list[dict]) -> str:
     head = "| Influence d_inf [m] | Safety d_s [m] | Obstacle gain [1/s] | Composition | Outcome | Final tip distance [m] | Valid |"
     lines = [head, "|---|---|---|---|---|---|---|"]
-    from ..core.baselines.nsb import NSBConfig
+    from aerial_cap_planner.core.baselines.nsb import NSBConfig
     d = NSBConfig()
     for r in sweep:
         p = r["params"]
@@ -635,7 +635,7 @@ def sweep_table(sweep: list[dict]) -> str:
 
 
 def write_report(out: Path, args, summaries, records, sweep, figures, wall_s: float) -> Path:
-    from ..core.baselines.nsb import NSBConfig
+    from aerial_cap_planner.core.baselines.nsb import NSBConfig
     command = "aerial-cap compare " + " ".join(args.argv)
     nsb = NSBConfig()
     lines = [
@@ -704,10 +704,10 @@ def _command(args) -> list[str]:
 
 
 def run(args) -> int:
-    from ..core.baselines.common import goal_on_surface
-    from ..core.config import ConfigError
-    from ..core.scene import load_scenario
-    from ..runs import run_parallel
+    from aerial_cap_planner.core.baselines.execution import goal_on_surface
+    from aerial_cap_planner.core.config import ConfigError
+    from aerial_cap_planner.core.scene.scenario import load_scenario
+    from aerial_cap_planner.runs import run_parallel
     if args.runs <= 0 or args.kinodynamic_runs < 0:
         fail("--runs must be > 0 and --kinodynamic-runs >= 0")
     args.argv = _command(args)

@@ -8,7 +8,12 @@ import signal
 import time
 from pathlib import Path
 
-from .common import add_scenario_arguments, fail, load_scenario_from_args, write_json
+from aerial_cap_planner.commands.options import (
+    add_scenario_arguments,
+    fail,
+    load_scenario_from_args,
+    write_json,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +43,7 @@ def say(text: str) -> None:
 
 
 def run(args) -> int:
-    from ..ros.demo import ros_environment
+    from aerial_cap_planner.ros.launcher import ros_environment
     scenario = load_scenario_from_args(args)
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:
@@ -64,8 +69,16 @@ def _raise_interrupt(signum, frame):
 
 
 def _demo(args, scenario, goal, env) -> int:
-    from ..ros.demo import (DemoClient, DemoError, NodeLauncher, compare_execution, execute_plan, real_time_factor,
-                            request_plan, wait_for, wait_ready)
+    from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
+    from aerial_cap_planner.ros.client import (
+        DemoClient,
+        compare_execution,
+        execute_plan,
+        real_time_factor,
+        request_plan,
+        wait_for,
+        wait_ready,
+    )
     out = Path(args.out)
     name = scenario.name
     log_dir = out / f"demo_{name}_logs"
@@ -189,8 +202,8 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
 
     import numpy as np
 
-    from ..plots import plan_figure, tracking_figure
-    from ..ros.conversions import path_arrays, tree_from_markers
+    from aerial_cap_planner.plots import plan_figure, tracking_figure
+    from aerial_cap_planner.ros.conversions import path_arrays, tree_from_markers
     robot = scenario.robot
     t = comparison["t"]
     tip, odom, joints, commands = client.arrays()

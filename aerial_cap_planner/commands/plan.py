@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_scenario_arguments, fail, load_scenario_from_args
+from aerial_cap_planner.commands.options import add_scenario_arguments, fail, load_scenario_from_args
 
 
 def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,7 +20,7 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def planner_config_from_args(args):
-    from ..core.planner import PlannerConfig
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
     if args.time_limit <= 0 or args.max_iterations <= 0:
         fail("--time-limit and --max-iterations must be > 0")
     return PlannerConfig(time_limit=args.time_limit, max_iterations=args.max_iterations, seed=args.seed,
@@ -34,11 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from ..core.closed_loop import ClosedLoop, StartStateError
-    from ..core.plan_io import write_plan
-    from ..core.planner import ControlAwarePlanner
-    from ..core.shortcut import ShortcutConfig, shortcut
-    from ..plots import plan_figure, tracking_figure
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+    from aerial_cap_planner.core.plan.file_format import write_plan
+    from aerial_cap_planner.core.planning.planner import ControlAwarePlanner
+    from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
+    from aerial_cap_planner.plots import plan_figure, tracking_figure
 
     scenario = load_scenario_from_args(args)
     config = planner_config_from_args(args)

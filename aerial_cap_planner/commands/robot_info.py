@@ -13,9 +13,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from ..core.config import ConfigError
-    from ..core.robot import RobotModel
-    from .common import fail
+    from aerial_cap_planner.core.config import ConfigError
+    from aerial_cap_planner.core.model.robot import RobotModel
+    from aerial_cap_planner.commands.options import fail
 
     try:
         robot = RobotModel.from_yaml(args.robot)

@@ -5,8 +5,14 @@ import argparse
 import time
 from pathlib import Path
 
-from .common import (add_model_error_arguments, add_scenario_arguments, fail, load_scenario_from_args,
-                     model_error_from_args, write_json)
+from aerial_cap_planner.commands.options import (
+    add_model_error_arguments,
+    add_scenario_arguments,
+    fail,
+    load_scenario_from_args,
+    model_error_from_args,
+    write_json,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,10 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from ..core.closed_loop import ClosedLoop, StartStateError
-    from ..core.simulation import SimulationConfig
-    from ..core.task_space import hover_then_move
-    from ..plots import tracking_figure
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+    from aerial_cap_planner.core.simulation.simulator import SimulationConfig
+    from aerial_cap_planner.core.planning.task_space import hover_then_move
+    from aerial_cap_planner.plots import tracking_figure
 
     if min(args.hover, args.settle) < 0 or args.duration <= 0 or args.dt <= 0:
         fail("--hover and --settle must be >= 0, --duration and --dt > 0")

@@ -48,10 +48,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..core.closed_loop import ClosedLoop
-from ..core.kernels import main_task_values
-from . import conversions as C
-from .common import COMMAND, LATEST, STREAM, NodeConfigError, declare, declare_scenario, load_scenario_parameters, run
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
+from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.node_runtime import (
+    COMMAND,
+    LATEST,
+    STREAM,
+    NodeConfigError,
+    declare,
+    declare_scenario,
+    load_scenario_parameters,
+    run,
+)
 
 IDLE, EXECUTING, FINISHED, REJECTED = "idle", "executing", "finished", "rejected"
 

@@ -65,13 +65,22 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from ..core.closed_loop import ClosedLoop, StartStateError
-from ..core.controllers import ControllerState
-from ..core.planner import ControlAwarePlanner, GoalError, PlannerConfig
-from ..core.shortcut import ShortcutConfig, shortcut
-from ..core.simulation import ClosedLoopState
-from . import conversions as C
-from .common import LATCHED, LATEST, STREAM, NodeConfigError, declare, declare_scenario, load_scenario_parameters, run
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+from aerial_cap_planner.core.control.controllers import ControllerState
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, GoalError, PlannerConfig
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
+from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
+from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.node_runtime import (
+    LATCHED,
+    LATEST,
+    STREAM,
+    NodeConfigError,
+    declare,
+    declare_scenario,
+    load_scenario_parameters,
+    run,
+)
 
 FLEXIBLE = ("off", "local", "global")
 AFTER_RESPONSE_DELAY = 0.02     # s the publishing thread waits after a response before building large messages

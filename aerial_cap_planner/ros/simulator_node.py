@@ -45,13 +45,21 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from ..core.closed_loop import ClosedLoop, StartStateError
-from ..core.plant import INTEGRATORS, Plant
-from ..core.robot import ModelError
-from ..core.simulation import SimulationConfig
-from . import conversions as C
-from .common import (LATCHED, QUEUED, STREAM, NodeConfigError, declare, declare_scenario,
-                     load_scenario_parameters, run)
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+from aerial_cap_planner.core.simulation.plant import INTEGRATORS, Plant
+from aerial_cap_planner.core.model.robot import ModelError
+from aerial_cap_planner.core.simulation.simulator import SimulationConfig
+from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.node_runtime import (
+    LATCHED,
+    QUEUED,
+    STREAM,
+    NodeConfigError,
+    declare,
+    declare_scenario,
+    load_scenario_parameters,
+    run,
+)
 
 FAILSAFES = ("hold", "hover")
 MAX_LAG = 0.05          # s of wall time the schedule may fall behind before the backlog is dropped

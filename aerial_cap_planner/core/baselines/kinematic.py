@@ -55,14 +55,20 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from ..closed_loop import ClosedLoop, StartStateError
-from ..robot import ModelError
-from ..scene import Scenario
-from ..search_space import SearchSpace
-from ..simulation import ClosedLoopState, SimulationConfig
-from ..task_space import TaskSpace
-from ..tasks import TaskReference
-from .common import MethodResult, clearance_pairs, execution_metrics, goal_on_surface, rotation_yaw
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+from aerial_cap_planner.core.model.robot import ModelError
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.planning.search_space import SearchSpace
+from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationConfig
+from aerial_cap_planner.core.planning.task_space import TaskSpace
+from aerial_cap_planner.core.control.tasks import TaskReference
+from aerial_cap_planner.core.baselines.execution import (
+    MethodResult,
+    clearance_pairs,
+    execution_metrics,
+    goal_on_surface,
+    rotation_yaw,
+)
 
 
 @dataclass(frozen=True)
@@ -592,7 +598,7 @@ def joint_reference(x: np.ndarray, xd: np.ndarray, xdd: np.ndarray, n_arm: int):
 def execute_joint_trajectory(scenario: Scenario, start: ClosedLoopState, ref: KinematicReference, hold: float,
                              plant_error: ModelError = ModelError(), disturbance=(0.0,) * 6):
     """Track the planned configuration trajectory with Gamma_DY alone; (checker, motion)."""
-    from .tracking import DynamicTracker
+    from aerial_cap_planner.core.baselines.tracking import DynamicTracker
     tracker = DynamicTracker(scenario, plant_error, disturbance)
     n_arm = scenario.robot.n_arm
     n_move = ref.planned_x.shape[0]

@@ -34,14 +34,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..closed_loop import ClosedLoop
-from ..collision import CollisionChecker
-from ..controllers import ControllerState
-from ..plant import Plant
-from ..robot import ModelError
-from ..scene import Scenario
-from ..simulation import ClosedLoopState, SimulationResult
-from .common import MethodResult, execution_metrics, goal_on_surface
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.scene.collision import CollisionChecker
+from aerial_cap_planner.core.control.controllers import ControllerState
+from aerial_cap_planner.core.simulation.plant import Plant
+from aerial_cap_planner.core.model.robot import ModelError
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
+from aerial_cap_planner.core.baselines.execution import MethodResult, execution_metrics, goal_on_surface
 
 PLANNERS = ("RRT", "KPIECE1", "EST")
 
@@ -249,8 +249,8 @@ def replay(scenario: Scenario, plan: KinodynamicPlan, plant_error: ModelError = 
     """Open-loop execution of the control sequence on a plant (records every check_every steps). The
     desired tip is the planned one (desired_tip = (t, tip) of the nominal replay), the executed one if None.
     `hold` s of the last control are appended (an open-loop plan has no rest state; 0 by default)."""
-    from ..validity import saturation_violation
-    from .common import violation_at
+    from aerial_cap_planner.core.simulation.validity import saturation_violation
+    from aerial_cap_planner.core.baselines.execution import violation_at
     nominal = scenario.robot
     robot = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
     plant = Plant(robot, disturbance)

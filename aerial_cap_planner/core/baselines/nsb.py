@@ -70,10 +70,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..robot import LWA, ModelError, RobotModel
-from ..scene import Scenario
-from .common import MethodResult, clearance_pairs, execution_metrics, goal_on_surface
-from .tracking import DynamicTracker
+from aerial_cap_planner.core.model.robot import LWA, ModelError, RobotModel
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.baselines.execution import (
+    MethodResult,
+    clearance_pairs,
+    execution_metrics,
+    goal_on_surface,
+)
+from aerial_cap_planner.core.baselines.tracking import DynamicTracker
 
 
 @dataclass(frozen=True)
@@ -358,7 +363,7 @@ def run_nsb(scenario: Scenario, goal_tip=None, config: NSBConfig = NSBConfig(),
             plant_error: ModelError = ModelError(), disturbance=(0.0,) * 6, start_q: np.ndarray | None = None,
             method: str = "nsb") -> MethodResult:
     """The reactive loop from the scenario's start (at rest) until the goal, a trap or `duration`."""
-    from ..closed_loop import ClosedLoop
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
     began = time.perf_counter()
     goal_tip = scenario.goal if goal_tip is None else np.asarray(goal_tip, dtype=float)
     if start_q is None:

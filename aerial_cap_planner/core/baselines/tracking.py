@@ -19,14 +19,14 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..collision import CollisionChecker
-from ..controllers import ControllerState
-from ..plant import Plant
-from ..robot import ModelError
-from ..scene import Scenario
-from ..simulation import ClosedLoopState, SimulationResult
-from ..validity import Violation, saturation_violation
-from .common import violation_at
+from aerial_cap_planner.core.scene.collision import CollisionChecker
+from aerial_cap_planner.core.control.controllers import ControllerState
+from aerial_cap_planner.core.simulation.plant import Plant
+from aerial_cap_planner.core.model.robot import ModelError
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
+from aerial_cap_planner.core.simulation.validity import Violation, saturation_violation
+from aerial_cap_planner.core.baselines.execution import violation_at
 
 Reference = Callable[[int, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """reference(k, t) -> (q^d, v^d, v_dot^d) at step k (time t); called once per step, in order."""

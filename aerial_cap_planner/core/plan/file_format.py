@@ -1,0 +1,117 @@
+"""plan.json: the planner's result as a file (format documented in the README, "Plan file format")."""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from aerial_cap_planner.core.planning.planner import PlannerConfig
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.plan.result import Plan, PlannedTrajectory
+
+FORMAT = "aerial_cap_planner/plan/1"
+PERIOD = 0.01   # s between the samples written
+
+
+def _list(array: np.ndarray):
+    """Nested lists with NaN (inactive task components) written as null."""
+    out = np.asarray(array, dtype=float).tolist()
+
+    def clean(x):
+        if isinstance(x, list):
+            return [clean(v) for v in x]
+        return None if math.isnan(x) else x
+    return clean(out)
+
+
+def scenario_to_dict(scenario: Scenario) -> dict:
+    robot = scenario.robot
+    obstacles = []
+    for o in scenario.obstacles:
+        entry = {"name": o.name, "type": o.kind, "inspection": o.inspection}
+        if o.kind == "plane":
+            entry.update(normal=np.asarray(o.normal).tolist(), offset=o.offset)
+        else:
+            entry.update(position=o.placement.translation.tolist(), rotation=o.placement.rotation.tolist())
+            entry.update({"size": list(o.size)} if o.kind == "box" else {"radius": o.size[0], "length": o.size[1]})
+        obstacles.append(entry)
+    surface = scenario.surface
+    surface_entry = {"type": surface.kind, "obstacle": scenario.inspection.name, "tip_radius": scenario.tip_radius}
+    if surface.kind == "plane":
+        surface_entry.update(normal=surface.normal.tolist(), offset=float(surface.offset))
+    else:
+        surface_entry.update(center=surface.center.tolist(), axis=surface.axis.tolist(), radius=float(surface.radius))
+    lim = scenario.limits
+    return {
+        "name": scenario.name,
+        "source": str(scenario.source) if scenario.source else None,
+        "robot": {
+            "description": str(robot.source) if robot.source else None,
+            "mass_kg": robot.total_mass(),
+            "joints": list(robot.arm_joint_names),
+            "rotors": robot.n_rotors,
+            "thrust_bounds_N": [robot.actuation.f_min, robot.actuation.f_max],
+            "joint_lower": robot.arm.lower.tolist(), "joint_upper": robot.arm.upper.tolist(),
+            "joint_velocity": robot.arm.velocity.tolist(), "joint_effort": robot.arm.effort.tolist(),
+            "limits": asdict(robot.limits),
+        },
+        "obstacles": obstacles,
+        "surface": surface_entry,
+        "task": {
+            "pointing": scenario.pointing,
+            "region": {"min": lim.region_min.tolist(), "max": lim.region_max.tolist()},
+            "workspace": {"min": lim.workspace_min.tolist(), "max": lim.workspace_max.tolist()},
+            "limits": {"velocity": lim.velocity.tolist(), "acceleration": lim.acceleration.tolist(),
+                       "jerk": lim.jerk.tolist(), "snap": lim.snap.tolist()},
+            "flexible": [asdict(f) for f in scenario.flexible],
+        },
+        "initial_state": {"tip": scenario.start_tip.tolist(), "base_yaw": scenario.base_yaw},
+    }
+
+
+def plan_to_dict(plan: Plan, scenario: Scenario, config: PlannerConfig) -> dict:
+    data = {
+        "format": FORMAT,
+        "success": plan.success,
+        "failure_reason": plan.failure_reason,
+        "goal": None if plan.goal is None else _list(plan.goal),
+        "stats": plan.stats.as_dict(),
+        "planner": asdict(config),
+        "scenario": scenario_to_dict(scenario),
+    }
+    if plan.success:
+        traj = plan.trajectory.every(PERIOD)
+        data["task_trajectory"] = {
+            "components": list(traj.components), "period_s": PERIOD, "arrival_time_s": plan.arrival_time,
+            "t": traj.t.tolist(), "level": traj.level.tolist(),
+            "y": _list(traj.y), "yd": _list(traj.yd), "ydd": _list(traj.ydd),
+        }
+        motion = plan.motion
+        data["robot_trajectory"] = {
+            "t": motion.t.tolist(), "q": motion.q.tolist(), "v": motion.v.tolist(), "u": motion.u.tolist(),
+            "tip": motion.tip.tolist(),
+        }
+    if plan.tree_vertices is not None:
+        data["tree"] = {
+            "vertices": plan.tree_vertices.tolist(), "parents": plan.tree_parents.tolist(),
+            "edges": [np.asarray(e).tolist() for e in plan.tree_edges],
+        }
+    return data
+
+
+def write_plan(path: Path, plan: Plan, scenario: Scenario, config: PlannerConfig) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(plan_to_dict(plan, scenario, config), allow_nan=False))
+
+
+def trajectory_from_dict(data: dict) -> PlannedTrajectory:
+    """The task trajectory of a plan.json (every PERIOD s; null entries back to NaN)."""
+    task = data["task_trajectory"]
+
+    def array(key):
+        return np.array([[np.nan if v is None else v for v in row] for row in task[key]], dtype=float)
+    return PlannedTrajectory(np.asarray(task["t"], dtype=float), np.asarray(task["level"], dtype=np.int64),
+                             tuple(task["components"]), array("y"), array("yd"), array("ydd"))

@@ -1,0 +1,495 @@
+"""Control-aware motion planner: Algorithm 1 of the paper (Sec. VI), an RRT in the task state space X_y.
+
+Each vertex holds a desired task state x_y^d and the closed-loop state reached there (robot q, v and the
+controller's internal state); each edge holds the local task trajectory and the simulated motion. One
+iteration: sample a task state (goal bias), take the nearest vertex by the approximate quasi-metric
+(Sec. VI-B), extend = local minimum-time task trajectory (Sec. VI-A step 1) + closed-loop simulation from the
+vertex's closed-loop state (step 2) + validity (step 3). The goal is reached when a vertex is at the goal
+task state at rest and the robot stays valid while holding it.
+
+Flexible task (Sec. IV): when the distance to the goal has not improved for `stall_iterations`, the
+search space is enlarged by the next flexible component (vehicle height, then yaw, ...), which the planner
+samples and the controller tracks. `global` (the default) enlarges it everywhere and shrinks back to the
+surface coordinates once the search has come `shrink_distance` closer to the goal than where it stalled
+(the paper's temporary enlargement); `local` enlarges it only for samples within `flexible_radius` of the tip
+position where the search stalled. An edge planned in the smaller space hands the component back to the
+controller's null space.
+
+This module is free of OMPL and ROS; ompl_planner.py wraps it as an ompl.base.Planner.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+from aerial_cap_planner.core.planning.metric import LimitsArray, quasi_metric_many
+from aerial_cap_planner.core.planning.search_space import SearchSpace
+from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
+from aerial_cap_planner.core.plan.result import (
+    Plan,
+    PlannedTrajectory,
+    PlanStats,
+    concatenate_motions,
+    path_length,
+)
+from aerial_cap_planner.core.control.tasks import TaskReference
+from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInfeasible, plan_task_trajectory
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    time_limit: float = 30.0             # s of wall clock for the search
+    max_iterations: int = 20000
+    seed: int = 0
+    goal_bias: float = 0.1
+    goal_tolerance: float = 0.02         # m: goal reached when the tip rests this close to the goal
+    surface_tolerance: float = 0.03      # m: how far off the inspection surface a requested goal may be
+    max_extension_time: float = 2.0      # s: local trajectories are cut to this duration (the RRT step)
+    velocity_fraction: float = 0.5       # sampled task velocities within +-fraction * v_max
+    hold_at_goal: float = 0.5            # s held at the goal to confirm the robot stays valid at rest
+    keep_valid_prefix: bool = True       # an invalid extension still adds its valid part ...
+    prefix_backoff: float = 0.2          # ... ending this long before the violation ...
+    min_extension_time: float = 0.2      # ... if that part is at least this long
+    flexible: str = "global"             # "off" | "local" | "global"
+    stall_iterations: int = 60           # iterations without progress before enlarging the search space
+    flexible_radius: float = 0.8         # m: "local": extent of an enlargement around the stalled tip
+    shrink_distance: float = 1.5         # m: "global": shrink back once this much closer to the goal
+    record_tree: bool = True
+
+    def __post_init__(self):
+        if self.flexible not in ("off", "local", "global"):
+            raise ValueError(f"flexible must be off, local or global, got {self.flexible!r}")
+        if self.time_limit <= 0 or self.max_iterations <= 0:
+            raise ValueError("time_limit and max_iterations must be > 0")
+        if not 0.0 <= self.goal_bias <= 1.0:
+            raise ValueError("goal_bias must be within [0, 1]")
+
+
+@dataclass
+class Edge:
+    """Local task trajectory sampled every dt (search coordinates of its level) and the simulated motion."""
+    level: int
+    t: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+    reference: TaskReference
+    motion: SimulationResult
+
+
+class GoalError(ValueError):
+    """A goal that cannot be planned for (off the surface, outside the workspace, in collision)."""
+
+
+class ControlAwarePlanner:
+    """Algorithm 1 on a ClosedLoop (scenario, controller, plant, collision checker)."""
+
+    def __init__(self, loop: ClosedLoop, config: PlannerConfig = PlannerConfig()):
+        self.loop = loop
+        self.config = config
+        self.space = SearchSpace.of(loop.scenario)
+        self.dt = loop.simulator.config.dt
+        self._levels_allowed = self.space.levels if config.flexible != "off" else 1
+
+    # ------------------------------------------------------------------ goal handling
+    def goal_point(self, goal_tip: np.ndarray) -> np.ndarray:
+        """Search coordinates of a requested tip goal; raises GoalError when it cannot be a goal."""
+        scenario = self.loop.scenario
+        goal_tip = np.asarray(goal_tip, dtype=float)
+        if goal_tip.shape != (3,) or not np.all(np.isfinite(goal_tip)):
+            raise GoalError(f"the goal must be 3 finite numbers, got {goal_tip.tolist()}")
+        off = float(scenario.surface.signed_distance(goal_tip))
+        # The tip centre rests at the tip radius above the surface; accept either point within tolerance.
+        if min(abs(off), abs(off - scenario.tip_radius)) > self.config.surface_tolerance:
+            raise GoalError(f"the goal is {off:.3f} m off the inspection surface {scenario.inspection.name!r} "
+                            f"(tolerance {self.config.surface_tolerance} m)")
+        s = self.loop.task_space.coordinates(goal_tip)
+        tip = scenario.tip_surface.point(s)
+        if not self.space.inside(s[None, :], 0)[0]:
+            raise GoalError(f"the goal's surface coordinates {np.round(s, 3).tolist()} are outside the task "
+                            f"region {self.space.lower[:2].tolist()} .. {self.space.upper[:2].tolist()}")
+        if np.any(tip < self.space.workspace_min) or np.any(tip > self.space.workspace_max):
+            raise GoalError(f"the goal {np.round(tip, 3).tolist()} is outside the workspace "
+                            f"{self.space.workspace_min.tolist()} .. {self.space.workspace_max.tolist()}")
+        blocked = _tip_obstruction(scenario, tip)
+        if blocked:
+            raise GoalError(f"the goal is inside obstacle {blocked!r}")
+        return s
+
+    def warm_up(self, start: ClosedLoopState) -> None:
+        """Compile (or load from numba's cache) the kernels a search runs, outside any planning budget: 20 ms
+        of the closed loop holding the start, and one quasi-metric evaluation."""
+        with self.loop.switching_task_space(self.space.task_space(0)):
+            tip = self.loop.plant.end_effector(self.loop.plant.create_data(), start.q).position
+            t = start.t + np.arange(21) * self.loop.simulator.config.dt
+            self.loop.simulator.run(start, self.loop.task_space.hold(t, self.loop.search_point(tip)))
+        top = self.space.levels - 1
+        n = 3 * (2 + top)
+        quasi_metric_many(np.zeros((1, n)), np.ones(n), self.space.axis_limits(top), self.space.axis_wrap(top))
+
+    # ------------------------------------------------------------------ the search
+    def solve(self, start: ClosedLoopState, goal_tip: np.ndarray, should_stop=None) -> Plan:
+        """Plan from a closed-loop state to a tip goal. `should_stop()` may end the search early."""
+        began = time.perf_counter()
+        stats = PlanStats()
+        # Every query starts, and leaves the shared loop, with the base task: the search switches the
+        # controller to enlarged ones (flexible task).
+        with self.loop.switching_task_space(self.space.task_space(0)):
+            try:
+                goal_s = self.goal_point(goal_tip)
+                self._check_goal_rest(goal_s)
+            except GoalError as exc:
+                stats.planning_time_s = time.perf_counter() - began
+                return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
+            plan = _Search(self, start, goal_s, stats, should_stop).run(began)
+        plan.goal = np.asarray(goal_tip, dtype=float)
+        return plan
+
+    def _check_goal_rest(self, goal_s: np.ndarray) -> None:
+        """The robot must be able to rest at the goal: its rest configuration valid (not in collision)."""
+        loop = self.loop
+        tip = loop.scenario.tip_surface.point(goal_s)
+        try:
+            state = loop.rest_state(tip)
+        except StartStateError as exc:
+            raise GoalError(f"the goal is unreachable: {exc}") from None
+        problem = loop.state_problem(state.q)
+        if problem:
+            raise GoalError(f"the robot cannot rest at the goal: {problem}")
+
+
+def _tip_obstruction(scenario, tip: np.ndarray) -> str | None:
+    """Name of an obstacle (other than the inspection surface) containing the tip sphere at `tip`."""
+    import coal
+    sphere = coal.Sphere(max(scenario.tip_radius, 1e-3))
+    placement = coal.Transform3s(np.eye(3), np.asarray(tip, dtype=float))
+    for obstacle in scenario.obstacles:
+        if obstacle.inspection:
+            continue
+        request, result = coal.CollisionRequest(), coal.CollisionResult()
+        request.enable_contact = True
+        pose = coal.Transform3s(obstacle.placement.rotation, obstacle.placement.translation)
+        if coal.collide(sphere, placement, obstacle.geometry(), pose, request, result):
+            return obstacle.name
+    return None
+
+
+class _Search:
+    """One planning query: the tree and the loop of Algorithm 1."""
+
+    def __init__(self, planner: ControlAwarePlanner, start: ClosedLoopState, goal_s: np.ndarray, stats: PlanStats,
+                 should_stop):
+        self.p = planner
+        self.loop = planner.loop
+        self.space = planner.space
+        self.cfg = planner.config
+        self.dt = planner.dt
+        self.stats = stats
+        self.should_stop = should_stop
+        self.rng = np.random.default_rng(self.cfg.seed)
+        self.goal_s = goal_s
+        self.goal_tip = self.loop.scenario.tip_surface.point(goal_s)
+        D = self.space.dim
+        self.X = np.zeros((1024, 3 * D))       # lifted task state of every vertex
+        self.level = np.zeros(1024, dtype=np.int64)
+        self.parent = np.full(1024, -1, dtype=np.int64)
+        self.tip = np.zeros((1024, 3))
+        self.states: list[ClosedLoopState] = []
+        self.edges: list[Edge | None] = []
+        self.n = 0
+        self.enlargements: list[tuple[int, np.ndarray]] = []   # (level, tip centre) of each enlargement
+        self.best_distance = math.inf
+        self.last_progress = 0
+        self.controller_level = -1
+        self.global_level = 0              # flexible == "global": the current level everywhere
+        self.enlarged_distance = math.inf  # best goal distance when the global level was last raised
+        # Per level: the columns of X the quasi-metric reads, its limits and wrapped axes (built once).
+        self.metric_args = [(self.space.columns(lvl).astype(np.int64), LimitsArray.of(self.space.axis_limits(lvl)),
+                             self.space.axis_wrap(lvl)) for lvl in range(self.space.levels)]
+        self._add_root(start)
+
+    # ------------------------------------------------------------------ tree
+    def _grow(self):
+        if self.n == self.X.shape[0]:
+            self.X = np.vstack([self.X, np.zeros_like(self.X)])
+            self.level = np.concatenate([self.level, np.zeros_like(self.level)])
+            self.parent = np.concatenate([self.parent, np.full_like(self.parent, -1)])
+            self.tip = np.vstack([self.tip, np.zeros_like(self.tip)])
+
+    def _lifted_state(self, x_planned: np.ndarray, level: int, state: ClosedLoopState) -> np.ndarray:
+        """Full search state: the planned coordinates, the others measured on the controller's reference."""
+        D = self.space.dim
+        x = np.zeros(3 * D)
+        d = self.space.coordinates(level)
+        k = d.shape[0]
+        x[d] = x_planned[:k]
+        x[D + d] = x_planned[k:2 * k]
+        x[2 * D + d] = x_planned[2 * k:]
+        if self.space.names:
+            values, rates = self.space.measure_extras(state.controller.q_d, state.controller.v_d,
+                                                      self.loop.plant)
+            for j in range(2 + level, D):
+                x[j] = values[j - 2]
+                x[D + j] = rates[j - 2]
+        return x
+
+    def _add_vertex(self, x: np.ndarray, level: int, state: ClosedLoopState, parent: int, edge: Edge | None,
+                    tip: np.ndarray) -> int:
+        self._grow()
+        i = self.n
+        self.X[i] = x
+        self.level[i] = level
+        self.parent[i] = parent
+        self.tip[i] = tip
+        self.states.append(state)
+        self.edges.append(edge)
+        self.n += 1
+        return i
+
+    def _add_root(self, start: ClosedLoopState) -> None:
+        data = self.loop.plant.create_data()
+        tip = self.loop.plant.end_effector(data, start.q).position
+        s = self.space.base.coordinates(tip)
+        # Algorithm 1 line 1: the initial task state by forward kinematics, at rest in the task.
+        x = np.concatenate([s, np.zeros(2), np.zeros(2)])
+        self._add_vertex(self._lifted_state(x, 0, start), 0, start.copy(), -1, None, tip)
+        self._update_progress(0)
+
+    # ------------------------------------------------------------------ Algorithm 1
+    def run(self, began: float) -> Plan:
+        cfg, stats = self.cfg, self.stats
+        deadline = began + cfg.time_limit
+        solution: int | None = None
+        hold: Edge | None = None
+        while stats.iterations < cfg.max_iterations:
+            if time.perf_counter() >= deadline or (self.should_stop is not None and self.should_stop()):
+                break
+            stats.iterations += 1
+            x_rand, level, is_goal = self._sample()
+            t0 = time.perf_counter()
+            near = self._nearest(x_rand, 0 if is_goal else level)
+            stats.time_s["neighbor"] += time.perf_counter() - t0
+            if is_goal:
+                # The goal fixes the surface coordinates only: flexible components keep their current value.
+                x_rand[2:self.space.dim] = self.X[near, 2:self.space.dim]
+            new = self._extend(near, x_rand, level)
+            if new is None:
+                continue
+            self._update_progress(new)
+            if self._at_goal(new):
+                hold = self._hold_at_goal(new)
+                if hold is not None:
+                    solution = new
+                    break
+            self._maybe_enlarge()
+        stats.planning_time_s = time.perf_counter() - began
+        if solution is None:
+            reason = (f"no valid path within the budget ({stats.iterations} iterations, "
+                      f"{stats.planning_time_s:.1f} s); closest approach to the goal "
+                      f"{stats.closest_goal_distance_m:.3f} m")
+            return self._plan(False, reason, None, None)
+        t0 = time.perf_counter()
+        plan = self._plan(True, None, solution, hold)
+        stats.time_s["path"] += time.perf_counter() - t0
+        stats.planning_time_s = time.perf_counter() - began
+        return plan
+
+    def _sample(self) -> tuple[np.ndarray, int, bool]:
+        """x_y^{d,rand}: a task state in X_y (positions in the region, velocities within the limits)."""
+        space, cfg, D = self.space, self.cfg, self.space.dim
+        if self.rng.random() < cfg.goal_bias:
+            x = np.zeros(3 * D)
+            x[:2] = self.goal_s
+            return x, self._level_at(self.goal_tip, goal=True), True
+        y = self.rng.uniform(space.lower, space.upper)
+        v_max = np.array([lim.v_max for lim in space.limits])
+        yd = self.rng.uniform(-1.0, 1.0, D) * cfg.velocity_fraction * v_max
+        x = np.concatenate([y, yd, np.zeros(D)])
+        return x, self._level_at(space.base.surface.point(y[:2])), False
+
+    def _level_at(self, tip: np.ndarray, goal: bool = False) -> int:
+        """Search level of a sample at this tip position (flexible task, Sec. IV)."""
+        if self.cfg.flexible == "global":
+            return self.global_level
+        if goal or not self.enlargements:
+            return 0
+        level = 0
+        for lvl, centre in self.enlargements:
+            if np.linalg.norm(tip - centre) <= self.cfg.flexible_radius:
+                level = max(level, lvl)
+        return level
+
+    def _nearest(self, x_rand: np.ndarray, level: int) -> int:
+        cols, limits, wrap = self.metric_args[level]
+        distances = quasi_metric_many(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
+        return int(np.argmin(distances))
+
+    def _extend(self, near: int, x_rand: np.ndarray, level: int) -> int | None:
+        """Steering method (Sec. VI-A): local trajectory, closed-loop simulation, validity."""
+        stats, space = self.stats, self.space
+        t0 = time.perf_counter()
+        cols = space.columns(level)
+        try:
+            trajectory = plan_task_trajectory(TaskState.from_vector(self.X[near][cols]),
+                                              TaskState.from_vector(x_rand[cols]),
+                                              space.axis_limits(level), space.axis_wrap(level), quantum=self.dt)
+        except TrajectoryInfeasible:
+            return self._reject("trajectory", t0)
+        duration = trajectory.duration
+        if duration <= self.dt:
+            return self._reject("duplicate", t0)
+        # The duration is a whole number of controller periods: the last sample is the end state.
+        n = int(round(min(duration, self.cfg.max_extension_time) / self.dt))
+        t_local = np.arange(n + 1) * self.dt
+        x, xd, xdd = trajectory.sample(t_local)[:3]
+        if not np.all(space.inside(x, level)):
+            return self._reject("task_region", t0)
+        start = self.states[near]
+        reference = space.task_space(level).reference(start.t + t_local, x, xd, xdd)
+        tips = reference.y[:, :3]
+        if np.any(tips < space.workspace_min) or np.any(tips > space.workspace_max):
+            return self._reject("workspace", t0)
+        motion = self._simulate(level, start, reference)
+        stats.time_s["collision"] += motion.timing.get("collision", 0.0)
+        stats.time_s["steering"] += time.perf_counter() - t0 - motion.timing.get("collision", 0.0)
+        end = n
+        if not motion.valid:
+            kind = motion.violation.kind
+            stats.rejections[kind] = stats.rejections.get(kind, 0) + 1
+            k = self._valid_prefix(motion)
+            if k is None:
+                stats.rejected_nodes += 1
+                return None
+            stats.partial_extensions += 1
+            motion = motion.truncated(k)
+            end = int(round((motion.t[-1] - start.t) / self.dt))
+            reference = TaskReference(reference.t[:end + 1], reference.y[:end + 1], reference.yd[:end + 1],
+                                      reference.ydd[:end + 1])
+        x_end = np.concatenate([x[end], xd[end], xdd[end]])
+        state = motion.final
+        edge = Edge(level, reference.t, x[:end + 1], xd[:end + 1], xdd[:end + 1], reference, motion)
+        new = self._add_vertex(self._lifted_state(x_end, level, state), level, state, near, edge, reference.y[-1, :3])
+        stats.accepted_nodes += 1
+        return new
+
+    def _valid_prefix(self, motion: SimulationResult) -> int | None:
+        """Index of the last record at least `prefix_backoff` before the violation, if the prefix is long enough."""
+        cfg = self.cfg
+        if not cfg.keep_valid_prefix:
+            return None
+        t_stop = motion.violation.time - cfg.prefix_backoff
+        k = int(np.searchsorted(motion.t, t_stop, side="right")) - 1
+        if k < 1 or motion.t[k] - motion.t[0] < cfg.min_extension_time:
+            return None
+        return k
+
+    def _simulate(self, level: int, start: ClosedLoopState, reference: TaskReference) -> SimulationResult:
+        """Closed-loop simulation with the controller tracking the task of this search level."""
+        if level != self.controller_level:
+            self.loop.set_task_space(self.space.task_space(level))
+            self.controller_level = level
+        return self.loop.simulator.run(start, reference)
+
+    def _reject(self, reason: str, t0: float) -> None:
+        self.stats.rejected_nodes += 1
+        self.stats.rejections[reason] = self.stats.rejections.get(reason, 0) + 1
+        self.stats.time_s["steering"] += time.perf_counter() - t0
+        return None
+
+    # ------------------------------------------------------------------ goal
+    def _update_progress(self, i: int) -> None:
+        distance = float(np.linalg.norm(self.tip[i] - self.goal_tip))
+        if distance < self.stats.closest_goal_distance_m:
+            self.stats.closest_goal_distance_m = distance
+        if distance < self.best_distance - 0.05:
+            self.best_distance = distance
+            self.last_progress = self.stats.iterations
+            if self.global_level and distance < self.enlarged_distance - self.cfg.shrink_distance:
+                # Past the place where the search was stuck: shrink back to the original task space.
+                self.global_level = 0
+                self._record_change("shrink", 0, self.tip[i])
+
+    def _at_goal(self, i: int) -> bool:
+        """The vertex's task state rests (planned coordinates) within tolerance of the goal."""
+        D = self.space.dim
+        d = self.space.coordinates(int(self.level[i]))
+        at_rest = np.all(np.abs(self.X[i, D + d]) < 1e-9) and np.all(np.abs(self.X[i, 2 * D + d]) < 1e-9)
+        return bool(at_rest and np.linalg.norm(self.tip[i] - self.goal_tip) <= self.cfg.goal_tolerance)
+
+    def _hold_at_goal(self, i: int) -> Edge | None:
+        """Hold the goal for `hold_at_goal` s: the robot must stay valid and settle within tolerance."""
+        level = int(self.level[i])
+        start = self.states[i]
+        n = max(1, int(round(self.cfg.hold_at_goal / self.dt)))
+        t_local = np.arange(n + 1) * self.dt
+        x = np.tile(self.X[i][self.space.coordinates(level)], (n + 1, 1))
+        zeros = np.zeros_like(x)
+        reference = self.space.task_space(level).reference(start.t + t_local, x, zeros, zeros)
+        t0 = time.perf_counter()
+        motion = self._simulate(level, start, reference)
+        self.stats.time_s["steering"] += time.perf_counter() - t0
+        if not motion.valid or motion.tip_error[-1] > self.cfg.goal_tolerance:
+            return None
+        return Edge(level, start.t + t_local, x, zeros, zeros, reference, motion)
+
+    # ------------------------------------------------------------------ flexible task
+    def _maybe_enlarge(self) -> None:
+        if self.p._levels_allowed <= 1 or self.stats.iterations - self.last_progress < self.cfg.stall_iterations:
+            return
+        self.last_progress = self.stats.iterations
+        best = int(np.argmin(np.linalg.norm(self.tip[:self.n] - self.goal_tip, axis=1)))
+        centre = self.tip[best].copy()
+        if self.cfg.flexible == "global":
+            if self.global_level + 1 >= self.p._levels_allowed:
+                return
+            self.global_level += 1
+            self.enlarged_distance = self.best_distance
+            level = self.global_level
+        else:
+            # A stall near an earlier local enlargement enlarges that region by one more component.
+            level = 1 + max((lvl for lvl, c in self.enlargements
+                             if np.linalg.norm(c - centre) <= self.cfg.flexible_radius), default=0)
+            if level >= self.p._levels_allowed:
+                return
+        self.enlargements.append((level, centre))
+        self._record_change("enlarge", level, centre)
+
+    def _record_change(self, kind: str, level: int, centre: np.ndarray) -> None:
+        self.stats.enlargements.append({"kind": kind, "iteration": self.stats.iterations, "level": level,
+                                        "components": list(self.space.names[:level]), "center": centre.tolist()})
+
+    # ------------------------------------------------------------------ result
+    def _path(self, i: int) -> list[int]:
+        path = []
+        while i >= 0:
+            path.append(i)
+            i = int(self.parent[i])
+        return path[::-1]
+
+    def _plan(self, success: bool, reason: str | None, goal_vertex: int | None, hold: Edge | None) -> Plan:
+        plan = Plan(success, reason, None, self.stats, start=self.states[0])
+        if self.cfg.record_tree:
+            plan.tree_vertices = self.tip[:self.n].copy()
+            plan.tree_parents = self.parent[:self.n].copy()
+            plan.tree_edges = [e.reference.y[::20, :3] if e is not None else np.zeros((0, 3)) for e in self.edges]
+        if not success:
+            return plan
+        path = self._path(goal_vertex)
+        plan.path_states = self.X[path].copy()
+        plan.edges = [self.edges[i] for i in path[1:]] + [hold]
+        plan.trajectory, plan.motion = stitch(plan.edges, self.space)
+        plan.arrival_time = float(hold.t[0])
+        self.stats.trajectory_time_s = plan.arrival_time - float(plan.trajectory.t[0])
+        self.stats.path_length_m = path_length(plan.trajectory.tip)
+        return plan
+
+
+def stitch(edges: list[Edge], space: SearchSpace) -> tuple[PlannedTrajectory, SimulationResult]:
+    """Consecutive edges as one planned trajectory (controller layout, all flexible columns) and one motion."""
+    components = space.base.controller_task().names + space.names
+    trajectory = PlannedTrajectory.join([(edge.level, edge.reference) for edge in edges], components)
+    return trajectory, concatenate_motions([e.motion for e in edges])

@@ -1,0 +1,102 @@
+"""The planner's search space X_y (paper Sec. IV): task coordinates, their limits and the flexible extension.
+
+Coordinates: the inspection surface's two coordinates, then the flexible components the scenario allows
+(vehicle height, vehicle yaw). A search state is x = [y, y_dot, y_ddot] over ALL coordinates; a level L uses
+the surface coordinates plus the first L flexible components, and the components above L are not part of the
+task at that level (the controller's null space drives them; their entries in x are measured, not planned).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.planning.task_space import TaskSpace
+from aerial_cap_planner.core.planning.trajectory import AxisLimits
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    base: TaskSpace                    # surface coordinates only
+    names: tuple[str, ...]             # flexible component names, in enlargement order
+    lower: np.ndarray                  # sampling bounds of every coordinate (2 + len(names))
+    upper: np.ndarray
+    limits: tuple[AxisLimits, ...]     # trajectory bounds of every coordinate
+    wrap: tuple[bool, ...]
+    workspace_min: np.ndarray          # world box of the tip
+    workspace_max: np.ndarray
+
+    @staticmethod
+    def of(scenario: Scenario) -> "SearchSpace":
+        lim = scenario.limits
+        base = TaskSpace(scenario.tip_surface, scenario.pointing)
+        limits = [AxisLimits(float(v), float(a), float(j), float(s))
+                  for v, a, j, s in zip(lim.velocity, lim.acceleration, lim.jerk, lim.snap)]
+        lower, upper = list(lim.region_min), list(lim.region_max)
+        names = []
+        for comp in scenario.flexible:
+            names.append(comp.name)
+            lower.append(comp.minimum)
+            upper.append(comp.maximum)
+            limits.append(AxisLimits(comp.velocity, comp.acceleration, comp.jerk, comp.snap))
+        wrap = tuple(base.surface.wrap) + tuple(n == "base_yaw" for n in names)
+        return SearchSpace(base, tuple(names), np.array(lower), np.array(upper), tuple(limits), wrap,
+                           lim.workspace_min.copy(), lim.workspace_max.copy())
+
+    @property
+    def dim(self) -> int:
+        """Number of coordinates of a full search state (the highest level)."""
+        return 2 + len(self.names)
+
+    @property
+    def levels(self) -> int:
+        return len(self.names) + 1
+
+    def coordinates(self, level: int) -> np.ndarray:
+        """Indices of the coordinates planned at a level."""
+        return np.arange(2 + level)
+
+    def columns(self, level: int) -> np.ndarray:
+        """Indices into a full state vector [y, y_dot, y_ddot] of the coordinates planned at a level."""
+        d = self.coordinates(level)
+        return np.concatenate([d, self.dim + d, 2 * self.dim + d])
+
+    def task_space(self, level: int) -> TaskSpace:
+        space = self.base
+        for name in self.names[:level]:
+            space = space.with_extra(name)
+        return space
+
+    def axis_limits(self, level: int) -> tuple[AxisLimits, ...]:
+        return self.limits[:2 + level]
+
+    def axis_wrap(self, level: int) -> tuple[bool, ...]:
+        return self.wrap[:2 + level]
+
+    def measure_extras(self, q_d: np.ndarray, v_d: np.ndarray, robot) -> tuple[np.ndarray, np.ndarray]:
+        """Values and rates of every flexible component on the controller's reference state (q^d, v^d)."""
+        R = robot.base_rotation(q_d)
+        values, rates = [], []
+        for name in self.names:
+            if name == "base_height":
+                values.append(q_d[2])
+                rates.append((R @ v_d[:3])[2])
+            else:
+                values.append(np.arctan2(R[1, 0], R[0, 0]))
+                rates.append((R @ v_d[3:6])[2])   # yaw rate ~ world z angular rate near level flight
+        return np.array(values), np.array(rates)
+
+    def inside(self, x: np.ndarray, level: int) -> np.ndarray:
+        """Per sample (rows of y, coordinates of the level): within the sampling bounds (angles unwrapped)."""
+        d = self.coordinates(level)
+        lower, upper = self.lower[d], self.upper[d]
+        ok = np.ones(x.shape[0], dtype=bool)
+        for i in d:
+            if self.wrap[i] and upper[i] - lower[i] >= 2 * np.pi:
+                continue
+            value = x[:, i]
+            if self.wrap[i]:
+                value = (value - lower[i]) % (2 * np.pi) + lower[i]
+            ok &= (value >= lower[i] - 1e-9) & (value <= upper[i] + 1e-9)
+        return ok

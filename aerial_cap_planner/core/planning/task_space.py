@@ -1,0 +1,87 @@
+"""The planner's task space and its map to the controller's task (paper Sec. III-IV).
+
+The search space is the inspection surface's coordinates s = (s1, s2) (a plane: in-plane coordinates; a
+cylinder: axial position and angle), optionally extended by flexible components taken over from the
+controller's null space (vehicle height, vehicle yaw). A task trajectory in these coordinates is mapped to
+the controller's reference: the tip position p(s) with its derivatives by the chain rule, the pointing
+direction -n(s) when the task requires the last link to be normal to the surface, and the extra
+components unchanged. Trajectories planned in s therefore keep the tip on the surface by construction.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerial_cap_planner.core.scene.surfaces import Surface
+from aerial_cap_planner.core.control.tasks import TIP_POINTING, TIP_POSITION, COMPONENTS, Task, TaskReference
+
+
+@dataclass(frozen=True)
+class TaskSpace:
+    surface: Surface                 # where the tip centre lies in contact (inspection surface + tip radius)
+    pointing: bool
+    extra: tuple[str, ...] = ()      # flexible components, in search-space order after s1, s2
+
+    @property
+    def dim(self) -> int:
+        return 2 + len(self.extra)
+
+    @property
+    def wrap(self) -> tuple[bool, ...]:
+        return tuple(self.surface.wrap) + tuple(COMPONENTS[name].angular for name in self.extra)
+
+    def controller_task(self) -> Task:
+        components = (TIP_POSITION,) + ((TIP_POINTING,) if self.pointing else ())
+        return Task(components + tuple(COMPONENTS[name] for name in self.extra))
+
+    def with_extra(self, name: str) -> "TaskSpace":
+        return self if name in self.extra else TaskSpace(self.surface, self.pointing, self.extra + (name,))
+
+    def without_extra(self, name: str) -> "TaskSpace":
+        return TaskSpace(self.surface, self.pointing, tuple(e for e in self.extra if e != name))
+
+    def reference(self, t: np.ndarray, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> TaskReference:
+        """Controller reference for a task trajectory x(t) (N x dim) in search-space coordinates."""
+        s, sd, sdd = x[:, :2], xd[:, :2], xdd[:, :2]
+        p, pd, pdd = self.surface.point(s, sd, sdd)
+        y, yd, ydd = [p], [pd], [pdd]
+        if self.pointing:
+            n, nd, ndd = self.surface.normal_at(s, sd, sdd)
+            y.append(-n)
+            yd.append(-nd)
+            ydd.append(-ndd)
+        if self.extra:
+            y.append(x[:, 2:])
+            yd.append(xd[:, 2:])
+            ydd.append(xdd[:, 2:])
+        return TaskReference(t, np.hstack(y), np.hstack(yd), np.hstack(ydd))
+
+    def hold(self, t: np.ndarray, x: np.ndarray) -> TaskReference:
+        """Reference that holds the search-space point x for the instants t."""
+        X = np.tile(x, (t.shape[0], 1))
+        return self.reference(t, X, np.zeros_like(X), np.zeros_like(X))
+
+    def coordinates(self, tip: np.ndarray) -> np.ndarray:
+        """Surface coordinates of a world point (its projection on the surface)."""
+        return self.surface.coordinates(tip)
+
+
+def minimum_jerk(t: np.ndarray, x0: np.ndarray, x1: np.ndarray, duration: float):
+    """Quintic rest-to-rest profile x0 -> x1 in `duration` (Flash & Hogan): x, x_dot, x_ddot at t."""
+    tau = np.clip(t / duration, 0.0, 1.0)[:, None]
+    delta = (x1 - x0)[None, :]
+    x = x0 + delta * (10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5)
+    xd = delta * (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / duration
+    xdd = delta * (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / duration ** 2
+    return x, xd, xdd
+
+
+def hover_then_move(task_space: TaskSpace, x0: np.ndarray, x1: np.ndarray, hover: float, duration: float,
+                    dt: float = 1e-3, settle: float = 0.0) -> TaskReference:
+    """Hold x0 for `hover` s, move to x1 along a minimum-jerk profile in `duration` s, hold for `settle` s.
+
+    x0, x1 are search-space points (surface coordinates, then any extra components)."""
+    t = np.arange(int(round((hover + duration + settle) / dt)) + 1) * dt
+    x, xd, xdd = minimum_jerk(t - hover, np.asarray(x0, float), np.asarray(x1, float), duration)
+    return task_space.reference(t, x, xd, xdd)

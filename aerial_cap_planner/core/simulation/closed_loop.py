@@ -1,0 +1,119 @@
+"""Assembly of the closed loop for a scenario: plant, controller, collision checker and simulator.
+
+This is where the robot, the scenario's task space and the (optional) model error meet; planners,
+baselines, the CLI and the ROS nodes all build their closed loop here.
+"""
+from __future__ import annotations
+
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from aerial_cap_planner.core.scene.collision import CollisionChecker
+from aerial_cap_planner.core.control.controllers import TaskController, settle
+from aerial_cap_planner.core.model.robot import ModelError, RobotModel
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.simulation.simulator import (
+    ClosedLoopSimulator,
+    ClosedLoopState,
+    SimulationConfig,
+)
+from aerial_cap_planner.core.planning.task_space import TaskSpace
+
+
+class StartStateError(ValueError):
+    """The requested start is not a valid state of the robot in this scenario."""
+
+
+@dataclass
+class ClosedLoop:
+    scenario: Scenario
+    task_space: TaskSpace
+    plant: RobotModel
+    controller: TaskController
+    checker: CollisionChecker
+    simulator: ClosedLoopSimulator
+
+    @staticmethod
+    def build(scenario: Scenario, plant_error: ModelError = ModelError(),
+              config: SimulationConfig = SimulationConfig(), extra: tuple[str, ...] = ()) -> "ClosedLoop":
+        """The controller uses the nominal model; the plant is off by `plant_error` (exact by default)."""
+        nominal = scenario.robot
+        plant = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
+        task_space = TaskSpace(scenario.tip_surface, scenario.pointing, tuple(extra))
+        controller = TaskController(nominal, task_space.controller_task(), yaw_nominal=scenario.base_yaw)
+        checker = CollisionChecker(plant, scenario.obstacles)
+        return ClosedLoop(scenario, task_space, plant, controller, checker,
+                          ClosedLoopSimulator(plant, controller, checker, config))
+
+    def set_task_space(self, task_space: TaskSpace) -> None:
+        """Flexible task: the controller now tracks the extra components the planner searches over."""
+        self.task_space = task_space
+        self.controller.set_task(task_space.controller_task())
+
+    @contextmanager
+    def switching_task_space(self, task_space: TaskSpace) -> Iterator[None]:
+        """`task_space` in force now; whatever the body switches to, the loop leaves with this one in force
+        again (the loop is shared: the next planning query, replay or node callback expects it)."""
+        self.set_task_space(task_space)
+        try:
+            yield
+        finally:
+            self.set_task_space(task_space)
+
+    def search_point(self, tip: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
+        """Search-space coordinates of a tip position (and the extra components measured on q)."""
+        s = self.task_space.coordinates(np.asarray(tip, dtype=float))
+        extra = []
+        for name in self.task_space.extra:
+            if q is None:
+                raise ValueError("a configuration is needed to measure the extra task components")
+            extra.append(q[2] if name == "base_height" else _yaw(q))
+        return np.concatenate([s, extra])
+
+    def rest_state(self, tip: np.ndarray, yaw: float | None = None) -> ClosedLoopState:
+        """The closed loop at rest with the tip in contact at (the surface projection of) `tip`."""
+        robot = self.plant
+        yaw = self.scenario.base_yaw if yaw is None else yaw
+        x = self.search_point(tip, robot.configuration([0, 0, 0], [0, 0, yaw]))
+        y_hold = self.task_space.hold(np.zeros(1), x).y[0]
+        q_zero = self.controller.robot.configuration([0.0, 0.0, 0.0], [0.0, 0.0, yaw])
+        offset = self.controller.robot.end_effector(self.controller.robot.create_data(), q_zero).position
+        guess = q_zero.copy()
+        guess[:3] = y_hold[:3] - offset
+        try:
+            q = settle(self.controller, y_hold, guess)
+        except RuntimeError as exc:
+            raise StartStateError(f"no rest configuration with the tip at {np.round(tip, 3).tolist()}: {exc}") from exc
+        return ClosedLoopState.at_rest(q)
+
+    def start_state(self) -> ClosedLoopState:
+        """The scenario's initial state, validated (collision-free, within joint limits)."""
+        state = self.rest_state(self.scenario.start_tip)
+        problem = self.state_problem(state.q)
+        if problem:
+            raise StartStateError(f"scenario {self.scenario.name!r}: the initial state is invalid: {problem}")
+        return state
+
+    def state_problem(self, q: np.ndarray) -> str | None:
+        """Why configuration q is not a valid rest state, or None."""
+        arm = self.plant.arm
+        qa = q[7:]
+        margin = self.plant.limits.joint_limit_margin
+        for name, value, low, high in zip(self.plant.arm_joint_names, qa, arm.lower + margin, arm.upper - margin):
+            if not low <= value <= high:
+                return f"{name} = {value:.3f} rad outside [{low:.3f}, {high:.3f}]"
+        pair = self.checker.first_collision(q)
+        if pair is not None:
+            return f"{pair[0]} touches {pair[1]}"
+        w = self.plant.arm_manipulability(self.plant.create_data(), q)
+        if w < self.plant.limits.manipulability:
+            return f"arm manipulability {w:.4f} below {self.plant.limits.manipulability}"
+        return None
+
+
+def _yaw(q: np.ndarray) -> float:
+    R = RobotModel.base_rotation(q)
+    return float(np.arctan2(R[1, 0], R[0, 0]))

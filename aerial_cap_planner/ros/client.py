@@ -1,0 +1,386 @@
+"""The client side of `aerial-cap demo` and `aerial-cap bench-ros`: a client node and the steps it goes through.
+
+* `DemoClient` is an rclpy node spun in a background thread: it records the streams, calls `plan`, takes the
+  latched `planned_trajectory` of that plan, restamps and republishes it on `reference_trajectory` (the client
+  step of executing a plan) and waits for the controller to finish.
+* `compare_execution` aligns the executed `end_effector_pose` with the plan's predicted motion
+  (`predicted_path`) in time.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def _header_stamp(msg) -> float:
+    """header.stamp of a message; of a MarkerArray, that of its first marker after the DELETEALL."""
+    if hasattr(msg, "header"):
+        return _seconds(msg.header.stamp)
+    markers = [m for m in msg.markers if m.action != m.DELETEALL]
+    return _seconds(markers[0].header.stamp) if markers else float("nan")
+
+
+def _values(msg) -> dict:
+    values = {kv.key: kv.value for kv in msg.values}
+    values["message"] = msg.message
+    values["level"] = int.from_bytes(msg.level, "little") if isinstance(msg.level, bytes) else int(msg.level)
+    return values
+
+
+class DemoClient:
+    """A client node in its own rclpy context, spun by a background thread."""
+
+    def __init__(self, name: str = "demo_client", record_state: bool = True):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Odometry, Path as PathMsg
+        from nav_msgs.srv import GetPlan
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+        from visualization_msgs.msg import MarkerArray
+
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        from aerial_cap_planner.ros.node_runtime import COMMAND, LATCHED
+        # Recorded streams: best effort (matches any publisher) with a deep queue, so that a client starved of
+        # CPU for a moment loses no samples.
+        record = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.rclpy = rclpy
+        self.GetPlan = GetPlan
+        self.context = rclpy.Context()
+        # No rclpy signal handlers: Ctrl-C stays a KeyboardInterrupt of this program, which stops the nodes.
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(name, context=self.context)
+        self.lock = threading.Lock()
+        self.tip = []            # (wall, stamp, x, y, z)
+        self.odom = []           # (stamp, x, y, z, qx, qy, qz, qw)
+        self.joints = []         # (stamp, q_arm...)
+        self.commands = []       # (wall, u...)
+        self.status = {"controller_status": [], "simulator_status": [], "planner_status": []}   # (wall, values)
+        self.latched = {"planned_trajectory": [], "predicted_path": [], "predicted_base_path": [], "planning_tree": []}
+        node = self.node
+        node.create_subscription(PoseStamped, "end_effector_pose", self._on_tip, record)
+        if record_state:
+            node.create_subscription(Odometry, "odom", self._on_odom, record)
+            node.create_subscription(JointState, "joint_states", self._on_joints, record)
+            node.create_subscription(Float64MultiArray, "actuator_commands", self._on_command, record)
+        for topic in self.status:
+            node.create_subscription(DiagnosticStatus, topic, lambda m, t=topic: self._on_status(t, m), 50)
+        node.create_subscription(MultiDOFJointTrajectory, "planned_trajectory",
+                                 lambda m: self._on_latched("planned_trajectory", m), LATCHED)
+        node.create_subscription(PathMsg, "predicted_path", lambda m: self._on_latched("predicted_path", m), LATCHED)
+        node.create_subscription(PathMsg, "predicted_base_path",
+                                 lambda m: self._on_latched("predicted_base_path", m), LATCHED)
+        node.create_subscription(MarkerArray, "planning_tree", lambda m: self._on_latched("planning_tree", m), LATCHED)
+        self.reference_publisher = node.create_publisher(MultiDOFJointTrajectory, "reference_trajectory", COMMAND)
+        # The service client on a node and executor of its own: a response is never queued behind the recorded
+        # streams (what a plain client of the service would see).
+        self.service_node = Node(f"{name}_caller", context=self.context)
+        self.plan_client = self.service_node.create_client(GetPlan, "plan")
+        self.requests_sent = 0
+        self._stop = threading.Event()
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(node)
+        self.service_executor = SingleThreadedExecutor(context=self.context)
+        self.service_executor.add_node(self.service_node)
+        self._threads = [threading.Thread(target=self._spin, args=(self.executor,), name="demo-client", daemon=True),
+                         threading.Thread(target=self._spin, args=(self.service_executor,), name="demo-caller",
+                                          daemon=True)]
+        for thread in self._threads:
+            thread.start()
+
+    # -------------------------------------------------------------------------------- recording
+    def _on_tip(self, msg):
+        p = msg.pose.position
+        with self.lock:
+            self.tip.append((time.perf_counter(), _seconds(msg.header.stamp), p.x, p.y, p.z))
+
+    def _on_odom(self, msg):
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        with self.lock:
+            self.odom.append((_seconds(msg.header.stamp), p.x, p.y, p.z, o.x, o.y, o.z, o.w))
+
+    def _on_joints(self, msg):
+        with self.lock:
+            self.joints.append((_seconds(msg.header.stamp), *msg.position))
+
+    def _on_command(self, msg):
+        with self.lock:
+            self.commands.append((time.perf_counter(), *msg.data))
+
+    def _on_status(self, topic, msg):
+        with self.lock:
+            self.status[topic].append((time.perf_counter(), _values(msg)))
+
+    def _on_latched(self, topic, msg):
+        with self.lock:
+            self.latched[topic].append((time.perf_counter(), msg))
+
+    def _spin(self, executor):
+        while not self._stop.is_set() and self.rclpy.ok(context=self.context):
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - shutting down
+                if self._stop.is_set():
+                    return
+                raise
+
+    # -------------------------------------------------------------------------------- queries
+    def statuses(self, topic: str, since: float = -np.inf, until: float = np.inf) -> list[dict]:
+        with self.lock:
+            return [v for w, v in self.status[topic] if since <= w <= until]
+
+    def last_status(self, topic: str) -> dict | None:
+        with self.lock:
+            return self.status[topic][-1][1] if self.status[topic] else None
+
+    def sim_now(self) -> float | None:
+        """Simulated time of the latest tip pose (the simulator's clock)."""
+        with self.lock:
+            return self.tip[-1][1] if self.tip else None
+
+    def tip_now(self) -> np.ndarray | None:
+        with self.lock:
+            return np.array(self.tip[-1][2:5]) if self.tip else None
+
+    def latched_with_stamp(self, topic: str, stamp: float):
+        """The latest message on a latched topic whose header.stamp is `stamp` (to 1 µs), or None."""
+        with self.lock:
+            for _, msg in reversed(self.latched[topic]):
+                if abs(_header_stamp(msg) - stamp) < 1e-6:
+                    return msg
+        return None
+
+    def arrays(self):
+        with self.lock:
+            return (np.array(self.tip, dtype=float).reshape(-1, 5), np.array(self.odom, dtype=float).reshape(-1, 8),
+                    np.array(self.joints, dtype=float), np.array(self.commands, dtype=float))
+
+    # -------------------------------------------------------------------------------- actions
+    def call_plan(self, goal, start=None, tolerance: float = 0.0, frame: str = "world"):
+        """Send a plan request (start None: from the current state); returns the rclpy Future."""
+        request = self.GetPlan.Request()
+        request.goal.header.frame_id = frame
+        request.goal.pose.position.x, request.goal.pose.position.y, request.goal.pose.position.z = (float(x) for x in goal)
+        request.goal.pose.orientation.w = 1.0
+        if start is not None:
+            request.start.header.frame_id = "world"
+            request.start.pose.position.x, request.start.pose.position.y, request.start.pose.position.z = (
+                float(x) for x in start)
+            request.start.pose.orientation.w = 1.0
+        request.tolerance = float(tolerance)
+        self.requests_sent += 1
+        return self.plan_client.call_async(request)
+
+    def close(self):
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout=5.0)
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.service_executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+            self.service_node.destroy_node()
+        except Exception:  # noqa: BLE001
+            pass
+        self.rclpy.try_shutdown(context=self.context)
+
+
+# ------------------------------------------------------------------------------------------------ steps
+def wait_for(predicate, timeout: float, what: str, launcher: NodeLauncher | None = None, progress=None,
+             every: float = 5.0, period: float = 0.02):
+    """Poll predicate() until truthy (returned); DemoError after `timeout` s or when a node process died.
+    `progress(elapsed)` is called every `every` s while waiting."""
+    began = time.perf_counter()
+    next_note = began + every
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if launcher is not None:
+            launcher.check_alive()
+        now = time.perf_counter()
+        if now - began > timeout:
+            raise DemoError(f"timed out after {timeout:.0f} s waiting for {what}")
+        if progress is not None and now >= next_note:
+            progress(now - began)
+            next_note = now + every
+        time.sleep(period)
+
+
+def wait_ready(client: DemoClient, launcher: NodeLauncher, timeout: float, say) -> float:
+    """Until the simulator streams, the controller reports, and the plan service is up; returns the wall time."""
+    began = time.perf_counter()
+
+    def missing():
+        out = []
+        if client.sim_now() is None:
+            out.append("end_effector_pose (simulator)")
+        if client.last_status("controller_status") is None:
+            out.append("controller_status (controller)")
+        if not client.plan_client.service_is_ready():
+            out.append("the plan service (planner)")
+        return out
+
+    wait_for(lambda: not missing(), timeout, "the nodes", launcher,
+             progress=lambda e: say(f"  ... {e:.0f} s, still waiting for {', '.join(missing())}"))
+    return time.perf_counter() - began
+
+
+def request_plan(client: DemoClient, launcher: NodeLauncher, goal, timeout: float, say, start=None,
+                 frame: str = "world"):
+    """Call `plan` and wait for the response; returns (response, response time [s], the planner_status of it)."""
+    # (With this client the only one asking, its k-th request is the planner's k-th.)
+    baseline = max(max((_request_id(s) for s in client.statuses("planner_status")), default=0), client.requests_sent)
+    sent = time.perf_counter()
+    done = threading.Event()
+    future = client.call_plan(goal, start, frame=frame)
+    future.add_done_callback(lambda _: done.set())
+    began = time.perf_counter()
+    next_note = began + 2.0
+    while not done.wait(0.005):
+        if launcher is not None:
+            launcher.check_alive()
+        now = time.perf_counter()
+        if now - began > timeout:
+            raise DemoError(f"no response from the plan service within {timeout:.0f} s")
+        if now >= next_note:
+            say(f"  ... planning, {now - began:.0f} s")
+            next_note = now + 2.0
+    response_time = time.perf_counter() - sent
+    response = future.result()
+
+    def status():
+        # The planner numbers its requests and publishes one status for each (before the response): ours is the
+        # first with a number above any seen before the request was sent.
+        for s in client.statuses("planner_status"):
+            if _request_id(s) > baseline:
+                return s
+        return None
+    found = wait_for(status, 10.0, "the planner_status of the request", launcher)
+    return response, response_time, found
+
+
+def _request_id(status: dict) -> int:
+    try:
+        return int(status.get("request", 0))
+    except ValueError:
+        return 0
+
+
+@dataclass
+class Execution:
+    origin: float                 # simulated time the reference started (its header.stamp)
+    shift: float                  # origin - the planner's origin (stamps of predicted/path move by this)
+    duration: float
+    final_status: dict
+    wall_time: float
+    message: object               # the MultiDOFJointTrajectory sent
+
+
+def execute_plan(client: DemoClient, launcher: NodeLauncher, response, say, start_delay: float = 0.5,
+                 timeout_margin: float = 60.0) -> Execution:
+    """The client step of executing a plan: the latched planned_trajectory of this response (same header.stamp
+    as the Path), restamped `start_delay` s ahead of the simulated clock, published on reference_trajectory;
+    waits for the controller's `finished`."""
+    from aerial_cap_planner.ros.conversions import time_msg
+    planned_origin = _seconds(response.plan.header.stamp)
+    message = wait_for(lambda: client.latched_with_stamp("planned_trajectory", planned_origin), 10.0,
+                       "planned_trajectory of the plan", launcher)
+    wait_for(lambda: client.reference_publisher.get_subscription_count() > 0, 30.0,
+             "the controller's reference_trajectory subscription", launcher)
+    duration = _seconds(message.points[-1].time_from_start)
+    origin = client.sim_now() + start_delay
+    message.header.stamp = time_msg(origin)
+    sent = time.perf_counter()
+    client.reference_publisher.publish(message)
+    say(f"sent the plan to the controller: {len(message.points)} points, {duration:.2f} s, starting at "
+        f"t = {origin:.3f} s (simulated)")
+
+    def state(name, since):
+        def found():
+            with client.lock:
+                records = [(w, v) for w, v in client.status["controller_status"] if w >= since]
+            for wall, s in records:
+                if s["message"] == name:
+                    return wall, s
+                if s["message"] == "rejected" and name == "executing":
+                    raise DemoError(f"the controller rejected the plan: {s.get('reason') or s.get('last_rejection')}")
+                if s["message"] == "idle" and name == "finished":
+                    raise DemoError(f"the controller gave the execution up: {s.get('reason')} (CPU starved?)")
+            return None
+        return found
+    executing_at, executing = wait_for(state("executing", sent), 30.0, "the controller executing the plan", launcher)
+    try:
+        reported = float(executing.get("reference_origin", "nan"))
+    except ValueError:
+        reported = float("nan")
+    # The controller starts on receipt when the stamp is already past (this client starved): align on its origin.
+    # (reference_origin has 6 significant digits.)
+    if np.isfinite(reported) and abs(reported - origin) > max(0.005, 1e-5 * abs(origin)):
+        say(f"  note: the controller started at t = {reported:.3f} s, not at the stamp {origin:.3f} s")
+        origin = reported
+
+    def note(elapsed):
+        s = client.last_status("controller_status") or {}
+        say(f"  ... executing: {float(s.get('elapsed', 'nan')):.1f} / {duration:.1f} s, tracking error "
+            f"{float(s.get('tracking_error', 'nan')) * 1000:.2f} mm")
+    # `finished` of this reference: after its `executing` (an earlier execution's `finished` is repeated at
+    # the status rate until then).
+    _, final = wait_for(state("finished", executing_at), duration * 5 + timeout_margin,
+                        "the controller finishing the plan", launcher, progress=note, every=2.0)
+    return Execution(origin, origin - planned_origin, duration, final, time.perf_counter() - sent, message)
+
+
+def compare_execution(client: DemoClient, predicted_msg, execution: Execution) -> dict:
+    """Executed tip (end_effector_pose) versus the predicted tip frame (predicted_path, shifted to the
+    execution's origin) at the executed stamps within the predicted motion's time span."""
+    from aerial_cap_planner.ros.conversions import path_arrays
+    t_pred, p_pred, _ = path_arrays(predicted_msg)
+    t_pred = t_pred + execution.shift
+    tip, _, _, _ = client.arrays()
+    t_exec, p_exec = tip[:, 1], tip[:, 2:5]
+    inside = (t_exec >= t_pred[0]) & (t_exec <= t_pred[-1])
+    t_exec, p_exec = t_exec[inside], p_exec[inside]
+    if t_exec.size == 0:
+        raise DemoError("no end_effector_pose recorded during the execution")
+    predicted = np.stack([np.interp(t_exec, t_pred, p_pred[:, i]) for i in range(3)], axis=1)
+    error = np.linalg.norm(p_exec - predicted, axis=1)
+    span = t_pred[-1] - t_pred[0]
+    return {"t": t_exec, "executed": p_exec, "predicted": predicted, "error": error,
+            "max_m": float(error.max()), "rms_m": float(np.sqrt(np.mean(error ** 2))), "final_m": float(error[-1]),
+            "mean_m": float(error.mean()), "samples": int(error.size), "span_s": float(span),
+            "coverage": float((t_exec[-1] - t_exec[0]) / span) if span > 0 else 1.0}
+
+
+def real_time_factor(client: DemoClient, since: float, until: float) -> dict:
+    """Simulated seconds per wall second from the tip stream over [since, until] (wall), and the simulator's
+    own 1 s windows reported in that interval."""
+    tip, _, _, _ = client.arrays()
+    rows = tip[(tip[:, 0] >= since) & (tip[:, 0] <= until)]
+    overall = float((rows[-1, 1] - rows[0, 1]) / (rows[-1, 0] - rows[0, 0])) if rows.shape[0] > 2 else float("nan")
+    windows = []
+    for s in client.statuses("simulator_status", since, until):
+        try:
+            value = float(s.get("real_time_factor", "nan"))
+        except ValueError:
+            continue
+        if np.isfinite(value):
+            windows.append(value)
+    return {"overall": overall, "window_min": float(min(windows)) if windows else float("nan"),
+            "window_mean": float(np.mean(windows)) if windows else float("nan"), "windows": len(windows),
+            "steps_dropped": (client.last_status("simulator_status") or {}).get("steps_dropped")}

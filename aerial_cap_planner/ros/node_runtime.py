@@ -1,0 +1,130 @@
+"""What every node of the package shares: parameter declaration, the scenario parameters, QoS profiles and
+the executable's main loop (executor choice, clean shutdown)."""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Published once and kept for late joiners (robot_description, scene_markers).
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Publishers of streams: reliable and volatile, so that both reliable and best-effort subscribers match.
+STREAM = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
+# Subscriptions to high-rate streams where only the latest sample matters.
+LATEST = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                    durability=DurabilityPolicy.VOLATILE)
+# Actuator commands: best effort (any publisher matches) but queued, so that every command is checked (and a
+# rejected one counted) in order; the last one received is the one in force.
+QUEUED = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                    durability=DurabilityPolicy.VOLATILE)
+# Commands that must not be lost or replayed: reliable, volatile (a restarted node never receives old ones).
+COMMAND = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+
+EXECUTORS = ("events", "single_threaded", "multi_threaded")
+
+
+class NodeConfigError(ValueError):
+    """A parameter value the node cannot run with; the executable exits with status 2."""
+
+
+def declare(node, name: str, default, description: str, read_only: bool = True):
+    """Declare a parameter and return its value.
+
+    Floating-point parameters also accept integers (`-p rate:=500` gives an integer), converted to float;
+    any other type is a NodeConfigError."""
+    numeric = isinstance(default, float) or (isinstance(default, list) and default and isinstance(default[0], float))
+    descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=bool(numeric))
+    value = node.declare_parameter(name, default, descriptor).value
+    if not numeric:
+        return value
+    try:
+        if isinstance(default, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError
+            return float(value)
+        if isinstance(value, (str, bytes, bool)) or any(isinstance(x, bool) for x in value):
+            raise TypeError
+        return [float(x) for x in value]
+    except (TypeError, ValueError):
+        raise NodeConfigError(f"parameter {name!r} must be {'a number' if isinstance(default, float) else 'a list of numbers'}, "
+                              f"got {value!r}") from None
+
+
+def declare_scenario(node) -> None:
+    declare(node, "scenario", "pipe", "shipped scenario name (config/scenarios/NAME.yaml)")
+    declare(node, "scenario_file", "", "path of a scenario YAML file; overrides `scenario` when not empty")
+    declare(node, "executor", "events",
+            f"executor of the executable's main: {', '.join(EXECUTORS)} (events = rclpy's EventsExecutor)")
+
+
+def load_scenario_parameters(node):
+    """The scenario named by the node's `scenario` / `scenario_file` parameters."""
+    from aerial_cap_planner.core.config import ConfigError
+    from aerial_cap_planner.core.scene.scenario import load_scenario
+    path = node.get_parameter("scenario_file").value
+    name = node.get_parameter("scenario").value
+    try:
+        return load_scenario(path=path) if path else load_scenario(name)
+    except (ConfigError, OSError) as exc:
+        raise NodeConfigError(f"invalid scenario: {exc}") from exc
+
+
+def make_executor(kind: str):
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    if kind == "single_threaded":
+        return SingleThreadedExecutor()
+    if kind == "multi_threaded":
+        return MultiThreadedExecutor(num_threads=2)
+    raise NodeConfigError(f"executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")
+
+
+def run(node_class, args=None) -> int:
+    """Create the node, spin it until shutdown (Ctrl-C / SIGTERM), clean up. Exit status 2 on bad parameters.
+
+    Without ROS_AUTOMATIC_DISCOVERY_RANGE in the environment the executables use LOCALHOST (no DDS multicast off
+    the machine); set it explicitly (e.g. SUBNET) to reach other hosts."""
+    if not os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        print("ROS_AUTOMATIC_DISCOVERY_RANGE unset: using LOCALHOST", file=sys.stderr)
+    # rclpy's own handlers shut the context down on SIGINT/SIGTERM and then call the previous Python handler;
+    # a quiet one instead of KeyboardInterrupt lets the callback running at that moment finish normally.
+    signal.signal(signal.SIGINT, lambda signum, frame: None)
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = node_class()
+        executor = make_executor(node.get_parameter("executor").value)
+        executor.add_node(node)
+        # spin_once in a loop rather than spin(): rclpy's EventsExecutor.spin() does not return when the
+        # context is shut down (SIGINT/SIGTERM) and keeps a core busy (measured with rclpy 7.1.6).
+        while rclpy.ok(context=node.context):
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except Exception:
+                # A SIGINT/SIGTERM shuts the context down from the signal handler; a callback running at that
+                # moment then fails to publish ("publisher's context is invalid"). That is a clean stop.
+                if rclpy.ok(context=node.context):
+                    raise
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except NodeConfigError as exc:
+        print(f"{getattr(node_class, 'NODE_NAME', 'node')}: {exc}", file=sys.stderr)
+        status = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
