@@ -21,9 +21,11 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
+    add_lockstep_argument,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    simulator_parameters,
     write_json,
 )
 
@@ -38,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-limit", type=float, default=None, help="planner search budget [s]")
     parser.add_argument("--startup-timeout", type=float, default=120.0)
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    add_lockstep_argument(parser)
 
 
 def say(text: str) -> None:
@@ -75,6 +78,30 @@ def run(args) -> int:
     return 0 if result.get("error") is None else 1
 
 
+def _at_predicted_instants(client, predicted_msg, execution, lockstep: bool) -> dict:
+    """Executed versus predicted tip where an executed sample and a predicted one (every 10 ms) are at the same
+    instant of the motion: no interpolation of the prediction in between (which alone errs by ~0.01 mm at
+    the pipe's speeds). Targets (issue 10): < 0.01 mm in lockstep, < 1 mm on the wall clock."""
+    import numpy as np
+
+    from aerial_cap_planner.ros.conversions import path_arrays
+    t_pred, p_pred, _ = path_arrays(predicted_msg)
+    t_pred = t_pred + execution.shift
+    tip, _, _, _ = client.arrays()
+    index = np.searchsorted(tip[:, 1], t_pred)
+    index = np.clip(index, 0, tip.shape[0] - 1)
+    same = np.abs(tip[index, 1] - t_pred) < 1e-6
+    error = np.linalg.norm(tip[index[same], 2:5] - p_pred[same], axis=1)
+    target = 1e-5 if lockstep else 1e-3
+    figures = {"mode": "lockstep" if lockstep else "wall clock", "samples": int(error.size),
+               "max_m": float(error.max()) if error.size else float("nan"),
+               "rms_m": float(np.sqrt(np.mean(error ** 2))) if error.size else float("nan"), "target_max_m": target}
+    figures["met"] = bool(error.size and figures["max_m"] < target)
+    say(f"  executed vs predicted at the predicted instants ({figures['mode']}): max {figures['max_m'] * 1000:.4f} mm, "
+        f"rms {figures['rms_m'] * 1000:.4f} mm over {figures['samples']} instants (target < {target * 1000:g} mm)")
+    return figures
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -103,7 +130,7 @@ def _bench(args, scenario, goal, env) -> dict:
     client = None
     time_limit = args.time_limit if args.time_limit is not None else 30.0
     try:
-        launcher.start("simulator_node")
+        launcher.start("simulator_node", simulator_parameters(args))
         launcher.start("controller_node")
         planner = launcher.start("planner_node", {"time_limit": time_limit} if args.time_limit is not None else {})
         client = DemoClient("bench_client", record_state=False)
@@ -142,6 +169,8 @@ def _bench(args, scenario, goal, env) -> dict:
             result["real_time_factor_plan_and_execute"] = {**rtf, "target": 0.95,
                                                            "met": bool(rtf["overall"] >= 0.95)}
             say(f"  max deviation {comparison['max_m'] * 1000:.2f} mm, real-time factor {rtf['overall']:.4f}")
+            result["executed_vs_predicted"]["at_predicted_instants"] = _at_predicted_instants(
+                client, predicted, execution, lockstep=not args.wall_clock)
 
         if args.requests > 0:
             loop = ClosedLoop.build(scenario)

@@ -9,9 +9,11 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
+    add_lockstep_argument,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    simulator_parameters,
     write_json,
 )
 
@@ -25,7 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="planner search budget [s] (default 60: the demo wants a plan; pipe needs a few s)")
     parser.add_argument("--seed", type=int, default=None, help="planner seed (planner_node.yaml)")
     parser.add_argument("--shortcut", type=int, default=None, metavar="N", help="shortcut attempts (planner_node.yaml)")
-    parser.add_argument("--real-time-factor", type=float, default=None, help="simulator real-time factor (1.0)")
+    parser.add_argument("--real-time-factor", type=float, default=None,
+                        help="simulator real-time factor (1.0; 0 = as fast as possible, lockstep only)")
+    add_lockstep_argument(parser)
     parser.add_argument("--start-delay", type=float, default=0.5,
                         help="the plan starts this long after it is sent [s of simulated time]")
     parser.add_argument("--startup-timeout", type=float, default=120.0, help="s to wait for the nodes")
@@ -50,8 +54,7 @@ def run(args) -> int:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
     if args.time_limit is not None and not args.time_limit > 0:
         fail("--time-limit must be > 0")
-    if args.real_time_factor is not None and not args.real_time_factor > 0:
-        fail("--real-time-factor must be > 0")
+    simulator_parameters(args)
     env = ros_environment()
     # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out.
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -92,8 +95,7 @@ def _demo(args, scenario, goal, env) -> int:
             f"node logs in {log_dir}/")
         planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
                                                 ("shortcut_attempts", args.shortcut)) if v is not None}
-        simulator_parameters = ({"real_time_factor": args.real_time_factor} if args.real_time_factor is not None else {})
-        for executable, parameters in (("simulator_node", simulator_parameters), ("controller_node", {}),
+        for executable, parameters in (("simulator_node", simulator_parameters(args)), ("controller_node", {}),
                                        ("planner_node", planner_parameters)):
             node = launcher.start(executable, parameters)
             say(f"started {executable} (pid {node.pid})")

@@ -43,6 +43,21 @@ def model_error_from_args(args):
     return ModelError(args.mass_scale, args.inertia_scale, tuple(args.com_offset))
 
 
+def add_lockstep_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--wall-clock", action="store_true",
+                        help="simulator on the wall clock (hardware-like timing) instead of lockstep with the "
+                             "controller (the default: the executed closed loop is the predicted one)")
+
+
+def simulator_parameters(args) -> dict:
+    """-p overrides of simulator_node for --wall-clock and --real-time-factor (0: as fast as possible, lockstep)."""
+    lockstep = not args.wall_clock
+    rtf = getattr(args, "real_time_factor", None)
+    if rtf is not None and not (rtf > 0 or (lockstep and rtf == 0)):
+        fail("--real-time-factor must be > 0 (or 0, as fast as possible, in lockstep)")
+    return {"lockstep": lockstep, **({"real_time_factor": rtf} if rtf is not None else {})}
+
+
 def fail(message: str, status: int = 2):
     print(f"aerial-cap: {message}", file=sys.stderr)
     raise SystemExit(status)

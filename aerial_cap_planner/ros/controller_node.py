@@ -53,6 +53,7 @@ from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.node_runtime import (
     COMMAND,
+    LATCHED,
     LATEST,
     STREAM,
     NodeConfigError,
@@ -71,8 +72,18 @@ class ControllerNode(Node):
     def __init__(self, **kwargs):
         """kwargs go to rclpy.node.Node (context, parameter_overrides, ...), for in-process use."""
         super().__init__(self.NODE_NAME, **kwargs)
+        status_rate = self._declare_parameters()
+        scenario = load_scenario_parameters(self)
+        self._build_controller(scenario)
+        self._init_state()
+        self._create_interfaces(status_rate)
+        self.get_logger().info(f"scenario {scenario.name!r}: task {'+'.join(self._ctrl.task.names)} at "
+                               f"{1.0 / self._period:g} Hz (robot controller.rate); holding the tip until a "
+                               f"reference arrives")
+
+    def _declare_parameters(self) -> float:
+        """Declare the parameters (the rate is the robot's `controller.rate`, the planner's: not a parameter)."""
         declare_scenario(self)
-        rate = declare(self, "rate", 250.0, "control rate [Hz, node clock]")
         self._max_start_deviation = declare(self, "max_start_deviation", 0.05,
                                             "reject a reference whose first tip position is farther [m]")
         self._max_start_angle = declare(self, "max_start_angle", 0.3,
@@ -86,9 +97,11 @@ class ControllerNode(Node):
         self._max_state_jump = declare(self, "max_state_jump", 0.05,
                                        "re-hold when the vehicle is this far from the controller's reference [m]")
         status_rate = declare(self, "status_rate", 10.0, "controller_status rate [Hz, node clock]")
-        if not rate > 0 or not status_rate > 0:
-            raise NodeConfigError("rate and status_rate must be > 0")
-        scenario = load_scenario_parameters(self)
+        if not status_rate > 0:
+            raise NodeConfigError("status_rate must be > 0")
+        return status_rate
+
+    def _build_controller(self, scenario) -> None:
         self._loop = ClosedLoop.build(scenario)
         self._base_task_space = self._loop.task_space
         self._flexible = tuple(c.name for c in scenario.flexible)
@@ -100,11 +113,13 @@ class ControllerNode(Node):
         self._robot = self._ctrl.robot
         self._data = self._robot.create_data()
         self._names = C.input_names(self._robot)
-        self._period = 1.0 / rate
+        self._period = self._loop.simulator.control_period
 
+    def _init_state(self) -> None:
         self._odom = None
         self._joints = None
-        self._t_last = None             # node-clock time of the last control step
+        self._due = None                # node-clock time of a control step waiting for its state
+        self._t_last = None             # state time of the last control step
         self._active = False            # the controller state is initialized on the current state stream
         self._mode = IDLE
         self._reason = "waiting for odom and joint_states"
@@ -119,9 +134,12 @@ class ControllerNode(Node):
         self._rate_clock = float("nan")
         self._last_rejection = ""
 
+    def _create_interfaces(self, status_rate: float) -> None:
         self._pub_command = self.create_publisher(Float64MultiArray, "actuator_commands", STREAM)
+        self._pub_stamped = self.create_publisher(JointState, "actuator_commands_stamped", STREAM)
         self._pub_error = self.create_publisher(Vector3Stamped, "tracking_error", STREAM)
-        self._pub_status = self.create_publisher(DiagnosticStatus, "controller_status", STREAM)
+        # Latched: a late subscriber sees the last outcome at once (it is also published on every change).
+        self._pub_status = self.create_publisher(DiagnosticStatus, "controller_status", LATCHED)
         self.create_subscription(Odometry, "odom", self._on_odom, LATEST)
         self.create_subscription(JointState, "joint_states", self._on_joints, LATEST)
         self.create_subscription(MultiDOFJointTrajectory, "reference_trajectory", self._on_reference, COMMAND)
@@ -130,15 +148,15 @@ class ControllerNode(Node):
         if not self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is false: the controller runs on the system clock; with "
                                       "simulator_node set use_sim_time:=true (the shipped parameter file does)")
-        self.get_logger().info(f"scenario {scenario.name!r}: task {'+'.join(self._ctrl.task.names)} at {rate:g} Hz; "
-                               f"holding the tip until a reference arrives")
 
     # ------------------------------------------------------------------------------------ inputs
     def _on_odom(self, msg: Odometry) -> None:
         self._odom = msg
+        self._control_if_ready()
 
     def _on_joints(self, msg: JointState) -> None:
         self._joints = msg
+        self._control_if_ready()
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -254,56 +272,83 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------------------ control
     def _tick(self) -> None:
+        """Timer at the control rate: a control step is due now; it runs on the first complete state stamped
+        at or after now, at that state's time, and the command carries that state's stamp (lockstep)."""
         now = self._now()
+        if self._odom is not None and self._state_stale(now, C.seconds(self._odom.header.stamp)):
+            self._due = None
+            return
+        self._due = now
+        self._control_if_ready()
+
+    def _state_stale(self, now: float, stamp: float) -> bool:
+        if now - stamp <= self._state_timeout:
+            return False
+        age = now - stamp
+        hint = " (stamps on another clock: set use_sim_time:=true)" if age > 1e6 else ""
+        if self._active:
+            self.get_logger().warning(f"state is {age:.3f} s old{hint}: not commanding until it is fresh")
+            self._active = False
+            self._set_mode(IDLE, "state stale")
+        else:
+            self.get_logger().warning(f"state is {age:.3f} s old{hint}: not commanding", throttle_duration_sec=5.0)
+        return True
+
+    def _control_if_ready(self) -> None:
+        """Run the due control step once odom and joint_states of one instant (equal stamps) at or after the
+        due time have arrived and were not used yet."""
+        if self._due is None or self._odom is None or self._joints is None:
+            return
+        stamp = self._odom.header.stamp
+        if C.stamp_nanoseconds(stamp) != C.stamp_nanoseconds(self._joints.header.stamp):
+            return
+        t = C.seconds(stamp)
+        if t < self._due - 1e-9 or t == self._t_last:
+            return
         measured = self._measured()
         if measured is None:
             return
-        q, v, stamp = measured
-        if now - stamp > self._state_timeout:
-            age = now - stamp
-            hint = " (stamps on another clock: set use_sim_time:=true)" if age > 1e6 else ""
-            if self._active:
-                self.get_logger().warning(f"state is {age:.3f} s old{hint}: not commanding until it is fresh")
-                self._active = False
-                self._set_mode(IDLE, "state stale")
-            else:
-                self.get_logger().warning(f"state is {age:.3f} s old{hint}: not commanding",
-                                          throttle_duration_sec=5.0)
-            return
-        if self._t_last is not None and now < self._t_last:
+        self._due = None
+        q, v, _ = measured
+        self._control_step(q, v, t, stamp)
+
+    def _control_step(self, q: np.ndarray, v: np.ndarray, t: float, stamp) -> None:
+        """One control period on the state (q, v) of time t: (re-)initialize if needed, u, publish."""
+        if self._t_last is not None and t < self._t_last:
             self.get_logger().warning("the clock went backwards (simulator restarted?): holding")
             self._active = False
         if not self._active:
             self._start_hold(q, v, "" if self._t_last is None else "re-initialized on the measured state")
             dt = self._period
         else:
-            dt = now - self._t_last
-            if dt <= 0.0:
-                return
-            dt = min(dt, 4.0 * self._period)
+            dt = min(t - self._t_last, 4.0 * self._period)
             jump = float(np.linalg.norm(self._ctrl.state.q_d[:3] - q[:3]))
             if jump > self._max_state_jump:
                 self.get_logger().warning(f"the vehicle is {jump:.3f} m from the controller's reference "
                                           f"(reset or disturbance?): holding where it is")
                 self._start_hold(q, v, f"state jump of {jump:.3f} m")
-        self._t_last = now
-        row = self._current_reference_row(now)
-        u, worst = self._ctrl.step(q, v, row, dt)
+        self._t_last = t
+        u, worst = self._ctrl.step(q, v, self._current_reference_row(t), dt)
         if worst >= 0:
             self._saturated += 1
+        self._pub_stamped.publish(C.actuator_command_stamped_msg(u, self._names, stamp))
         self._pub_command.publish(C.actuator_command_msg(u, self._names))
+        self._track(q, t)
+        self._measure_rate(t)
 
-        # Tracking error at the measurement's instant: p^d(stamp) - p(q).
-        desired = self._current_reference_row(stamp)[:3]
+    def _track(self, q: np.ndarray, t: float) -> None:
+        """Tracking error at the measurement's instant, p^d(t) - p(q), and the end of the reference."""
+        desired = self._current_reference_row(t)[:3]
         tip = self._ctrl.measure_task(self._data, q)[:3]
         error = desired - tip
         self._error = float(np.linalg.norm(error))
         self._max_error = max(self._max_error, self._error)
-        self._pub_error.publish(C.vector3_stamped_msg(error, stamp))
-        if self._mode == EXECUTING and now - self._origin > self._reference.t[-1]:
+        self._pub_error.publish(C.vector3_stamped_msg(error, t))
+        if self._mode == EXECUTING and t - self._origin > self._reference.t[-1]:
             self.get_logger().info(f"reference finished; max tracking error {self._max_error * 1000:.2f} mm")
             self._set_mode(FINISHED, "")
 
+    def _measure_rate(self, now: float) -> None:
         wall = time.perf_counter()
         self._ticks.append((wall, now))
         if wall - self._ticks[0][0] >= 2.0:
@@ -314,7 +359,8 @@ class ControllerNode(Node):
             if self._rate_clock < 0.9 / self._period:
                 self.get_logger().warning(
                     f"control rate {self._rate_clock:.0f} Hz below the target {1.0 / self._period:.0f} Hz (CPU, or "
-                    f"a /clock slower than the rate: simulator clock_rate)", throttle_duration_sec=10.0)
+                    f"a /clock or state slower than the rate: simulator clock_rate, publish_rate)",
+                    throttle_duration_sec=10.0)
 
     def _publish_status(self, override=None) -> None:
         mode, reason = override if override else (self._mode, self._reason)

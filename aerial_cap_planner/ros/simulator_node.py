@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import rclpy
@@ -66,19 +67,55 @@ MAX_LAG = 0.05          # s of wall time the schedule may fall behind before the
 MAX_BATCH = 20          # steps integrated without looking at the clock again
 
 
+@dataclass(frozen=True)
+class SimulatorSettings:
+    """The node's parameters, as declared."""
+    rate: float
+    real_time_factor: float
+    publish_rate: float
+    clock_rate: float
+    command_timeout: float
+    failsafe: str
+    integrator: str
+    model_error: ModelError
+    disturbance: tuple[float, ...]
+    status_period: float
+    rtf_log_period: float
+    lockstep: bool
+    lockstep_timeout: float
+
+
 class SimulatorNode(Node):
     NODE_NAME = "simulator"
 
     def __init__(self, **kwargs):
         """kwargs go to rclpy.node.Node (context, parameter_overrides, ...), for in-process use."""
         super().__init__(self.NODE_NAME, **kwargs)
+        settings = self._declare_parameters()
+        scenario = load_scenario_parameters(self)
+        self._build_plant(scenario, settings)
+        self._init_state(settings)
+        self._create_interfaces(scenario, settings)
+        mode = (f"lockstep with the controller every {self._control_every * self._dt * 1000:g} ms "
+                f"(timeout {settings.lockstep_timeout:g} s wall)" if settings.lockstep else "on the wall clock")
+        self.get_logger().info(
+            f"scenario {scenario.name!r}: integrating at {settings.rate:g} Hz ({settings.integrator}) {mode}, "
+            f"real-time factor {settings.real_time_factor:g}, state at {settings.rate / self._publish_every:g} Hz, "
+            f"/clock at {settings.rate / self._clock_every:g} Hz; inputs [{C.actuator_label(self._names)}]; "
+            f"fail-safe {settings.failsafe!r} until the first command")
+        self._start_worker()
+
+    def _declare_parameters(self) -> SimulatorSettings:
         declare_scenario(self)
         rate = declare(self, "rate", 1000.0, "integration rate [Hz] (plant step 1/rate of simulated time)")
-        rtf = declare(self, "real_time_factor", 1.0, "simulated seconds per wall-clock second (> 0)", read_only=False)
-        publish_rate = declare(self, "publish_rate", 250.0, "odom, joint_states, end_effector_pose rate [Hz, sim]")
-        clock_rate = declare(self, "clock_rate", 250.0,
-                             "/clock rate [Hz, simulated time]; at least the rate of any timer on use_sim_time")
-        self._timeout = declare(self, "command_timeout", 0.1, "a command is held this long [s, sim], then fail-safe")
+        rtf = declare(self, "real_time_factor", 1.0,
+                      "simulated seconds per wall-clock second (> 0; 0 with lockstep: as fast as possible)",
+                      read_only=False)
+        publish_rate = declare(self, "publish_rate", 0.0, "odom, joint_states, end_effector_pose rate [Hz, sim]; "
+                               "0 = the robot's controller.rate")
+        clock_rate = declare(self, "clock_rate", 0.0, "/clock rate [Hz, simulated time]; at least the rate of any "
+                             "timer on use_sim_time; 0 = the robot's controller.rate")
+        timeout = declare(self, "command_timeout", 0.1, "a command is held this long [s, sim], then fail-safe")
         failsafe = declare(self, "failsafe", "hold", "stale-command behaviour: hold (tip pose) or hover")
         integrator = declare(self, "integrator", "euler", "plant integrator: euler or rk4")
         mass_scale = declare(self, "mass_scale", 1.0, "plant model error: every body's mass x this")
@@ -86,38 +123,61 @@ class SimulatorNode(Node):
         com_offset = declare(self, "com_offset", [0.0, 0.0, 0.0], "plant model error: vehicle CoM offset [m]")
         disturbance = declare(self, "disturbance", [0.0] * 6, "constant world wrench on the vehicle [N, N m]")
         status_period = declare(self, "status_period", 1.0, "simulator_status period [s, wall]")
-        self._rtf_log_period = declare(self, "rtf_log_period", 10.0, "log the achieved real-time factor every [s, wall]")
-
-        if not rate > 0 or not rtf > 0 or not self._timeout > 0 or not status_period > 0:
-            raise NodeConfigError("rate, real_time_factor, command_timeout and status_period must be > 0")
-        if not 0 < publish_rate <= rate or not 0 < clock_rate <= rate:
-            raise NodeConfigError("publish_rate and clock_rate must be in (0, rate]")
+        rtf_log_period = declare(self, "rtf_log_period", 10.0, "log the achieved real-time factor every [s, wall]")
+        lockstep = declare(self, "lockstep", False, "advance one control period only on the controller's command "
+                           "stamped with the period's state (actuator_commands_stamped)")
+        lockstep_timeout = declare(self, "lockstep_timeout", 1.0,
+                                   "lockstep: fail-safe when the command has not arrived within this [s, wall]")
+        if not rate > 0 or not timeout > 0 or not status_period > 0 or not lockstep_timeout > 0:
+            raise NodeConfigError("rate, command_timeout, status_period and lockstep_timeout must be > 0")
+        if not (rtf > 0 or (lockstep and rtf == 0)):
+            raise NodeConfigError("real_time_factor must be > 0 (0, as fast as possible, only with lockstep)")
+        if not 0 <= publish_rate <= rate or not 0 <= clock_rate <= rate:
+            raise NodeConfigError("publish_rate and clock_rate must be in [0, rate] (0: the controller's rate)")
         if failsafe not in FAILSAFES:
             raise NodeConfigError(f"failsafe must be one of {FAILSAFES}, got {failsafe!r}")
         if integrator not in INTEGRATORS:
             raise NodeConfigError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         if len(com_offset) != 3 or len(disturbance) != 6:
             raise NodeConfigError("com_offset has 3 components, disturbance 6")
+        return SimulatorSettings(
+            rate=rate, real_time_factor=rtf, publish_rate=publish_rate, clock_rate=clock_rate,
+            command_timeout=timeout, failsafe=failsafe, integrator=integrator,
+            model_error=ModelError(float(mass_scale), float(inertia_scale), tuple(float(x) for x in com_offset)),
+            disturbance=tuple(float(x) for x in disturbance), status_period=status_period,
+            rtf_log_period=rtf_log_period, lockstep=bool(lockstep), lockstep_timeout=lockstep_timeout)
 
-        scenario = load_scenario_parameters(self)
-        error = ModelError(float(mass_scale), float(inertia_scale), tuple(float(x) for x in com_offset))
-        config = SimulationConfig(dt=1.0 / rate, integrator=integrator, disturbance=tuple(float(x) for x in disturbance))
-        self._loop = ClosedLoop.build(scenario, plant_error=error, config=config)
+    def _build_plant(self, scenario, settings: SimulatorSettings) -> None:
+        config = SimulationConfig(dt=1.0 / settings.rate, integrator=settings.integrator,
+                                  disturbance=settings.disturbance)
         try:
+            self._loop = ClosedLoop.build(scenario, plant_error=settings.model_error, config=config)
             self._start = self._loop.start_state()
-        except StartStateError as exc:
+        except (StartStateError, ValueError) as exc:
             raise NodeConfigError(str(exc)) from exc
         robot = self._loop.plant
         self._robot = robot
-        self._plant = Plant(robot, config.disturbance, integrator)
+        self._plant = Plant(robot, config.disturbance, settings.integrator)
         self._failsafe_controller = self._loop.controller      # nominal model: the robot's own fail-safe
         self._data = robot.create_data()
         self._names = C.input_names(robot)
-        self._failsafe_mode = failsafe
-        self._dt = 1.0 / rate
-        self._publish_every = max(1, int(round(rate / publish_rate)))
-        self._clock_every = max(1, int(round(rate / clock_rate)))
+        self._dt = config.dt
+        self._control_every = self._loop.simulator.control_every    # plant steps per control period
+        control_rate = 1.0 / self._loop.simulator.control_period
+        self._publish_every = max(1, int(round(settings.rate / (settings.publish_rate or control_rate))))
+        self._clock_every = max(1, int(round(settings.rate / (settings.clock_rate or control_rate))))
+        if settings.lockstep and (self._publish_every != self._control_every
+                                  or self._control_every % self._clock_every):
+            raise NodeConfigError(f"lockstep needs the state published at the controller's rate {control_rate:g} Hz "
+                                  f"(publish_rate) and /clock at a multiple of it (clock_rate)")
 
+    def _init_state(self, settings: SimulatorSettings) -> None:
+        robot = self._robot
+        self._failsafe_mode = settings.failsafe
+        self._timeout = settings.command_timeout
+        self._rtf_log_period = settings.rtf_log_period
+        self._lockstep = settings.lockstep
+        self._lockstep_timeout = settings.lockstep_timeout
         # State owned by the integration thread; the fields below the lock are shared with callbacks.
         self._q = self._start.q.copy()
         self._v = self._start.v.copy()
@@ -127,21 +187,27 @@ class SimulatorNode(Node):
         self._failsafe_u = None
         self._failsafe_reference = None
         self._lock = threading.Lock()
+        self._arrived = threading.Condition(self._lock)     # lockstep: the awaited command arrived
         self._t = 0.0
         self._command = None           # latest valid u
         self._command_time = -np.inf   # simulated time of its receipt
+        self._awaited = None           # lockstep: stamp [ns] of the state whose command is awaited
+        self._awaited_command = None   # lockstep: the command stamped `_awaited`
         self._ignore_until = 0.0       # commands are ignored (fail-safe) until then: after a reset
         self._reset_request = None     # threading.Event of a pending ~/reset
-        self._rtf = float(rtf)
+        self._rtf = float(settings.real_time_factor)
         self._rebase = True
-        self._counters = dict(commands_received=0, commands_rejected=0, commands_saturated=0,
-                              failsafe_engagements=0, resets=0, steps_dropped=0)
+        self._counters = dict(commands_received=0, commands_rejected=0, commands_stale=0, commands_saturated=0,
+                              failsafe_engagements=0, lockstep_timeouts=0, resets=0, steps_dropped=0)
         self._last_rejection = ""
         self._last_saturation = ""
         self._state_problem = ""
         self._achieved_rtf = float("nan")
         self._overall_rtf = float("nan")
+        self._gaps = dict(step=0.0, command=0.0)     # max wall gaps [s] since the last status
+        self._last_command_wall = None
 
+    def _create_interfaces(self, scenario, settings: SimulatorSettings) -> None:
         self._pub_clock = self.create_publisher(Clock, "/clock", STREAM)
         self._pub_odom = self.create_publisher(Odometry, "odom", STREAM)
         self._pub_joints = self.create_publisher(JointState, "joint_states", STREAM)
@@ -149,29 +215,35 @@ class SimulatorNode(Node):
         self._pub_status = self.create_publisher(DiagnosticStatus, "simulator_status", STREAM)
         self._pub_description = self.create_publisher(String, "robot_description", LATCHED)
         self._pub_markers = self.create_publisher(MarkerArray, "scene_markers", LATCHED)
-        self._pub_description.publish(C.robot_description_msg(robot.urdf))
+        self._pub_description.publish(C.robot_description_msg(self._robot.urdf))
         self._pub_markers.publish(C.scene_markers(scenario))
-        self.create_subscription(Float64MultiArray, "actuator_commands", self._on_command, QUEUED)
+        # Lockstep matches commands to states by stamp: only the stamped topic can advance it.
+        if settings.lockstep:
+            self.create_subscription(JointState, "actuator_commands_stamped", self._on_stamped_command, QUEUED)
+        else:
+            self.create_subscription(Float64MultiArray, "actuator_commands", self._on_command, QUEUED)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_timer(status_period, self._publish_status)
+        self.create_timer(settings.status_period, self._publish_status)
         self.add_on_set_parameters_callback(self._on_parameters)
 
-        self.get_logger().info(
-            f"scenario {scenario.name!r}: integrating at {rate:g} Hz ({integrator}), real-time factor {rtf:g}, "
-            f"state at {rate / self._publish_every:g} Hz, /clock at {rate / self._clock_every:g} Hz; "
-            f"inputs [{C.actuator_label(self._names)}]; fail-safe {failsafe!r} until the first command")
+    def _start_worker(self) -> None:
         self._stop = threading.Event()
+        if self._lockstep:
+            self._expect_command(0.0)
         self._publish_state(0.0)
         self._pub_clock.publish(C.clock_msg(0.0))
-        self._thread = threading.Thread(target=self._run, name="simulator-integration", daemon=True)
+        target = self._run_lockstep if self._lockstep else self._run
+        self._thread = threading.Thread(target=target, name="simulator-integration", daemon=True)
         self._thread.start()
 
     # ------------------------------------------------------------------------------------ callbacks
     def _on_parameters(self, params):
         for p in params:
             if p.name == "real_time_factor":
-                if not isinstance(p.value, (int, float)) or not p.value > 0:
-                    return SetParametersResult(successful=False, reason="real_time_factor must be > 0")
+                if (isinstance(p.value, bool) or not isinstance(p.value, (int, float))
+                        or not (p.value > 0 or (self._lockstep and p.value == 0))):
+                    return SetParametersResult(successful=False, reason="real_time_factor must be > 0 (or 0 with "
+                                                                        "lockstep: as fast as possible)")
         for p in params:
             if p.name == "real_time_factor":
                 with self._lock:
@@ -184,20 +256,52 @@ class SimulatorNode(Node):
         try:
             u = C.actuator_command_from_msg(msg, self._names)
         except ValueError as exc:
-            with self._lock:
-                self._counters["commands_rejected"] += 1
-                self._last_rejection = str(exc)
-                count = self._counters["commands_rejected"]
-            self.get_logger().warning(f"actuator command rejected ({count} so far), previous one kept: {exc}",
-                                      throttle_duration_sec=1.0)
+            self._reject_command(str(exc))
             return
+        self._accept_command(u)
+
+    def _on_stamped_command(self, msg: JointState) -> None:
+        """Lockstep: the command for the state stamped `_awaited`; an older stamp is stale (rejected, counted),
+        a newer one cannot come from a state the simulator published (rejected)."""
+        try:
+            u, stamp = C.actuator_command_from_stamped_msg(msg, self._names)
+        except ValueError as exc:
+            self._reject_command(str(exc))
+            return
+        with self._lock:
+            awaited = self._awaited
+        if awaited is None or stamp != awaited:
+            stale = awaited is None or stamp < awaited
+            what = "stale" if stale else "ahead of the simulation"
+            self._reject_command(f"stamp {stamp * 1e-9:.6f} s {what} (awaiting the command for "
+                                 f"{(awaited or 0) * 1e-9:.6f} s)", stale=stale)
+            return
+        self._accept_command(u, stamp)
+
+    def _reject_command(self, reason: str, stale: bool = False) -> None:
+        with self._lock:
+            self._counters["commands_stale" if stale else "commands_rejected"] += 1
+            self._last_rejection = reason
+            count = self._counters["commands_stale"] + self._counters["commands_rejected"]
+        kept = "the period's fail-safe or held command stays" if self._lockstep else "previous one kept"
+        self.get_logger().warning(f"actuator command rejected ({count} so far), {kept}: {reason}",
+                                  throttle_duration_sec=1.0)
+
+    def _accept_command(self, u: np.ndarray, stamp: int | None = None) -> None:
         robot = self._robot
         excess = np.maximum(robot.u_min - u, u - robot.u_max)
         worst = int(np.argmax(excess))
+        wall = time.perf_counter()
         with self._lock:
+            if self._last_command_wall is not None:
+                self._gaps["command"] = max(self._gaps["command"], wall - self._last_command_wall)
+            self._last_command_wall = wall
             self._command = u
             self._command_time = self._t
             self._counters["commands_received"] += 1
+            if stamp is not None:
+                self._awaited_command = u
+                self._arrived.notify_all()
             if excess[worst] > 1e-9:
                 self._counters["commands_saturated"] += 1
                 count = self._counters["commands_saturated"]
@@ -231,7 +335,10 @@ class SimulatorNode(Node):
                           real_time_factor_overall=self._overall_rtf, real_time_factor_target=self._rtf,
                           **self._counters, failsafe=self._failsafe_mode if self._failsafe_active else "inactive",
                           last_rejection=self._last_rejection, last_saturation=self._last_saturation,
-                          state_problem=self._state_problem or "none")
+                          state_problem=self._state_problem or "none", lockstep=str(self._lockstep).lower(),
+                          max_step_gap_ms=1000.0 * self._gaps["step"],
+                          max_command_gap_ms=1000.0 * self._gaps["command"])
+            self._gaps = dict(step=0.0, command=0.0)
         message = "failsafe" if self._failsafe_active else "running"
         slow = values["real_time_factor"] < 0.95 * values["real_time_factor_target"]
         level = "warn" if self._failsafe_active or slow or self._state_problem else "ok"
@@ -250,14 +357,23 @@ class SimulatorNode(Node):
                 self.get_logger().fatal(f"integration thread stopped: {exc!r}")
                 raise
 
+    def _run_lockstep(self) -> None:
+        try:
+            self._integrate_lockstep()
+        except Exception as exc:  # noqa: BLE001
+            if rclpy.ok(context=self.context) and not self._stop.is_set():
+                self.get_logger().fatal(f"integration thread stopped: {exc!r}")
+                raise
+
     def _integrate(self) -> None:
+        """Wall-clock mode: steps on an absolute schedule, the latest command held; a backlog beyond MAX_LAG
+        is dropped (counted)."""
         dt = self._dt
         wall_base = time.perf_counter()
         step_base = 0
         rtf = self._rtf
-        log_wall, log_k = wall_base, 0
-        window_wall, window_k = wall_base, 0
-        start_wall = wall_base
+        meter = _RateMeter(wall_base, self._rtf_log_period)
+        last_wall = wall_base
         while not self._stop.is_set():
             if self._rebase:
                 with self._lock:
@@ -278,54 +394,136 @@ class SimulatorNode(Node):
                                           throttle_duration_sec=1.0)
                 wall_base, step_base = now, self._k - 1
                 behind = 1
+            self._note_step_gap(now - last_wall)
+            last_wall = now
             for _ in range(min(behind, MAX_BATCH)):
-                self._step()
-            if now - window_wall >= 1.0:
-                achieved = (self._k - window_k) * dt / (now - window_wall)
-                overall = self._k * dt / (now - start_wall)
-                with self._lock:
-                    self._achieved_rtf, self._overall_rtf = achieved, overall
-                window_wall, window_k = now, self._k
-            if now - log_wall >= self._rtf_log_period:
-                achieved = (self._k - log_k) * dt / (now - log_wall)
-                self.get_logger().info(f"real-time factor {achieved:.4f} over the last {now - log_wall:.1f} s "
-                                       f"(target {rtf:g}; {self._k * dt:.1f} s simulated; "
-                                       f"{self._counters['steps_dropped']} steps dropped)")
-                log_wall, log_k = now, self._k
+                self._take_reset()
+                self._step(self._select_input(self._t))
+            self._measure_rate(meter, now, rtf)
 
-    def _step(self) -> None:
+    def _integrate_lockstep(self) -> None:
+        """Lockstep: at each control period's start the state stamped t_k is out; the period is integrated
+        with the command stamped t_k once it has arrived (never dropping a step), or with the fail-safe after
+        `lockstep_timeout`. Paced to the wall clock at real_time_factor (0: as fast as possible); while the
+        fail-safe acts the period's wait is its wall-clock slot (at real-time factor 1 when 0), so that a
+        restarted controller finds the loop serving and is taken back as soon as it answers in time."""
+        dt, n = self._dt, self._control_every
+        wall_base, step_base = time.perf_counter(), 0
+        meter = _RateMeter(wall_base, self._rtf_log_period)
+        last_wall = wall_base
+        while not self._stop.is_set():
+            with self._lock:
+                if self._rebase:
+                    self._rebase = False
+                    wall_base, step_base = time.perf_counter(), self._k
+                rtf = self._rtf
+            slot = n * dt / (rtf or 1.0)
+            wait = slot if self._failsafe_active else self._lockstep_timeout
+            u = self._await_command(wait)
+            t = self._t
+            if u is None and not self._failsafe_active and self._counters["commands_received"]:
+                with self._lock:
+                    self._counters["lockstep_timeouts"] += 1
+                self.get_logger().error(f"lockstep: no command for the state at t = {t:.3f} s within "
+                                        f"{self._lockstep_timeout:g} s (wall): controller gone?")
+            ignored = t < self._ignore_until
+            for _ in range(n):
+                self._step(self._lockstep_input(None if ignored else u, t))
+            now = time.perf_counter()
+            self._note_step_gap(now - last_wall)
+            last_wall = now
+            if rtf > 0:
+                wake = wall_base + (self._k - step_base) * dt / rtf
+                if wake - now < -MAX_LAG:      # behind: never drop a step, and do not sprint afterwards
+                    wall_base, step_base = now, self._k
+                else:
+                    time.sleep(max(0.0, wake - now))
+            self._measure_rate(meter, now, rtf)
+
+    def _await_command(self, timeout: float) -> np.ndarray | None:
+        """Lockstep: the command stamped with the state just published (at t = k dt), or None after timeout."""
+        deadline = time.perf_counter() + timeout
+        with self._lock:
+            while self._awaited_command is None and not self._stop.is_set():
+                left = deadline - time.perf_counter()
+                if left <= 0 or not self._arrived.wait(min(left, 0.1)):
+                    if time.perf_counter() >= deadline:
+                        break
+            return self._awaited_command
+
+    def _expect_command(self, t: float) -> None:
+        """Lockstep: from now on the command stamped t is awaited (set before the state of t goes out, so
+        that no answer can come first)."""
+        with self._lock:
+            self._awaited, self._awaited_command = C.stamp_nanoseconds(C.time_msg(t)), None
+
+    def _lockstep_input(self, command: np.ndarray | None, t: float) -> np.ndarray:
+        if command is None:
+            if not self._failsafe_active:
+                self._engage_failsafe(t, self._counters["commands_received"] == 0)
+            return self._failsafe_input()
+        if self._failsafe_active:
+            self._failsafe_active = False
+            self.get_logger().info(f"actuator commands resumed at t = {t:.3f} s: fail-safe released")
+        return command
+
+    def _take_reset(self) -> bool:
+        """Carry out a pending ~/reset: the initial state, commands ignored for command_timeout."""
         with self._lock:
             reset, self._reset_request = self._reset_request, None
-            command, command_time = self._command, self._command_time
-            t = self._t
-            if reset is not None:
-                self._command = command = None
-                self._ignore_until = t + self._timeout
-                self._counters["resets"] += 1
-            ignore_until = self._ignore_until
-        if reset is not None:
-            self._q, self._v = self._start.q.copy(), self._start.v.copy()
-            self._failsafe_active = False
-            reset.set()
-        stale = command is None or t - command_time > self._timeout or t < ignore_until
-        if stale:
+            if reset is None:
+                return False
+            self._command = None
+            self._ignore_until = self._t + self._timeout
+            self._counters["resets"] += 1
+        self._q, self._v = self._start.q.copy(), self._start.v.copy()
+        self._failsafe_active = False
+        reset.set()
+        return True
+
+    def _select_input(self, t: float) -> np.ndarray:
+        """Wall-clock mode: the latest command while fresh, otherwise the fail-safe."""
+        with self._lock:
+            command, command_time, ignore_until = self._command, self._command_time, self._ignore_until
+        if command is None or t - command_time > self._timeout or t < ignore_until:
             if not self._failsafe_active:
                 self._engage_failsafe(t, command is None)
-            u = self._failsafe_input()
-        else:
-            if self._failsafe_active:
-                self._failsafe_active = False
-                self.get_logger().info(f"actuator commands resumed at t = {t:.3f} s: fail-safe released")
-            u = command
+            return self._failsafe_input()
+        if self._failsafe_active:
+            self._failsafe_active = False
+            self.get_logger().info(f"actuator commands resumed at t = {t:.3f} s: fail-safe released")
+        return command
+
+    def _step(self, u: np.ndarray) -> None:
+        """One plant step with input u, then the state and /clock when due."""
         self._q, self._v, _, self._u_applied = self._plant.step(self._q, self._v, u, self._dt)
         self._k += 1
         t = self._k * self._dt
         with self._lock:
             self._t = t
+        if self._lockstep and self._k % self._control_every == 0:
+            # A reset takes effect on the state of the period's start: the command awaited is computed on it.
+            self._take_reset()
+            self._expect_command(t)
         if self._k % self._publish_every == 0:
             self._publish_state(t)
         if self._k % self._clock_every == 0:
             self._pub_clock.publish(C.clock_msg(t))
+
+    def _note_step_gap(self, gap: float) -> None:
+        with self._lock:
+            self._gaps["step"] = max(self._gaps["step"], gap)
+
+    def _measure_rate(self, meter: "_RateMeter", now: float, rtf: float) -> None:
+        window, log = meter.update(now, self._k * self._dt)
+        if window is not None:
+            with self._lock:
+                self._achieved_rtf, self._overall_rtf = window
+        if log is not None:
+            self.get_logger().info(f"real-time factor {log[0]:.4f} over the last {log[1]:.1f} s "
+                                   f"(target {rtf:g}{' = as fast as possible' if rtf == 0 else ''}; "
+                                   f"{self._k * self._dt:.1f} s simulated; "
+                                   f"{self._counters['steps_dropped']} steps dropped)")
 
     def _engage_failsafe(self, t: float, never: bool) -> None:
         q, v = self._q, self._v
@@ -371,6 +569,26 @@ class SimulatorNode(Node):
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
+
+
+class _RateMeter:
+    """Achieved real-time factor over 1 s windows (and overall), and over the log period."""
+
+    def __init__(self, wall: float, log_period: float):
+        self._start = self._window = self._log = wall
+        self._window_t = self._log_t = 0.0
+        self._log_period = log_period
+
+    def update(self, wall: float, t: float):
+        """((window, overall) or None, (log-period factor, its length) or None)."""
+        window = log = None
+        if wall - self._window >= 1.0:
+            window = ((t - self._window_t) / (wall - self._window), t / (wall - self._start))
+            self._window, self._window_t = wall, t
+        if wall - self._log >= self._log_period:
+            log = ((t - self._log_t) / (wall - self._log), wall - self._log)
+            self._log, self._log_t = wall, t
+        return window, log
 
 
 def main(args=None):

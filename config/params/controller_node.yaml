@@ -3,9 +3,9 @@
 /**:
   ros__parameters:
     use_sim_time: true           # run on the simulator's /clock (required with simulator_node)
+    # The control rate is the robot's controller.rate (config/robot/*.yaml), the planner's closed loop's too.
     scenario: pipe               # must be the simulator's scenario
     scenario_file: ""
-    rate: 250.0                  # control rate [Hz of the node clock]
     max_start_deviation: 0.05    # m: reject a reference whose first tip position is farther from the tip
     max_start_angle: 0.3         # rad: same for the first pointing axis (pointing tasks)
     continuity_tolerance: 0.002  # keep the controller state when a reference starts this close to the hold

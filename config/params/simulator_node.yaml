@@ -6,11 +6,16 @@
     scenario: pipe               # shipped scenario (config/scenarios/NAME.yaml)
     scenario_file: ""            # any scenario YAML; overrides `scenario` when not empty
     rate: 1000.0                 # integration rate [Hz]: plant step 1 ms of simulated time
-    real_time_factor: 1.0        # simulated s per wall-clock s (changeable at run time)
-    publish_rate: 250.0          # odom, joint_states, end_effector_pose [Hz of simulated time]
-    clock_rate: 250.0            # /clock [Hz of simulated time]: >= the rate of every timer on use_sim_time
-                                 # (the controller's 250 Hz); 1000 gives 1 ms resolution for more CPU in
+    real_time_factor: 1.0        # simulated s per wall-clock s (changeable at run time); 0 with lockstep:
+                                 # as fast as possible
+    publish_rate: 0.0            # odom, joint_states, end_effector_pose [Hz of simulated time];
+                                 # 0 = the robot's controller.rate (config/robot/*.yaml, the controller's)
+    clock_rate: 0.0              # /clock [Hz of simulated time]: >= the rate of every timer on use_sim_time;
+                                 # 0 = the robot's controller.rate; 1000 gives 1 ms resolution for more CPU in
                                  # every sim-time node (each /clock message is a callback there)
+    lockstep: false              # true: a control period is integrated only once the controller's command
+                                 # stamped with the period's state has arrived (actuator_commands_stamped)
+    lockstep_timeout: 1.0        # s of wall clock: lockstep without that command -> fail-safe (logged, counted)
     command_timeout: 0.1         # s of simulated time a command is held before the fail-safe
     failsafe: hold               # hold: core TaskController holds the tip pose; hover: hover inputs
     integrator: euler            # euler (semi-implicit, the core's default) | rk4

@@ -24,6 +24,7 @@ class ControllerGains:
     dynamic_kp: float = 300.0      # Gamma_DY: K_P^DY
     dynamic_kd: float = 30.0       # Gamma_DY: K_D^DY
     dynamic_ki: float = 1000.0     # integral of the joint-space error (0 = the paper's pure PD)
+    rate: float = 1000.0           # control rate [Hz]: the planner's closed loop and controller_node alike
 
     @staticmethod
     def from_config(section: Section) -> "ControllerGains":
@@ -50,6 +51,7 @@ class ControllerGains:
             dynamic_kp=dynamic.number("kp", defaults.dynamic_kp, nonnegative=True),
             dynamic_kd=dynamic.number("kd", defaults.dynamic_kd, nonnegative=True),
             dynamic_ki=dynamic.number("ki", defaults.dynamic_ki, nonnegative=True),
+            rate=section.number("rate", defaults.rate, positive=True),
         )
         for sub in (task, attitude, posture, limits, dynamic, section):
             sub.close()

@@ -336,7 +336,8 @@ class _Search:
         try:
             trajectory = plan_task_trajectory(TaskState.from_vector(self.X[near][cols]),
                                               TaskState.from_vector(x_rand[cols]),
-                                              space.axis_limits(level), space.axis_wrap(level), quantum=self.dt)
+                                              space.axis_limits(level), space.axis_wrap(level),
+                                              quantum=self.loop.simulator.control_period)
         except TrajectoryInfeasible:
             return self._reject("trajectory", t0)
         duration = trajectory.duration

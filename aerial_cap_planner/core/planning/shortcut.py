@@ -83,7 +83,8 @@ def _try(planner: ControlAwarePlanner, edges: list[Edge], states: np.ndarray, i:
     start = edges[i].motion.state_at(0)          # edge k leaves vertex k
     try:
         trajectory = plan_task_trajectory(TaskState.from_vector(states[i][cols]), TaskState.from_vector(states[j][cols]),
-                                          space.axis_limits(level), space.axis_wrap(level), quantum=dt)
+                                          space.axis_limits(level), space.axis_wrap(level),
+                                          quantum=planner.loop.simulator.control_period)
     except TrajectoryInfeasible:
         return None
     n = int(round(trajectory.duration / dt))

@@ -737,7 +737,7 @@ def loop_dtype(nq: int, nv: int, nu: int, nj: int, n_params: int, max_task_dim: 
         ("wrench", f8, (6,)), ("bounds", f8, (N_BOUNDS + 3 * n_arm,)), ("params", f8, (n_params,)),
         ("codes", i8, (MAX_CODES,)),
         ("n_codes", i8), ("rows", i8), ("m", i8), ("tip", i8), ("every", i8), ("n_steps", i8), ("stop", i8),
-        ("collisions", i8), ("rank", i8), ("shared", i8),
+        ("collisions", i8), ("rank", i8), ("shared", i8), ("control_every", i8),
         ("dt", f8), ("t0", f8), ("tol", f8), ("tracking", f8), ("manipulability", f8),
         # progress and verdict
         ("k", i8), ("n_rec", i8), ("pending", i8), ("checks", i8),
@@ -819,8 +819,10 @@ def simulate_steps(L, y, yd, ydd, rec):
     written and q in q_check) or the end (EVENT_DONE).
 
     Per 1 ms step k at t = t0 + k dt, exactly as the reference loop of simulation.py: at a record instant
-    (every `every` steps and the last) the controller state is recorded before the step; the controller
-    (model ci/cr, workspace cw) computes the tip kinematics at (q^d, v^d), e_q = q^d (-) q, Gamma_IK and
+    (every `every` steps and the last) the controller state is recorded before the step; every
+    `control_every` steps (the controller's period, t0 on its grid; zero-order hold of u in between, as
+    controller_node on simulator_node) the controller (model ci/cr, workspace cw)
+    computes the tip kinematics at (q^d, v^d), e_q = q^d (-) q, Gamma_IK and
     v_dot* (control_step_into), tau = RNEA(q, v, v_dot*); u = G^-1 tau with its most violated bound
     (input_saturation at t); the plant (pi/pr, pw) saturates u, adds the disturbance and integrates
     v_dot = ABA(q, v, tau_plant). When `shared` (the models differ only in their inertias, e.g.
@@ -842,6 +844,8 @@ def simulate_steps(L, y, yd, ydd, rec):
     rows, m, tip, every, n_steps = x.rows, x.m, x.tip, x.every, x.n_steps
     stop, collisions, shared = x.stop != 0, x.collisions != 0, x.shared != 0
     dt, t0, tol = x.dt, x.t0, x.tol
+    control_every = x.control_every
+    dt_control = dt * control_every
     nu = u.shape[0]
 
     k = x.k
@@ -858,25 +862,27 @@ def simulate_steps(L, y, yd, ydd, rec):
         if record:
             _record_controller(rec, n, q_d, v_d, xi)
         if not last:
-            rb.frame_kinematics(ci, cr, cw, q_d, v_d, zero, H, J6, drift6)
-            rb.difference_into(q, q_d, e_q)
-            control_step_into(codes, rows, J6, drift6, H, q_d, v_d, xi, e_q, v, y[k], yd[k], ydd[k], params, dt,
-                              e_out, work, v_dot_star)
             if shared:         # one forward pass at (q, v) for RNEA and ABA
                 rb.joint_velocities(pi, pr, pw, q, v)
-                rb.rnea_after_velocities(ci, cr, pw, v_dot_star, tau)
-            else:
-                rb.rnea_into(ci, cr, cw, q, v, v_dot_star, tau)
-            worst = allocate_into(G_inv, tau, u_min, u_max, tol, u)
+            if k % control_every == 0:     # the controller's period; u is held in between
+                rb.frame_kinematics(ci, cr, cw, q_d, v_d, zero, H, J6, drift6)
+                rb.difference_into(q, q_d, e_q)
+                control_step_into(codes, rows, J6, drift6, H, q_d, v_d, xi, e_q, v, y[k], yd[k], ydd[k], params,
+                                  dt_control, e_out, work, v_dot_star)
+                if shared:
+                    rb.rnea_after_velocities(ci, cr, pw, v_dot_star, tau)
+                else:
+                    rb.rnea_into(ci, cr, cw, q, v, v_dot_star, tau)
+                worst = allocate_into(G_inv, tau, u_min, u_max, tol, u)
+                if worst >= 0 and x.kind == V_NONE:
+                    x.kind = V_SATURATION
+                    x.index = worst
+                    x.step = k
+                    x.value = u[worst]
+                    x.time = t
+                    for i in range(nu):
+                        x.verdict_u[i] = u[i]
             plant_generalized_force_into(G, u, u_min, u_max, q, wrench, u_applied, tau_plant)
-            if worst >= 0 and x.kind == V_NONE:
-                x.kind = V_SATURATION
-                x.index = worst
-                x.step = k
-                x.value = u[worst]
-                x.time = t
-                for i in range(nu):
-                    x.verdict_u[i] = u[i]
             if shared:
                 rb.aba_after_velocities(pi, pr, pw, tau_plant, a)
             else:

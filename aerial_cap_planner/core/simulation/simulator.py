@@ -1,9 +1,10 @@
 """Closed-loop simulation: the steering engine of the planner (Sec. VI-A, steps 2 and 3).
 
-The controller (its own model) runs at the plant's fixed step (1 ms by default) with a zero-order hold on
-u; the plant (plant.py) integrates the true dynamics with saturated inputs. With an exact model and the
-default integrator the plant reproduces the IK reference q^d to rounding error, because both are integrated
-by the same semi-implicit Euler rule.
+The controller (its own model) runs at its rate (robot YAML `controller.rate`, a whole number of plant
+steps) with a zero-order hold on u over the plant's fixed steps (1 ms by default); the plant (plant.py)
+integrates the true dynamics with saturated inputs. With an exact model, the default integrator and the
+controller at the plant's step the plant reproduces the IK reference q^d to rounding error, because both are
+integrated by the same semi-implicit Euler rule.
 
 Validity (step 3, validity.py): state bounds and input saturation are checked every step; tip tracking error,
 arm manipulability and collisions every `check_every` steps (10 ms by default), which is also the period of
@@ -123,6 +124,7 @@ class ClosedLoopSimulator:
         self.controller = controller
         self.checker = checker if config.check_collisions else None
         self.config = config
+        self.control_every = control_steps(controller.gains.rate, config.dt, config.check_every)
         self._check_data = plant.create_data()
         self._collision_time = 0.0
         # The record of the compiled loop (kernels.loop_dtype) with the models' workspaces (rigid_body.py); None
@@ -135,6 +137,11 @@ class ClosedLoopSimulator:
                                                         controller._params.shape[0], MAX_TASK_DIM))
             self._loop["cw"][0] = ca.workspace()
             self._loop["pw"][0] = pa.workspace()
+
+    @property
+    def control_period(self) -> float:
+        """The controller's period [s]: a whole number of plant steps; motions start on its grid."""
+        return self.control_every * self.config.dt
 
     # ------------------------------------------------------------------ checks
     def _check(self, q, tip_desired, t):
@@ -195,7 +202,8 @@ class ClosedLoopSimulator:
             "n_codes": codes.shape[0], "rows": rows, "m": m, "tip": ctrl.task.slice("tip_position").start,
             "every": cfg.check_every, "n_steps": n_steps, "stop": cfg.stop_at_violation,
             "collisions": self.checker is not None, "rank": plant.arm_rank, "shared": same_kinematics(ca, pa),
-            "dt": dt, "t0": start.t, "tol": SATURATION_TOLERANCE, "tracking": limits.tracking_error,
+            "control_every": self.control_every, "dt": dt, "t0": start.t, "tol": SATURATION_TOLERANCE,
+            "tracking": limits.tracking_error,
             "manipulability": limits.manipulability,
             "k": 0, "n_rec": 0, "pending": 0, "checks": 0, "kind": K.V_NONE, "code": 0, "index": -1, "step": 0,
             "value": 0.0, "time": 0.0, "verdict_u": 0.0,
@@ -285,6 +293,7 @@ class ClosedLoopSimulator:
         t0 = start.t
         a = np.zeros(plant.nv)
         u = u_applied = np.zeros(plant.nu)
+        control_every = self.control_every
         k = 0
         for k in range(n_steps + 1):
             t = t0 + k * dt
@@ -293,10 +302,13 @@ class ClosedLoopSimulator:
             if record:
                 rec_ctrl[n_rec] = ctrl.state.vector   # before the step: the state at time t
             if not last:
-                tau = ctrl.generalized_force(q, v, packed[k], dt)
-                u, worst, u_applied, tau_plant = K.actuate(G_inv, tau, G, u_min, u_max, q, wrench, tol)
-                if worst >= 0 and violation is None:
-                    violation = saturation_violation(plant, u, worst, t)
+                if k % control_every == 0:            # the controller's period; u held in between
+                    tau = ctrl.generalized_force(q, v, packed[k], dt * control_every)
+                    u, worst, u_applied, tau_plant = K.actuate(G_inv, tau, G, u_min, u_max, q, wrench, tol)
+                    if worst >= 0 and violation is None:
+                        violation = saturation_violation(plant, u, worst, t)
+                else:
+                    u_applied, tau_plant = K.plant_generalized_force(G, u, u_min, u_max, q, wrench)
                 a = pin.aba(model, data, q, v, tau_plant)
             if record:
                 tip, H, found = self._check(q, Y[k, tip_slice], t)
@@ -330,6 +342,17 @@ class ClosedLoopSimulator:
             controller=rec_ctrl[:n_rec],
             violation=violation, final=final, steps=k, dt=dt, timing={"collision": self._collision_time},
         )
+
+
+def control_steps(rate: float, dt: float, check_every: int) -> int:
+    """Plant steps per control period of a controller at `rate` [Hz] (robot YAML `controller.rate`): a whole
+    number that divides `check_every`, so that every record, and so every planner vertex, is on the
+    controller's grid (a motion continued from it computes u at its first step, as the executing node does)."""
+    n = int(round(1.0 / (rate * dt)))
+    if n < 1 or abs(n * rate * dt - 1.0) > 1e-9 or check_every % n:
+        raise ValueError(f"controller rate {rate:g} Hz: its period must be a whole number of plant steps "
+                         f"({dt * 1000:g} ms) dividing the check period ({check_every} steps)")
+    return n
 
 
 def _wrap_angular(ctrl: TaskController, err: np.ndarray) -> None:

@@ -39,6 +39,7 @@ from aerial_cap_planner.ros.conversions.frames import (  # noqa: F401
     time_msg,
     duration_msg,
     seconds,
+    stamp_nanoseconds,
     clock_msg,
     vector3_msg,
 )
@@ -53,6 +54,8 @@ from aerial_cap_planner.ros.conversions.state import (  # noqa: F401
     actuator_label,
     actuator_command_msg,
     actuator_command_from_msg,
+    actuator_command_stamped_msg,
+    actuator_command_from_stamped_msg,
 )
 from aerial_cap_planner.ros.conversions.scene import (  # noqa: F401
     OBSTACLE_COLOR,

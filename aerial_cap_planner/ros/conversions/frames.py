@@ -30,6 +30,11 @@ def seconds(stamp) -> float:
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
+def stamp_nanoseconds(stamp) -> int:
+    """Integer nanoseconds of a builtin_interfaces Time: exact, for matching stamps."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def clock_msg(t: float) -> Clock:
     return Clock(clock=time_msg(t))
 

@@ -7,10 +7,10 @@ import pinocchio as pin
 from geometry_msgs.msg import Point, PoseStamped, Quaternion, Vector3
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
 
 
-from aerial_cap_planner.ros.conversions.frames import BASE_FRAME, WORLD_FRAME, time_msg
+from aerial_cap_planner.ros.conversions.frames import BASE_FRAME, WORLD_FRAME, stamp_nanoseconds, time_msg
 
 
 def quaternion_msg(xyzw) -> Quaternion:
@@ -111,3 +111,21 @@ def actuator_command_from_msg(msg: Float64MultiArray, names) -> np.ndarray:
         bad = [names[i] for i in np.flatnonzero(~np.isfinite(u))]
         raise ValueError(f"NaN or inf in {', '.join(bad)}")
     return u
+
+
+def actuator_command_stamped_msg(u: np.ndarray, names, stamp) -> JointState:
+    """The command u stamped with the stamp of the state it was computed on (lockstep matching): a
+    sensor_msgs/JointState with name = the input names, effort = u (position, velocity empty)."""
+    return JointState(header=Header(stamp=stamp), name=list(names), effort=[float(x) for x in u])
+
+
+def actuator_command_from_stamped_msg(msg: JointState, names) -> tuple[np.ndarray, int]:
+    """(u, stamp in integer nanoseconds) from a stamped actuator command; ValueError naming the problem."""
+    if list(msg.name) != list(names):
+        raise ValueError(f"name must be {actuator_label(names)!r}, got {actuator_label(msg.name)!r}")
+    u = np.array(msg.effort, dtype=float)
+    if u.shape[0] != len(names):
+        raise ValueError(f"expected {len(names)} efforts ({actuator_label(names)}), got {u.shape[0]}")
+    if not np.all(np.isfinite(u)):
+        raise ValueError(f"NaN or inf in {', '.join(names[i] for i in np.flatnonzero(~np.isfinite(u)))}")
+    return u, stamp_nanoseconds(msg.header.stamp)
