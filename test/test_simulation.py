@@ -150,3 +150,45 @@ def test_detects_low_manipulability(scenarios, start_states):
     violation = expect(loop.simulator.run(start_states["cluttered"],
                                           manoeuvre(loop, start_states["cluttered"], [0.5, 0.0])), "manipulability")
     assert violation.time == 0.0
+
+
+def test_control_rate_is_a_whole_number_of_plant_steps_dividing_the_check_period():
+    from aerial_cap_planner.core.simulation.simulator import control_steps
+    assert control_steps(1000.0, 1e-3, 10) == 1
+    assert control_steps(200.0, 1e-3, 10) == 5
+    with pytest.raises(ValueError, match="whole number of plant steps"):
+        control_steps(250.0, 1e-3, 10)          # 4 ms does not divide the 10 ms check period
+    with pytest.raises(ValueError, match="whole number of plant steps"):
+        control_steps(300.0, 1e-3, 10)
+
+
+def test_the_prediction_is_the_execution_of_a_sampled_controller(scenarios, start_states):
+    """The closed loop the planner predicts (controller every controller.rate period, zero-order hold over the
+    plant steps) equals the loop of controller_node on simulator_node: TaskController.step on the state at each
+    period's start, u held, Plant.step every 1 ms. And 1 kHz stays available as a robot setting."""
+    loop = ClosedLoop.build(scenarios["pipe"])
+    start = start_states["pipe"]
+    n, dt = loop.simulator.control_every, loop.simulator.config.dt
+    assert n * dt == pytest.approx(1.0 / loop.plant.gains.rate) and n > 1
+    reference = manoeuvre(loop, start, [0.3, 0.2], duration=1.0)
+    predicted = loop.simulator.run(start, reference)
+    assert predicted.valid, predicted.violation
+    executing = ClosedLoop.build(scenarios["pipe"])
+    ctrl, plant = executing.controller, Plant(executing.plant, (0.0,) * 6, "euler")
+    ctrl.state = start.controller.copy()
+    q, v = start.q.copy(), start.v.copy()
+    packed = reference.packed()
+    for k in range(reference.t.shape[0] - 1):
+        if k % n == 0:
+            u, _ = ctrl.step(q, v, packed[k], n * dt)
+        q, v, _, _ = plant.step(q, v, u, dt)
+    assert np.abs(q - predicted.final.q).max() < 1e-9
+    assert np.abs(ctrl.state.vector - predicted.final.controller.vector).max() < 1e-9
+
+    fast = copy.copy(scenarios["pipe"].robot)
+    fast.gains = replace(fast.gains, rate=1000.0)
+    kilohertz = ClosedLoop.build(replace(scenarios["pipe"], robot=fast))
+    assert kilohertz.simulator.control_every == 1
+    at_1khz = kilohertz.simulator.run(start, reference)
+    assert at_1khz.valid and not np.array_equal(at_1khz.final.q, predicted.final.q)
+    assert at_1khz.max_tip_error < predicted.max_tip_error < 1e-3
