@@ -114,6 +114,17 @@ class ControllerNode(Node):
         self._data = self._robot.create_data()
         self._names = C.input_names(self._robot)
         self._period = self._loop.simulator.control_period
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """One control step and one task measurement at the scenario's start, so that the compiled kernels are
+        loaded (or compiled) before the first state arrives: a lockstep simulator waits for every command."""
+        start = self._loop.start_state()
+        self._ctrl.reset(start.q, start.v)
+        tip = self._robot.end_effector(self._data, start.q).position
+        row = self._loop.task_space.hold(np.zeros(1), self._loop.search_point(tip, start.q)).packed()[0]
+        self._ctrl.step(start.q, start.v, row, self._period)
+        self._ctrl.measure_task(self._data, start.q)
 
     def _init_state(self) -> None:
         self._odom = None

@@ -184,6 +184,7 @@ class SimulatorNode(Node):
         self._u_applied = np.zeros(robot.nu)
         self._k = 0                    # steps since start (simulated time = k dt, never reset)
         self._failsafe_active = False
+        self._failsafe_since = float("nan")      # simulated time of the last engagement
         self._failsafe_u = None
         self._failsafe_reference = None
         self._lock = threading.Lock()
@@ -334,6 +335,7 @@ class SimulatorNode(Node):
             values = dict(sim_time=self._t, real_time_factor=self._achieved_rtf,
                           real_time_factor_overall=self._overall_rtf, real_time_factor_target=self._rtf,
                           **self._counters, failsafe=self._failsafe_mode if self._failsafe_active else "inactive",
+                          failsafe_since=self._failsafe_since,
                           last_rejection=self._last_rejection, last_saturation=self._last_saturation,
                           state_problem=self._state_problem or "none", lockstep=str(self._lockstep).lower(),
                           max_step_gap_ms=1000.0 * self._gaps["step"],
@@ -530,6 +532,7 @@ class SimulatorNode(Node):
         self._failsafe_active = True
         with self._lock:
             self._counters["failsafe_engagements"] += 1
+            self._failsafe_since = t
         if self._failsafe_mode == "hold":
             ctrl = self._failsafe_controller
             ctrl.reset(q, v)
