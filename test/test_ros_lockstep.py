@@ -121,6 +121,8 @@ class TestLockstep:
                                 "failsafe_engagements"):
                     assert before[counter] == running[counter], counter
                 assert int(before["commands_received"]) - int(running["commands_received"]) >= len(commands)
+                # As fast as possible, the reference may arrive after its stamp: the origin the controller used.
+                origin = float(final["reference_origin"])
                 _, error = executed_error(recorder.get("end_effector_pose"), reference, origin)
                 assert error.size > 50 and error.max() < 0.01 and float(final["max_tracking_error"]) < 0.01
 
