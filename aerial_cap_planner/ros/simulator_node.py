@@ -540,8 +540,14 @@ class SimulatorNode(Node):
             self._failsafe_reference = np.concatenate([y, np.zeros_like(y), np.zeros_like(y)])
         else:
             self._failsafe_u = self._robot.hover_inputs(self._data, q)
-        why = ("no actuator command yet" if never else
-               f"no actuator command for {self._timeout:g} s")
+        if never:
+            why = "no actuator command yet"
+        elif t < self._ignore_until:
+            why = "commands ignored after a reset"
+        elif self._lockstep:
+            why = f"no command for the period within lockstep_timeout ({self._lockstep_timeout:g} s wall)"
+        else:
+            why = f"no actuator command for {self._timeout:g} s"
         tip = self._robot.end_effector(self._data, q).position
         self.get_logger().warning(f"{why} at t = {t:.3f} s: fail-safe {self._failsafe_mode!r} engaged "
                                   f"(tip at {np.round(tip, 4).tolist()})")
