@@ -1,9 +1,11 @@
 """controller_node: the core's TaskController (Gamma_IK + Gamma_DY) on the measured state.
 
-Node `controller`. A timer at `rate` on the node's clock (simulated time with `use_sim_time`, as the shipped
-parameter file sets) takes the latest `odom` + `joint_states`, evaluates the reference at the current time
-and publishes the inputs the controller requires (the plant saturates them). No mathematics here: the
-controller, the task space and the interpolation are the core's, the message layouts conversions.py's.
+Node `controller`. A timer at the robot's `controller.rate` (the rate the planner's closed loop predicts
+with) on the node's clock (simulated time with `use_sim_time`, as the shipped parameter file sets) makes a
+control step due; it runs on the first state of one instant (odom + joint_states with equal stamps) stamped
+at or after the tick, at that state's time, and the command is published plain and stamped with that state's
+stamp (what a lockstep simulator matches). No mathematics here: the controller, the task space and the
+interpolation are the core's, the message layouts conversions.py's.
 
 Subscribes
     odom, joint_states          best effort, latest only
@@ -11,10 +13,11 @@ Subscribes
                                 restarted controller never replays an old reference)
 Publishes
     actuator_commands           std_msgs/Float64MultiArray (conversions.py: thrusts then torques, labelled)
+    actuator_commands_stamped   sensor_msgs/JointState: the same u (effort), header.stamp = the state's stamp
     tracking_error              geometry_msgs/Vector3Stamped: p^d - p of the tip in world, stamped with the
                                 measurement's time and evaluated at that time
-    controller_status           diagnostic_msgs/DiagnosticStatus, `status_rate` and on every change: message =
-                                idle | executing | finished | rejected; values: state, reason, max_tracking_error
+    controller_status           diagnostic_msgs/DiagnosticStatus, latched, `status_rate` and on every change:
+                                message = idle | executing | finished | rejected; values: state, reason, max_tracking_error
                                 (this execution / hold), tracking_error, reference_duration, reference_points,
                                 reference_origin, elapsed, task, rate (per simulated s), rate_wall,
                                 saturated_steps, last_rejection

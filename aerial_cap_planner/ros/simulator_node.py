@@ -1,10 +1,13 @@
-"""simulator_node: the plant of the core integrated at 1 kHz, paced against the wall clock.
+"""simulator_node: the plant of the core integrated at 1 kHz, on the wall clock or in lockstep with the controller.
 
 Node `simulator`. A dedicated thread integrates `core.plant.Plant` (the scenario's true model, saturating
-inputs) with the latest actuator command held, on an absolute wall-clock schedule scaled by
-`real_time_factor`; it stamps and publishes everything with the simulated time, so the rest of the system
-runs on `use_sim_time`. The executor thread only receives commands and serves `~/reset`; they meet under a
-lock.
+inputs) and stamps and publishes everything with the simulated time, so the rest of the system runs on
+`use_sim_time`. Wall clock (`lockstep: false`): an absolute wall-clock schedule scaled by `real_time_factor`,
+the latest actuator command held. Lockstep (`lockstep: true`, as PX4 SITL / Gazebo): each control period (the
+robot's `controller.rate`) is integrated only once the command stamped with the period's state has arrived
+on `actuator_commands_stamped`, u held over its plant steps as in the planner's closed loop; paced to the wall
+clock, or as fast as possible with `real_time_factor: 0`; never a step dropped. The executor thread only
+receives commands and serves `~/reset`; they meet under a lock.
 
 Publishes
     /clock              rosgraph_msgs/Clock           every 1/clock_rate of simulated time
@@ -15,7 +18,8 @@ Publishes
     scene_markers       visualization_msgs/MarkerArray once, transient local
     simulator_status    diagnostic_msgs/DiagnosticStatus  1 Hz: real-time factor, command counters, fail-safe
 Subscribes
-    actuator_commands   std_msgs/Float64MultiArray    rotor thrusts then joint torques (conversions.py)
+    actuator_commands   std_msgs/Float64MultiArray    rotor thrusts then joint torques (conversions.py); wall clock
+    actuator_commands_stamped  sensor_msgs/JointState  the same, stamped with the state used; lockstep
 Service
     ~/reset             std_srvs/Trigger              back to the scenario's initial state
 
