@@ -130,9 +130,12 @@ class TestLockstep:
                 stale = recorder.publisher(JointState, "actuator_commands_stamped")
                 wait_for_subscribers(stale)
                 names = C.input_names(loop.plant)
-                stale.publish(C.actuator_command_stamped_msg(np.zeros(len(names)), names, C.time_msg(0.001)))
-                after = wait_sim(recorder, lambda s: int(s["commands_stale"]) > int(before["commands_stale"]),
-                                 "the stale command counted")
+                message = C.actuator_command_stamped_msg(np.zeros(len(names)), names, C.time_msg(0.001))
+                stale.publish(message)
+                # The subscription is best effort: a first message right after matching may be lost; resend.
+                after = wait_until(lambda: int(sim_status(recorder)["commands_stale"]) > int(before["commands_stale"])
+                                   and sim_status(recorder), 60.0, what="the stale command counted", period=0.5,
+                                   step=lambda: (stale.publish(message), time.sleep(0.5)))
                 assert "stale" in after["last_rejection"]
                 t0 = sim_now(recorder)
                 wait_until(lambda: sim_now(recorder) > t0 + 1.0, 30.0, what="simulated time going on")
@@ -163,14 +166,14 @@ class TestLockstep:
                 wait_until(lambda: status_of(recorder.last("controller_status"))["message"] == "executing"
                            and float(status_of(recorder.last("controller_status"))["elapsed"]) > 1.0, 60.0,
                            what="the execution under way")
-                before = sim_status(recorder)
-                resets = int(before["resets"])
+                resets = int(sim_status(recorder)["resets"])
                 processes.started[1].kill()
                 killed = time.perf_counter()
-                status = wait_sim(recorder, lambda s: s["failsafe"] == "hold"
-                                  and int(s["lockstep_timeouts"]) > int(before["lockstep_timeouts"])
-                                  and int(s["failsafe_engagements"]) > int(before["failsafe_engagements"]),
-                                  "the lockstep timeout and the fail-safe")
+                # The engagement this kill causes: at or after the simulated time seen at the kill (the recorder
+                # lags the simulator, never leads it; a status may be a second old).
+                t_kill = sim_now(recorder)
+                status = wait_sim(recorder, lambda s: s["failsafe"] == "hold" and int(s["lockstep_timeouts"]) >= 1
+                                  and float(s["failsafe_since"]) >= t_kill, "the lockstep timeout and the fail-safe")
                 engaged = float(status["failsafe_since"])
                 # The simulator keeps serving on its fail-safe: time goes on, the state streams.
                 t0 = sim_now(recorder)
