@@ -1,6 +1,8 @@
 """`aerial-cap demo`: the main job. The three nodes as separate processes, a plan from the current state to the
-scenario's goal through the `plan` service, its execution by the controller, the executed motion compared
-with the planner's prediction; statistics on the terminal, plots and a JSON report in --out."""
+scenario's goal through the `plan_task_trajectory` service (aerial_cap_interfaces/PlanTaskTrajectory), its
+execution through the controller's `execute_task_trajectory` action (its feedback printed as progress), the
+executed motion compared with the planner's prediction; statistics on the terminal, plots and a JSON report
+in --out."""
 from __future__ import annotations
 
 import argparse
@@ -70,15 +72,18 @@ def _raise_interrupt(signum, frame):
 
 def _demo(args, scenario, goal, env) -> int:
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
+    from aerial_cap_interfaces.msg import ErrorCode
+
     from aerial_cap_planner.ros.client import (
         DemoClient,
         compare_execution,
-        execute_plan,
+        execute_task_plan,
         real_time_factor,
-        request_plan,
+        request_task_plan,
         wait_for,
         wait_ready,
     )
+    from aerial_cap_planner.ros.conversions import error_name, statistics_values
     out = Path(args.out)
     name = scenario.name
     log_dir = out / f"demo_{name}_logs"
@@ -99,31 +104,42 @@ def _demo(args, scenario, goal, env) -> int:
             say(f"started {executable} (pid {node.pid})")
         client = DemoClient()
         ready = wait_ready(client, launcher, args.startup_timeout, say)
-        say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan service ready")
+        say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan services and "
+            f"execute_task_trajectory ready")
         time.sleep(1.0)      # the robot rests at the scenario's start, the controller holding
         tip = client.tip_now()
         say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
         time_limit = args.time_limit if args.time_limit is not None else 30.0
         plan_began = time.perf_counter()
-        response, response_time, plan_status = request_plan(client, launcher, goal, time_limit + 60.0, say)
+        response, response_time = request_task_plan(client, launcher, goal, time_limit + 60.0, say)
+        plan_status = statistics_values(response.statistics)
+        plan_status.update(error_code=error_name(response.error_code.val), message=response.message,
+                           trajectory_points=len(response.trajectory.points))
         report["planning"] = _numbers(plan_status)
         report["planning"]["response_time_s"] = response_time
         _print_planning(plan_status, response_time)
-        if not response.plan.poses:
-            raise DemoError(f"no plan: {plan_status.get('reason') or plan_status.get('message')}")
-        predicted_msg = wait_for(lambda: client.latched_with_stamp("predicted_path", _stamp(response.plan)), 20.0,
-                                 "predicted_path of the plan", launcher)
-        base_msg = client.latched_with_stamp("predicted_base_path", _stamp(response.plan))
-        tree_msg = wait_for(lambda: client.latched_with_stamp("planning_tree", _stamp(response.plan)), 20.0,
+        if response.error_code.val != ErrorCode.SUCCESS:
+            raise DemoError(f"no plan: {error_name(response.error_code.val)}: {response.message}")
+        predicted_msg, base_msg = response.predicted_tip_path, response.predicted_base_path
+        planned_origin = _stamp(response.trajectory)
+        tree_msg = wait_for(lambda: client.latched_with_stamp("planning_tree", planned_origin), 20.0,
                             "planning_tree of the plan", launcher)
-        execution = execute_plan(client, launcher, response, say, start_delay=args.start_delay)
+        execution, result, arrivals = execute_task_plan(client, response.trajectory, say,
+                                                        start_delay=args.start_delay)
         time.sleep(0.5)          # the last poses of the motion
         plan_ended = time.perf_counter()
         comparison = compare_execution(client, predicted_msg, execution)
         rtf = real_time_factor(client, plan_began, plan_ended)
         controller = execution.final_status
+        gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
         report["execution"] = {
-            "delivery": "client republished planned_trajectory on reference_trajectory",
+            "delivery": "execute_task_trajectory action (aerial_cap_interfaces/ExecuteTaskTrajectory)",
+            "result": {"error_code": result.name, "message": result.message,
+                       "max_tracking_error_m": result.max_tracking_error,
+                       "executed_duration_s": result.executed_duration},
+            "feedback": {"messages": result.feedbacks,
+                         "rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0,
+                         "max_gap_s": max(gaps) if gaps else None},
             "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
             "wall_time_s": execution.wall_time,
             "executed_vs_predicted_tip": {k: comparison[k] for k in ("max_m", "rms_m", "mean_m", "final_m",
@@ -172,15 +188,15 @@ def _numbers(values: dict) -> dict:
     for key, value in values.items():
         try:
             out[key] = float(value) if key not in ("message", "outcome", "reason", "start", "task", "rejections",
-                                                   "enlargements") else value
+                                                   "enlargements", "error_code") else value
         except (TypeError, ValueError):
             out[key] = value
     return out
 
 
 def _print_planning(s: dict, response_time: float) -> None:
-    if s.get("outcome") != "success":
-        say(f"planner: {s.get('message')}")
+    if s.get("error_code") != "SUCCESS":
+        say(f"planner: {s.get('error_code')}: {s.get('message')}")
         return
     shares = ", ".join(f"{k[len('time_share_'):]} {100 * float(v):.1f} %" for k, v in s.items()
                        if k.startswith("time_share_"))
@@ -203,7 +219,7 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
     import numpy as np
 
     from aerial_cap_planner.plots import plan_figure, tracking_figure
-    from aerial_cap_planner.ros.conversions import path_arrays, tree_from_markers
+    from aerial_cap_planner.ros.conversions import path_arrays, trajectory_tip_positions, tree_from_markers
     robot = scenario.robot
     t = comparison["t"]
     tip, odom, joints, commands = client.arrays()
@@ -227,13 +243,13 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
         (robot.actuation.f_min, robot.actuation.f_max), robot.arm_joint_names,
         f"{name} through the ROS nodes: executed tip (lines) vs the planner's prediction (circles)"))
     tree = tree_from_markers(tree_msg)
-    _, path_xyz, _ = path_arrays(response.plan)
+    path_xyz = trajectory_tip_positions(response.trajectory)
     base_xyz = path_arrays(base_msg)[1] if base_msg is not None else np.zeros((0, 3))
     plan_like = SimpleNamespace(tree_vertices=tree["vertices"], tree_parents=None, tree_edges=tree["edges"],
                                 success=True, trajectory=SimpleNamespace(tip=path_xyz),
                                 motion=SimpleNamespace(q=base_xyz if base_xyz.shape[0] else path_xyz),
                                 goal=tree["goal"])
     files["plan"] = str(plan_figure(out / f"demo_{name}_plan.png", scenario, plan_like,
-                                    f"{name}: search tree and plan (from planning_tree / plan / predicted_base_path)"))
+                                    f"{name}: search tree and plan (from planning_tree and the PlanTaskTrajectory response)"))
     return files
 

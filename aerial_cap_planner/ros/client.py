@@ -1,8 +1,11 @@
 """The client side of `aerial-cap demo` and `aerial-cap bench-ros`: a client node and the steps it goes through.
 
-* `DemoClient` is an rclpy node spun in a background thread: it records the streams, calls `plan`, takes the
-  latched `planned_trajectory` of that plan, restamps and republishes it on `reference_trajectory` (the client
-  step of executing a plan) and waits for the controller to finish.
+* `DemoClient` is an rclpy node spun in a background thread: it records the streams and reaches the planner and
+  the controller two ways. `aerial-cap demo`: `plan_task_trajectory` (aerial_cap_interfaces/PlanTaskTrajectory:
+  the task trajectory, predicted paths and statistics in the response), then the controller's
+  `execute_task_trajectory` action (feedback printed as progress, a result). `aerial-cap bench-ros`: `plan`
+  (nav_msgs/GetPlan), the latched `planned_trajectory` of that plan restamped and republished on
+  `reference_trajectory`, and the controller's `finished` status.
 * `compare_execution` aligns the executed `end_effector_pose` with the plan's predicted motion
   (`predicted_path`) in time.
 """
@@ -91,6 +94,12 @@ class DemoClient:
         # streams (what a plain client of the service would see).
         self.service_node = Node(f"{name}_caller", context=self.context)
         self.plan_client = self.service_node.create_client(GetPlan, "plan")
+        from aerial_cap_interfaces.srv import PlanTaskTrajectory
+        from aerial_cap_planner.ros.task_execution import TaskExecutionClient
+        self.PlanTaskTrajectory = PlanTaskTrajectory
+        self.task_plan_client = self.service_node.create_client(PlanTaskTrajectory, "plan_task_trajectory")
+        # The controller's action client: a node and thread of its own (`<name>_execution`).
+        self.execution = TaskExecutionClient(self.node)
         self.requests_sent = 0
         self._stop = threading.Event()
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -171,9 +180,13 @@ class DemoClient:
                     np.array(self.joints, dtype=float), np.array(self.commands, dtype=float))
 
     # -------------------------------------------------------------------------------- actions
-    def call_plan(self, goal, start=None, tolerance: float = 0.0, frame: str = "world"):
-        """Send a plan request (start None: from the current state); returns the rclpy Future."""
-        request = self.GetPlan.Request()
+    def call_plan(self, goal, start=None, tolerance: float = 0.0, frame: str = "world", task: bool = False,
+                  time_limit: float = 0.0):
+        """Send a plan request (start None: from the current state), `plan` or, with task=True,
+        `plan_task_trajectory` (time_limit 0: the planner's); returns the rclpy Future."""
+        request = (self.PlanTaskTrajectory if task else self.GetPlan).Request()
+        if task:
+            request.time_limit = float(time_limit)
         request.goal.header.frame_id = frame
         request.goal.pose.position.x, request.goal.pose.position.y, request.goal.pose.position.z = (float(x) for x in goal)
         request.goal.pose.orientation.w = 1.0
@@ -184,9 +197,10 @@ class DemoClient:
             request.start.pose.orientation.w = 1.0
         request.tolerance = float(tolerance)
         self.requests_sent += 1
-        return self.plan_client.call_async(request)
+        return (self.task_plan_client if task else self.plan_client).call_async(request)
 
     def close(self):
+        self.execution.close()
         self._stop.set()
         for thread in self._threads:
             thread.join(timeout=5.0)
@@ -232,8 +246,10 @@ def wait_ready(client: DemoClient, launcher: NodeLauncher, timeout: float, say) 
             out.append("end_effector_pose (simulator)")
         if client.last_status("controller_status") is None:
             out.append("controller_status (controller)")
-        if not client.plan_client.service_is_ready():
-            out.append("the plan service (planner)")
+        if not client.plan_client.service_is_ready() or not client.task_plan_client.service_is_ready():
+            out.append("the plan services (planner)")
+        if not client.execution.server_is_ready():
+            out.append("the execute_task_trajectory action (controller)")
         return out
 
     wait_for(lambda: not missing(), timeout, "the nodes", launcher,
@@ -246,23 +262,7 @@ def request_plan(client: DemoClient, launcher: NodeLauncher, goal, timeout: floa
     """Call `plan` and wait for the response; returns (response, response time [s], the planner_status of it)."""
     # (With this client the only one asking, its k-th request is the planner's k-th.)
     baseline = max(max((_request_id(s) for s in client.statuses("planner_status")), default=0), client.requests_sent)
-    sent = time.perf_counter()
-    done = threading.Event()
-    future = client.call_plan(goal, start, frame=frame)
-    future.add_done_callback(lambda _: done.set())
-    began = time.perf_counter()
-    next_note = began + 2.0
-    while not done.wait(0.005):
-        if launcher is not None:
-            launcher.check_alive()
-        now = time.perf_counter()
-        if now - began > timeout:
-            raise DemoError(f"no response from the plan service within {timeout:.0f} s")
-        if now >= next_note:
-            say(f"  ... planning, {now - began:.0f} s")
-            next_note = now + 2.0
-    response_time = time.perf_counter() - sent
-    response = future.result()
+    response, response_time = _wait_response(client.call_plan(goal, start, frame=frame), launcher, timeout, say)
 
     def status():
         # The planner numbers its requests and publishes one status for each (before the response): ours is the
@@ -273,6 +273,30 @@ def request_plan(client: DemoClient, launcher: NodeLauncher, goal, timeout: floa
         return None
     found = wait_for(status, 10.0, "the planner_status of the request", launcher)
     return response, response_time, found
+
+
+def request_task_plan(client: DemoClient, launcher: NodeLauncher, goal, timeout: float, say,
+                      time_limit: float = 0.0):
+    """Call `plan_task_trajectory` from the current state; returns (response, response time [s])."""
+    return _wait_response(client.call_plan(goal, task=True, time_limit=time_limit), launcher, timeout, say)
+
+
+def _wait_response(future, launcher: NodeLauncher | None, timeout: float, say):
+    """(response, s until it came) of a plan service call, with a note every 2 s; DemoError after `timeout`."""
+    sent = time.perf_counter()
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    next_note = sent + 2.0
+    while not done.wait(0.005):
+        if launcher is not None:
+            launcher.check_alive()
+        now = time.perf_counter()
+        if now - sent > timeout:
+            raise DemoError(f"no response from the plan service within {timeout:.0f} s")
+        if now >= next_note:
+            say(f"  ... planning, {now - sent:.0f} s")
+            next_note = now + 2.0
+    return future.result(), time.perf_counter() - sent
 
 
 def _request_id(status: dict) -> int:
@@ -344,6 +368,39 @@ def execute_plan(client: DemoClient, launcher: NodeLauncher, response, say, star
     _, final = wait_for(state("finished", executing_at), duration * 5 + timeout_margin,
                         "the controller finishing the plan", launcher, progress=note, every=2.0)
     return Execution(origin, origin - planned_origin, duration, final, time.perf_counter() - sent, message)
+
+
+def execute_task_plan(client: DemoClient, trajectory, say, start_delay: float = 0.5, progress_every: float = 0.5,
+                      lost_timeout: float = 5.0):
+    """Execute a PlanTaskTrajectory response's trajectory through `execute_task_trajectory`: restamped
+    `start_delay` s ahead of the simulated clock, the action's feedback printed as progress (every
+    `progress_every` s of wall clock and at the end); DemoError unless the result is SUCCESS.
+    (Execution, ExecutionResult, feedback arrival times [wall s])."""
+    from aerial_cap_planner.ros.conversions import time_msg
+    planned_origin = _seconds(trajectory.header.stamp)
+    duration = _seconds(trajectory.points[-1].time_from_start)
+    trajectory.header.stamp = time_msg(client.sim_now() + start_delay)
+    say(f"executing through execute_task_trajectory: {len(trajectory.points)} points, {duration:.2f} s")
+    arrivals = []
+    shown = {"at": -np.inf}
+
+    def on_feedback(fb):
+        now = time.perf_counter()
+        arrivals.append(now)
+        if now - shown["at"] >= progress_every:
+            shown["at"] = now
+            say(f"  ... {fb.state} {100 * fb.fraction:5.1f} % ({fb.time_from_start:5.2f} / {fb.duration:.2f} s), "
+                f"tracking error {fb.tracking_error * 1000:.2f} mm (max {fb.max_tracking_error * 1000:.2f} mm)")
+    sent = time.perf_counter()
+    result = client.execution.execute(trajectory, feedback=on_feedback, lost_timeout=lost_timeout)
+    wall = time.perf_counter() - sent
+    from aerial_cap_interfaces.msg import ErrorCode
+    if result.code != ErrorCode.SUCCESS:
+        raise DemoError(f"the execution failed: {result.name}: {result.message}")
+    say(f"  ... done: {result.message} ({result.feedbacks} feedback messages in {wall:.1f} s)")
+    final = client.last_status("controller_status") or {}
+    return (Execution(result.origin, result.origin - planned_origin, duration, final, wall, trajectory), result,
+            arrivals)
 
 
 def compare_execution(client: DemoClient, predicted_msg, execution: Execution) -> dict:

@@ -18,6 +18,17 @@ Publishes
                                 (this execution / hold), tracking_error, reference_duration, reference_points,
                                 reference_origin, elapsed, task, rate (per simulated s), rate_wall,
                                 saturated_steps, last_rejection
+Action
+    execute_task_trajectory     aerial_cap_interfaces/action/ExecuteTaskTrajectory (served by the companion
+                                node `<name>_action` with a thread of its own; the name is resolved by this
+                                node): the same reference, checked the same way, with feedback every
+                                `feedback_period` s (wall), a result (error code, max tracking error, executed
+                                duration, origin) and cancel. One goal at a time: a goal arriving while one
+                                executes is REJECTED (the running one goes on). Cancel = hold the tip where it
+                                is at that moment (the hold mode below); the CANCELED result is sent once the
+                                robot is at rest (tip within `rest_tolerance` of the held point, vehicle
+                                and joint speeds below `rest_speed`; or after `rest_timeout`). A reference_trajectory message accepted meanwhile replaces the
+                                goal's trajectory (ABORTED), as does a hold forced by a stale state or a state jump.
 
 Reference: checked on receipt (frame `world`, joint names, strictly increasing times, finite numbers, first
 value within `max_start_deviation` [m] / `max_start_angle` [rad] of the measured one); a bad one is rejected
@@ -37,12 +48,18 @@ and the IK state carry over). A vehicle farther than `max_state_jump` from the c
 """
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
+from aerial_cap_interfaces.action import ExecuteTaskTrajectory
+from aerial_cap_interfaces.msg import ErrorCode
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.action import ActionServer, CancelResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -53,6 +70,8 @@ from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.node_runtime import (
     COMMAND,
+    CompanionNode,
+    OneGoalAtATime,
     LATEST,
     STREAM,
     NodeConfigError,
@@ -63,6 +82,7 @@ from aerial_cap_planner.ros.node_runtime import (
 )
 
 IDLE, EXECUTING, FINISHED, REJECTED = "idle", "executing", "finished", "rejected"
+CHECK_PERIOD = 0.02     # s of wall clock between the action thread's looks at the execution (cancel, end)
 
 
 class ControllerNode(Node):
@@ -86,8 +106,20 @@ class ControllerNode(Node):
         self._max_state_jump = declare(self, "max_state_jump", 0.05,
                                        "re-hold when the vehicle is this far from the controller's reference [m]")
         status_rate = declare(self, "status_rate", 10.0, "controller_status rate [Hz, node clock]")
+        self._feedback_period = declare(self, "feedback_period", 0.1,
+                                        "execute_task_trajectory feedback period [s of wall clock]")
+        self._rest_speed = declare(self, "rest_speed", 0.01, "canceled: at rest when the vehicle [m/s] and the "
+                                                             "arm joints [rad/s] are slower than this")
+        self._rest_tolerance = declare(self, "rest_tolerance", 0.005,
+                                       "canceled: at rest when the tip is also this close to the held point [m]")
+        self._rest_timeout = declare(self, "rest_timeout", 10.0,
+                                     "canceled: the result is sent at rest or after this [s, node clock]")
         if not rate > 0 or not status_rate > 0:
             raise NodeConfigError("rate and status_rate must be > 0")
+        if not 0.005 <= self._feedback_period <= 0.2:
+            raise NodeConfigError("feedback_period must be within [0.005, 0.2] s (feedback at >= 5 Hz)")
+        if not self._rest_speed > 0 or not self._rest_timeout > 0 or not self._rest_tolerance > 0:
+            raise NodeConfigError("rest_speed, rest_tolerance and rest_timeout must be > 0")
         scenario = load_scenario_parameters(self)
         self._loop = ClosedLoop.build(scenario)
         self._base_task_space = self._loop.task_space
@@ -118,6 +150,9 @@ class ControllerNode(Node):
         self._rate_wall = float("nan")
         self._rate_clock = float("nan")
         self._last_rejection = ""
+        # The control callbacks (this node's executor) and the action's thread share the controller state.
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
 
         self._pub_command = self.create_publisher(Float64MultiArray, "actuator_commands", STREAM)
         self._pub_error = self.create_publisher(Vector3Stamped, "tracking_error", STREAM)
@@ -127,6 +162,17 @@ class ControllerNode(Node):
         self.create_subscription(MultiDOFJointTrajectory, "reference_trajectory", self._on_reference, COMMAND)
         self.create_timer(self._period, self._tick)
         self.create_timer(1.0 / status_rate, self._publish_status)
+        # The action on a companion node with an executor and thread of its own: an execution waits (feedback
+        # loop) without ever blocking the control timer. Its name is resolved here (remaps, namespace).
+        self._action_name = self.resolve_service_name("execute_task_trajectory")
+        self._companion = CompanionNode(self, "action", threads=2)
+        gate = OneGoalAtATime(self.get_logger(), "execute_task_trajectory")
+        self._action_server = ActionServer(
+            self._companion.node, ExecuteTaskTrajectory, self._action_name, goal_callback=gate.on_goal,
+            execute_callback=gate.serving(self._run_goal, lambda goal_handle, exc: self._finish(
+                goal_handle, "abort", ErrorCode.INTERNAL_ERROR, f"internal error: {exc!r}")),
+            cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=ReentrantCallbackGroup())
+        self._companion.start()
         if not self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is false: the controller runs on the system clock; with "
                                       "simulator_node set use_sim_time:=true (the shipped parameter file does)")
@@ -156,29 +202,34 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------------------ reference
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        with self._lock:
+            try:
+                self._accept(msg)
+            except C.ReferenceRejected as exc:
+                self._reject(str(exc))
+
+    def _accept(self, msg: MultiDOFJointTrajectory):
+        """Check a reference and execute it (the accepted TaskReference is returned); ReferenceRejected with the
+        reason otherwise (the caller reports it). Called with the lock held."""
         now = self._now()
         measured = self._measured()
-        try:
-            if measured is None or not self._active:
-                raise C.ReferenceRejected("the controller is not running yet (waiting for state and clock)")
-            parsed = C.reference_from_msg(msg, self._base_task_space.controller_task(), self._flexible)
-            q, v, _ = measured
-            task_space = self._base_task_space
-            if parsed.has_base and self._flexible:
-                for name in self._flexible:
-                    task_space = task_space.with_extra(name)
-            task = task_space.controller_task()
-            reference = parsed.reference
-            self._check_start(task, reference.y[0], q)
-            origin = now
-            if parsed.stamp > 0.0 and parsed.stamp > now:
-                if parsed.stamp - now > self._max_start_delay:
-                    raise C.ReferenceRejected(f"header.stamp is {parsed.stamp - now:.1f} s in the future "
-                                              f"(max_start_delay {self._max_start_delay:g} s; clock mismatch?)")
-                origin = parsed.stamp
-        except C.ReferenceRejected as exc:
-            self._reject(str(exc))
-            return
+        if measured is None or not self._active:
+            raise NotRunning("the controller is not running yet (waiting for state and clock)")
+        parsed = C.reference_from_msg(msg, self._base_task_space.controller_task(), self._flexible)
+        q, v, _ = measured
+        task_space = self._base_task_space
+        if parsed.has_base and self._flexible:
+            for name in self._flexible:
+                task_space = task_space.with_extra(name)
+        task = task_space.controller_task()
+        reference = parsed.reference
+        self._check_start(task, reference.y[0], q)
+        origin = now
+        if parsed.stamp > 0.0 and parsed.stamp > now:
+            if parsed.stamp - now > self._max_start_delay:
+                raise C.ReferenceRejected(f"header.stamp is {parsed.stamp - now:.1f} s in the future "
+                                          f"(max_start_delay {self._max_start_delay:g} s; clock mismatch?)")
+            origin = parsed.stamp
         held = self._current_reference_row(now)
         continuous = (self._active and self._mode != EXECUTING and task == self._ctrl.task and held is not None
                       and float(np.max(np.abs(held[:task.dim] - reference.y[0]))) <= self._continuity)
@@ -193,6 +244,7 @@ class ControllerNode(Node):
         self.get_logger().info(f"executing a {reference.duration:.3f} s reference ({reference.t.shape[0]} points) "
                                f"from t = {origin + reference.t[0]:.3f} s"
                                f"{' (continuous with the hold)' if continuous else ' (controller reset)'}")
+        return reference
 
     def _check_start(self, task, y0: np.ndarray, q: np.ndarray) -> None:
         """ReferenceRejected when the reference's first value is far from the measured task value."""
@@ -254,6 +306,10 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------------------ control
     def _tick(self) -> None:
+        with self._lock:
+            self._control_step()
+
+    def _control_step(self) -> None:
         now = self._now()
         measured = self._measured()
         if measured is None:
@@ -336,8 +392,106 @@ class ControllerNode(Node):
         except Exception:  # noqa: BLE001 - the context may be shutting down
             pass
 
+    # ------------------------------------------------------------------------------------ the action
+    def _finish(self, goal_handle, how: str, code: int, message: str, max_error: float = 0.0,
+                executed: float = 0.0, origin: float = 0.0):
+        if goal_handle.is_active:
+            {"succeed": goal_handle.succeed, "abort": goal_handle.abort, "cancel": goal_handle.canceled}[how]()
+        result = ExecuteTaskTrajectory.Result()
+        result.error_code.val = code
+        result.message = message
+        result.max_tracking_error = float(max_error)
+        result.executed_duration = float(max(0.0, executed))
+        result.origin = C.time_msg(origin)
+        text = f"execute_task_trajectory: {C.error_name(code)}: {message}"
+        if code == ErrorCode.SUCCESS:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
+        return result
+
+    def _run_goal(self, goal_handle):
+        with self._lock:
+            try:
+                reference = self._accept(goal_handle.request.trajectory)
+            except NotRunning as exc:
+                return self._finish(goal_handle, "abort", ErrorCode.NO_STATE, str(exc))
+            except C.ReferenceRejected as exc:
+                self._reject(str(exc))
+                return self._finish(goal_handle, "abort", ErrorCode.INVALID_TRAJECTORY, f"rejected: {exc}")
+            origin, duration = self._origin, float(reference.t[-1])
+        feedback = ExecuteTaskTrajectory.Feedback(duration=duration)
+        wake = threading.Event()
+        next_feedback = 0.0
+        while True:
+            with self._lock:
+                now, mode, current = self._now(), self._mode, self._reference is reference
+                error, max_error = self._error, self._max_error
+            elapsed = now - origin
+            if self._stop.is_set() or not rclpy.ok(context=self.context):
+                return self._finish(goal_handle, "abort", ErrorCode.ABORTED, "the controller is shutting down",
+                                    max_error, elapsed, origin)
+            if goal_handle.is_cancel_requested:
+                return self._cancel(goal_handle, reference, origin, max_error)
+            if not current or mode not in (EXECUTING, FINISHED):
+                why = (self._reason or "state stale") if current else (
+                    self._reason or "a reference_trajectory message replaced it")
+                return self._finish(goal_handle, "abort", ErrorCode.ABORTED, f"execution ended early: {why}",
+                                    max_error, elapsed, origin)
+            if mode == FINISHED:
+                return self._finish(goal_handle, "succeed", ErrorCode.SUCCESS,
+                                    f"executed {duration:.3f} s; max tracking error {max_error * 1000:.2f} mm",
+                                    max_error, elapsed, origin)
+            wall = time.perf_counter()
+            if wall >= next_feedback:
+                feedback.state = "waiting" if elapsed < 0 else "executing"
+                feedback.time_from_start = elapsed
+                feedback.fraction = float(np.clip(elapsed / duration, 0.0, 1.0)) if duration > 0 else 1.0
+                feedback.tracking_error, feedback.max_tracking_error = error, max_error
+                goal_handle.publish_feedback(feedback)
+                next_feedback = wall + self._feedback_period
+            wake.wait(CHECK_PERIOD)     # cancel and the end are noticed within this
+
+    def _cancel(self, goal_handle, reference, origin: float, max_error: float):
+        """Hold the tip where it is now; the result once the robot is at rest (or after rest_timeout)."""
+        with self._lock:
+            measured = self._measured()
+            if self._reference is reference and measured is not None and self._active:
+                q, v, _ = measured
+                self._start_hold(q, v, "canceled: holding the tip where it was")
+            canceled_at = self._now()
+        feedback = ExecuteTaskTrajectory.Feedback(state="stopping", duration=float(reference.t[-1]))
+        wake = threading.Event()
+        while not self._stop.is_set():
+            with self._lock:
+                now, error, at_rest = self._now(), self._error, self._at_rest()
+            if at_rest or now - canceled_at > self._rest_timeout:
+                break
+            feedback.time_from_start = canceled_at - origin
+            feedback.fraction = float(np.clip(feedback.time_from_start / feedback.duration, 0.0, 1.0))
+            feedback.tracking_error, feedback.max_tracking_error = error, max_error
+            goal_handle.publish_feedback(feedback)
+            wake.wait(self._feedback_period)
+        rest = "at rest" if at_rest else f"not at rest after rest_timeout {self._rest_timeout:g} s"
+        return self._finish(goal_handle, "cancel", ErrorCode.CANCELED,
+                            f"canceled at t = {canceled_at - origin:.3f} s of the trajectory; holding the tip, {rest}",
+                            max_error, canceled_at - origin, origin)
+
+    def _at_rest(self) -> bool:
+        measured = self._measured()
+        if measured is None:
+            return False
+        _, v, _ = measured
+        return (self._error < self._rest_tolerance and float(np.linalg.norm(v[:3])) < self._rest_speed
+                and float(np.max(np.abs(v[6:]), initial=0.0)) < self._rest_speed)
+
     def close(self) -> None:
-        pass
+        self._stop.set()
+        self._companion.close(self._action_server)
+
+
+class NotRunning(C.ReferenceRejected):
+    """A reference arriving before the controller runs (no state or clock yet)."""
 
 
 def main(args=None):

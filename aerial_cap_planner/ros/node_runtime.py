@@ -1,10 +1,12 @@
-"""What every node of the package shares: parameter declaration, the scenario parameters, QoS profiles and
-the executable's main loop (executor choice, clean shutdown)."""
+"""What every node of the package shares: parameter declaration, the scenario parameters, QoS profiles,
+the executable's main loop (executor choice, clean shutdown), companion nodes spun by threads of their own and
+the one-goal-at-a-time policy of the action servers."""
 from __future__ import annotations
 
 import os
 import signal
 import sys
+import threading
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -128,3 +130,84 @@ def run(node_class, args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+class CompanionNode:
+    """A node in the same context as its owner, spun by an executor of its own on a daemon thread, so that
+    blocking callbacks there (a search, an execution being followed) never block the owner's executor."""
+
+    def __init__(self, owner, suffix: str, threads: int = 1, namespace: str | None = None):
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+        self.context = owner.context
+        self.logger = owner.get_logger()
+        ns = owner.get_namespace() if namespace is None else namespace
+        self.node = Node(f"{owner.get_name()}_{suffix}", namespace=ns, context=self.context,
+                         use_global_arguments=False, start_parameter_services=False,
+                         parameter_overrides=[Parameter("use_sim_time", value=False)])
+        self.executor = (SingleThreadedExecutor(context=self.context) if threads == 1
+                         else MultiThreadedExecutor(num_threads=threads, context=self.context))
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, name=self.node.get_name(), daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and rclpy.ok(context=self.context):
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception as exc:  # noqa: BLE001 - the callbacks catch everything; this is shutdown
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    return
+                self.logger.error(f"{self.node.get_name()} executor: {exc!r}")
+
+    def close(self, *entities) -> None:
+        """Stop the thread, destroy `entities` (action servers / clients on the node), then the node."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+        for entity in entities:
+            try:
+                entity.destroy()
+            except Exception:  # noqa: BLE001 - the context may be shut down already
+                pass
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+        except Exception:  # noqa: BLE001
+            pass
+        self.node.destroy_node()
+
+
+class OneGoalAtATime:
+    """Goal policy of an action server: a goal arriving while another one is accepted and not finished is
+    rejected. `on_goal` is the server's goal_callback; `serving(execute)` wraps its execute_callback."""
+
+    def __init__(self, logger, action: str):
+        self.logger = logger
+        self.action = action
+        self._lock = threading.Lock()
+        self._active = False
+
+    def on_goal(self, goal_request):
+        from rclpy.action import GoalResponse
+        with self._lock:
+            if self._active:
+                self.logger.warning(f"{self.action} goal rejected: another goal is being served")
+                return GoalResponse.REJECT
+            self._active = True
+        return GoalResponse.ACCEPT
+
+    def serving(self, execute, on_error):
+        """execute_callback: execute(goal_handle); on an exception on_error(goal_handle, exc) gives the result."""
+        def callback(goal_handle):
+            try:
+                return execute(goal_handle)
+            except Exception as exc:  # noqa: BLE001 - a result in every case
+                self.logger.error(f"{self.action}: {exc!r}")
+                return on_error(goal_handle, exc)
+            finally:
+                with self._lock:
+                    self._active = False
+        return callback

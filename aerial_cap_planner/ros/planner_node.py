@@ -50,17 +50,22 @@ import queue
 import threading
 import time
 
+from dataclasses import dataclass, field
+
 import numpy as np
+from aerial_cap_interfaces.action import PlanAndExecute
+from aerial_cap_interfaces.msg import ErrorCode
+from aerial_cap_interfaces.srv import PlanTaskTrajectory
 from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.exceptions import ParameterException
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -71,8 +76,11 @@ from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, GoalEr
 from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.task_execution import TaskExecutionClient
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
+    CompanionNode,
+    OneGoalAtATime,
     LATEST,
     STREAM,
     NodeConfigError,
@@ -87,7 +95,44 @@ AFTER_RESPONSE_DELAY = 0.02     # s the publishing thread waits after a response
 
 
 class RequestError(ValueError):
-    """A plan request that is refused before any search; str() is the reason."""
+    """A plan request that is refused before any search; str() is the reason, `code` its ErrorCode value."""
+
+    def __init__(self, reason: str, code: int = ErrorCode.INVALID_REQUEST):
+        super().__init__(reason)
+        self.code = code
+
+
+@dataclass
+class PlanRequest:
+    """What every plan interface asks (GetPlan: the first three; 0 / -1 / "" = the node's parameter)."""
+    goal: object                      # geometry_msgs/PoseStamped
+    start: object                     # geometry_msgs/PoseStamped; empty frame = the current state
+    tolerance: float = 0.0
+    time_limit: float = 0.0
+    seed: int = -1
+    flexible: str = ""
+    max_iterations: int = 0
+
+    @classmethod
+    def of(cls, msg, start=None) -> "PlanRequest":
+        """From a GetPlan / PlanTaskTrajectory request or a PlanAndExecute goal (start: the current state)."""
+        extra = {k: getattr(msg, k) for k in ("time_limit", "seed", "flexible", "max_iterations") if hasattr(msg, k)}
+        return cls(msg.goal, getattr(msg, "start", start), msg.tolerance, **extra)
+
+
+@dataclass
+class Outcome:
+    """The result of one plan request, whatever interface asked."""
+    code: int
+    message: str
+    values: dict = field(default_factory=dict)      # planner_status values (the statistics among them)
+    plan: object = None                             # core Plan (success only)
+    path: object = None                             # nav_msgs/Path of the desired tip (success only)
+    reference: object = None                        # core TaskReference + its task (success only)
+    task: object = None
+    origin: float = 0.0
+    offset: float = 0.0
+    stride: int = 1
 
 
 # name -> (default, description). All of them can be changed at run time (`ros2 param set /planner ...`);
@@ -144,6 +189,14 @@ class PlannerNode(Node):
             if problem:
                 raise NodeConfigError(problem)
         try:
+            self._lost_timeout = declare(self, "execution_lost_timeout", 5.0,
+                                         "plan_and_execute: the controller is lost after this long without "
+                                         "feedback [s of wall clock]")
+        except NodeConfigError:
+            raise
+        if not self._lost_timeout > 0:
+            raise NodeConfigError("execution_lost_timeout must be > 0")
+        try:
             self._search_niceness = declare(self, "search_niceness", 10,
                                             "the search thread runs this much nicer than the process (0: as the "
                                             "process); the simulator and controller keep their CPU share")
@@ -184,18 +237,26 @@ class PlannerNode(Node):
         self._pub_predicted_base = self.create_publisher(Path, "predicted_base_path", LATCHED)
         self.create_subscription(Odometry, "odom", self._on_odom, LATEST)
         self.create_subscription(JointState, "joint_states", self._on_joints, LATEST)
-        # The service lives on a companion node `<name>_server` with an executor of its own (two threads: one
-        # plans, the other answers `busy`), so a search never blocks this node's executor (state, /clock,
-        # parameters). Its name is resolved here: the remaps and the namespace of this node apply to it.
+        # The services and the action live on a companion node `<name>_server` with an executor of its own
+        # (three threads: one plans, one answers `busy`, one serves the action's goal/cancel requests while an
+        # execution is followed), so a search never blocks this node's executor (state, /clock, parameters).
+        # Their names are resolved here: the remaps and the namespace of this node apply to them.
         self._service_name = self.resolve_service_name("plan")
-        self._server = Node(f"{self.get_name()}_server", namespace=self.get_namespace(), context=self.context,
-                            use_global_arguments=False, start_parameter_services=False,
-                            parameter_overrides=[Parameter("use_sim_time", value=False)])
-        self._server.create_service(GetPlan, self._service_name, self._on_plan,
-                                    callback_group=ReentrantCallbackGroup())
-        self._server_executor = MultiThreadedExecutor(num_threads=2, context=self.context)
-        self._server_executor.add_node(self._server)
-        self._server_thread = threading.Thread(target=self._spin_server, name="planner-server", daemon=True)
+        self._companion = CompanionNode(self, "server", threads=3)
+        self._server = self._companion.node
+        group = ReentrantCallbackGroup()
+        self._server.create_service(GetPlan, self._service_name, self._on_plan, callback_group=group)
+        self._task_service_name = self.resolve_service_name("plan_task_trajectory")
+        self._server.create_service(PlanTaskTrajectory, self._task_service_name, self._on_plan_task_trajectory,
+                                    callback_group=group)
+        self._action_name = self.resolve_service_name("plan_and_execute")
+        gate = OneGoalAtATime(self.get_logger(), "plan_and_execute")
+        self._action_server = ActionServer(
+            self._server, PlanAndExecute, self._action_name, goal_callback=gate.on_goal,
+            execute_callback=gate.serving(self._plan_and_execute, self._plan_and_execute_failed),
+            cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
+        # The controller's action client on a node and thread of its own (`<name>_execution`).
+        self._execution = TaskExecutionClient(self, self.resolve_service_name("execute_task_trajectory"))
         self.add_on_set_parameters_callback(self._on_parameters)
         if not self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is false: with simulator_node set use_sim_time:=true (the "
@@ -203,12 +264,13 @@ class PlannerNode(Node):
                                       "will be on another clock than the controller's")
         s = self._settings()
         self.get_logger().info(
-            f"scenario {scenario.name!r}: serving {self._service_name} (time limit {s['time_limit']:g} s, seed {s['seed']}, "
+            f"scenario {scenario.name!r}: serving {self._service_name}, {self._task_service_name} and the action "
+            f"{self._action_name} (time limit {s['time_limit']:g} s, seed {s['seed']}, "
             f"flexible {s['flexible']}, {s['shortcut_attempts']} shortcut attempts); one request at a time, "
             f"others answered busy")
         self._publisher.start()
         self._search_thread.start()
-        self._server_thread.start()
+        self._companion.start()
         self._publish_status("ready", "ok", {"outcome": "ready", "request": 0, "service": self._service_name})
 
     # ------------------------------------------------------------------------------------ parameters / state
@@ -239,22 +301,42 @@ class PlannerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------------------------ the service
-    def _spin_server(self) -> None:
-        while not self._stop.is_set() and rclpy.ok(context=self.context):
-            try:
-                self._server_executor.spin_once(timeout_sec=0.1)
-            except Exception as exc:  # noqa: BLE001 - _on_plan catches everything; this is shutdown
-                if self._stop.is_set() or not rclpy.ok(context=self.context):
-                    return
-                self.get_logger().error(f"plan service executor: {exc!r}")
-
     def _on_plan(self, request, response):
+        """GetPlan: the desired tip Path; the messages of the plan are published after the response."""
+        outcome, rid = self._served_request(PlanRequest.of(request))
+        response.plan = outcome.path if outcome.code == ErrorCode.SUCCESS else self._empty_path()
+        if outcome.code == ErrorCode.SUCCESS:
+            self._after_response(rid, self._publish_trajectory, outcome.reference, outcome.task, outcome.origin,
+                                 outcome.stride)
+            self._after_response(rid, self._publish_prediction, outcome.plan, outcome.offset)
+        return response
+
+    def _on_plan_task_trajectory(self, request, response):
+        """PlanTaskTrajectory: the task trajectory, the predicted paths and the statistics in the response; the
+        same messages are published on the topics after it."""
+        outcome, rid = self._served_request(PlanRequest.of(request))
+        response.error_code.val = outcome.code
+        response.message = outcome.message
+        response.statistics = C.statistics_msg(outcome.values)
+        for name in ("predicted_tip_path", "predicted_base_path"):
+            getattr(response, name).header.frame_id = C.WORLD_FRAME
+        response.trajectory.header.frame_id = C.WORLD_FRAME
+        if outcome.code == ErrorCode.SUCCESS:
+            response.trajectory = C.reference_to_msg(outcome.reference, outcome.task, stamp=outcome.origin,
+                                                     stride=outcome.stride)
+            response.predicted_tip_path, response.predicted_base_path = C.predicted_paths(
+                outcome.plan.motion, self._robot, outcome.offset)
+            self._after_response(rid, self._pub_trajectory.publish, response.trajectory)
+            self._after_response(rid, self._publish_paths, response.predicted_tip_path, response.predicted_base_path)
+        return response
+
+    def _served_request(self, request: PlanRequest, should_stop=None, progress=None) -> tuple[Outcome, int]:
+        """One request under the one-at-a-time policy: BUSY at once when another is being served; any
+        unexpected error is an INTERNAL_ERROR outcome. (outcome, request id)."""
         received = time.perf_counter()
         with self._count_lock:
             self._requests += 1
             rid = self._requests
-        response.plan = Path()
-        response.plan.header.frame_id = C.WORLD_FRAME
         if not self._busy.acquire(blocking=False):
             active = self._active
             running = f" (request {active[0]}, running for {received - active[1]:.1f} s)" if active else ""
@@ -262,27 +344,25 @@ class PlannerNode(Node):
             self.get_logger().warning(reason)
             self._publish_status(reason, "warn", {"outcome": "busy", "request": rid, "reason": reason,
                                                   "response_time_s": time.perf_counter() - received})
-            return response
+            return Outcome(ErrorCode.BUSY, reason), rid
         try:
             self._active = (rid, received)
             try:
-                self._serve(request, response, rid, received)
+                return self._serve(request, rid, received, should_stop, progress), rid
             except Exception as exc:  # noqa: BLE001 - the node keeps serving whatever happens
                 reason = f"internal error: {exc!r}"
                 self.get_logger().error(f"request {rid}: {reason}")
-                response.plan = Path()
-                response.plan.header.frame_id = C.WORLD_FRAME
                 self._publish_status(reason, "error", {"outcome": "error", "request": rid, "reason": reason})
+                return Outcome(ErrorCode.INTERNAL_ERROR, reason), rid
         finally:
             self._active = None
             self._served = rid
             self._busy.release()
-        return response
 
-    def _serve(self, request, response, rid: int, received: float) -> None:
-        settings = self._settings()
+    def _serve(self, request: PlanRequest, rid: int, received: float, should_stop=None, progress=None) -> Outcome:
         values = {"request": rid}
         try:
+            settings = self._request_settings(request)
             goal = self._goal(request.goal)
             values.update(goal_x=goal[0], goal_y=goal[1], goal_z=goal[2])
             tolerance = self._tolerance(request.tolerance, settings["goal_tolerance"])
@@ -295,26 +375,36 @@ class PlannerNode(Node):
             self.get_logger().warning(f"request {rid} {reason}")
             values.update(outcome="rejected", reason=str(exc), response_time_s=time.perf_counter() - received)
             self._publish_status(reason, "error", values)
-            return
+            return Outcome(exc.code, reason, values)
         values.update(start=start_kind, goal_tolerance=tolerance, seed=config.seed, time_limit=config.time_limit)
         self.get_logger().info(f"request {rid}: planning from the {start_kind.replace('_', ' ')} to "
                                f"{np.round(goal, 3).tolist()} (budget {config.time_limit:g} s)")
-        plan, search_time, core_time = self._in_search_thread(self._search, planner, start, goal, settings)
+        stop = self._stop.is_set if should_stop is None else (lambda: self._stop.is_set() or should_stop())
+        plan, search_time, core_time = self._in_search_thread(progress, self._search, planner, start, goal, settings,
+                                                              stop)
         values.update(self._statistics(plan, search_time, core_time))
         now = self._now()
         origin = now + settings["execution_delay"] if settings["execution_delay"] > 0 else 0.0
         if not plan.success:
             reason = plan.failure_reason or "planning failed"
-            if self._stop.is_set():
-                reason = f"interrupted (node shutting down): {reason}"
             # No tree: the core refused the goal before searching (GoalError), a request problem like the above.
-            outcome = "failed" if plan.tree_vertices is not None else "rejected"
-            if plan.tree_vertices is not None:
+            searched = plan.tree_vertices is not None
+            if not searched:
+                code = ErrorCode.INVALID_GOAL
+            elif stop():
+                code = ErrorCode.PLANNING_FAILED
+                reason = f"interrupted ({'node shutting down' if self._stop.is_set() else 'canceled'}): {reason}"
+            elif plan.stats.iterations < config.max_iterations:
+                code = ErrorCode.TIMED_OUT
+            else:
+                code = ErrorCode.PLANNING_FAILED
+            outcome = "failed" if searched else "rejected"
+            if searched:
                 self._after_response(rid, self._publish_tree, plan, origin)
             self.get_logger().warning(f"request {rid} {outcome}: {reason}")
             values.update(outcome=outcome, reason=reason, response_time_s=time.perf_counter() - received)
             self._publish_status(f"{outcome}: {reason}", "error", values)
-            return
+            return Outcome(code, f"{outcome}: {reason}", values)
         t0 = float(plan.trajectory.t[0])
         offset = origin - t0
         path = C.planned_path(plan.trajectory, self._scenario.pointing, offset, settings["path_period"])
@@ -322,10 +412,7 @@ class PlannerNode(Node):
         stride = max(1, int(round(settings["trajectory_period"] / planner.dt)))
         samples = reference.t.shape[0]
         points = -(-samples // stride) + (0 if (samples - 1) % stride == 0 else 1)
-        self._after_response(rid, self._publish_trajectory, reference, task, origin, stride)
-        self._after_response(rid, self._publish_prediction, plan, offset)
         self._after_response(rid, self._publish_tree, plan, origin)
-        response.plan = path
         stats = plan.stats
         values.update(outcome="success", reason="", origin=origin, trajectory_points=points,
                       path_poses=len(path.poses), task="+".join(task.names), trajectory_start=t0,
@@ -335,24 +422,113 @@ class PlannerNode(Node):
                 f"{core_time:.2f} s")
         self.get_logger().info(f"request {rid} {text} (origin t = {origin:.3f} s, {points} points)")
         self._publish_status(text, "ok", values)
+        return Outcome(ErrorCode.SUCCESS, text, values, plan, path, reference, task, origin, offset, stride)
 
-    def _search(self, planner, start, goal, settings):
+    def _request_settings(self, request: PlanRequest) -> dict:
+        """The parameters in force, with the request's own values (0 / negative / empty = the parameter's)."""
+        settings = self._settings()
+        overrides = {"time_limit": request.time_limit, "max_iterations": request.max_iterations}
+        for name, value in overrides.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value)) or value < 0:
+                raise RequestError(f"{name} must be >= 0 (0: the node's {settings[name]:g}), got {value}")
+            if value > 0:
+                settings[name] = type(settings[name])(value)
+        if request.seed >= 0:
+            settings["seed"] = int(request.seed)
+        if request.flexible:
+            if request.flexible not in FLEXIBLE:
+                raise RequestError(f"flexible must be one of {', '.join(FLEXIBLE)} (empty: the node's "
+                                   f"{settings['flexible']}), got {request.flexible!r}")
+            settings["flexible"] = request.flexible
+        return settings
+
+    @staticmethod
+    def _empty_path() -> Path:
+        path = Path()
+        path.header.frame_id = C.WORLD_FRAME
+        return path
+
+    # ------------------------------------------------------------------------------------ plan and execute
+    def _plan_and_execute_failed(self, goal_handle, exc):
+        goal_handle.abort()
+        return self._action_result(ErrorCode.INTERNAL_ERROR, f"internal error: {exc!r}")
+
+    @staticmethod
+    def _action_result(code: int, message: str, values: dict | None = None, trajectory=None, execution=None):
+        result = PlanAndExecute.Result()
+        result.error_code.val = code
+        result.message = message
+        result.statistics = C.statistics_msg(values or {})
+        if trajectory is not None:
+            result.trajectory = trajectory
+        if execution is not None:
+            result.max_tracking_error = execution.max_tracking_error
+            result.executed_duration = execution.executed_duration
+        return result
+
+    def _plan_and_execute(self, goal_handle):
+        began = time.perf_counter()
+        feedback = PlanAndExecute.Feedback(phase="planning")
+
+        def planning_progress():
+            feedback.planning_time = time.perf_counter() - began
+            goal_handle.publish_feedback(feedback)
+        planning_progress()
+        outcome, rid = self._served_request(PlanRequest.of(goal_handle.request, start=PoseStamped()),
+                                            should_stop=lambda: goal_handle.is_cancel_requested,
+                                            progress=planning_progress)
+        if outcome.code != ErrorCode.SUCCESS:
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+                return self._action_result(ErrorCode.CANCELED, f"canceled while planning: {outcome.message}",
+                                           outcome.values)
+            goal_handle.abort()
+            return self._action_result(outcome.code, outcome.message, outcome.values)
+        trajectory = C.reference_to_msg(outcome.reference, outcome.task, stamp=outcome.origin, stride=outcome.stride)
+        tip_path, base_path = C.predicted_paths(outcome.plan.motion, self._robot, outcome.offset)
+        self._after_response(rid, self._pub_trajectory.publish, trajectory)
+        self._after_response(rid, self._publish_paths, tip_path, base_path)
+        feedback.phase = "executing"
+        feedback.planning_time = time.perf_counter() - began
+
+        def execution_progress(fb):
+            for name in ("state", "time_from_start", "duration", "fraction", "tracking_error", "max_tracking_error"):
+                setattr(feedback, name, getattr(fb, name))
+            goal_handle.publish_feedback(feedback)
+        execution = self._execution.execute(trajectory, feedback=execution_progress,
+                                            should_cancel=lambda: goal_handle.is_cancel_requested or self._stop.is_set(),
+                                            lost_timeout=self._lost_timeout)
+        message = f"planned: {outcome.message}; executed: {C.error_name(execution.code)}: {execution.message}"
+        result = self._action_result(execution.code, message, outcome.values, trajectory, execution)
+        if execution.code == ErrorCode.SUCCESS:
+            goal_handle.succeed()
+        elif execution.code == ErrorCode.CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        self.get_logger().info(f"plan_and_execute: {message}")
+        return result
+
+    def _search(self, planner, start, goal, settings, should_stop):
         """The core's work for one request: the search, then shortcutting; (plan, search s, total s)."""
         began = time.perf_counter()
-        plan = planner.solve(start, goal, should_stop=self._stop.is_set)
+        plan = planner.solve(start, goal, should_stop=should_stop)
         search_time = time.perf_counter() - began
-        if plan.success and settings["shortcut_attempts"] > 0 and not self._stop.is_set():
+        if plan.success and settings["shortcut_attempts"] > 0 and not should_stop():
             plan = shortcut(planner, plan, ShortcutConfig(attempts=settings["shortcut_attempts"],
                                                           time_budget=settings["shortcut_time_limit"],
                                                           seed=settings["seed"]))
         return plan, search_time, time.perf_counter() - began
 
     # ------------------------------------------------------------------------------------ the search thread
-    def _in_search_thread(self, job, *args):
-        """job(*args) on the search thread (lower CPU priority, `search_niceness`); the caller waits for it."""
+    def _in_search_thread(self, progress, job, *args):
+        """job(*args) on the search thread (lower CPU priority, `search_niceness`); the caller waits for it,
+        calling progress() every 0.2 s when given."""
         box, done = {}, threading.Event()
         self._searches.put((job, args, box, done))
-        done.wait()
+        while not done.wait(0.2):
+            if progress is not None:
+                progress()
         if "error" in box:
             raise box["error"]
         return box["result"]
@@ -408,7 +584,9 @@ class PlannerNode(Node):
         self._pub_trajectory.publish(C.reference_to_msg(reference, task, stamp=origin, stride=stride))
 
     def _publish_prediction(self, plan, offset: float) -> None:
-        tip_path, base_path = C.predicted_paths(plan.motion, self._robot, offset)
+        self._publish_paths(*C.predicted_paths(plan.motion, self._robot, offset))
+
+    def _publish_paths(self, tip_path, base_path) -> None:
         self._pub_predicted.publish(tip_path)
         self._pub_predicted_base.publish(base_path)
 
@@ -420,17 +598,18 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------------------------ request checks
     def _pose(self, pose, what: str) -> np.ndarray:
+        code = ErrorCode.INVALID_GOAL if what == "goal" else ErrorCode.INVALID_START
         frame = pose.header.frame_id
         if frame != C.WORLD_FRAME:
-            raise RequestError(f"{what}.header.frame_id is {frame!r}, expected {C.WORLD_FRAME!r}")
+            raise RequestError(f"{what}.header.frame_id is {frame!r}, expected {C.WORLD_FRAME!r}", code)
         try:
             p = C.pose_position(pose, what)
         except ValueError as exc:
-            raise RequestError(str(exc)) from None
+            raise RequestError(str(exc), code) from None
         low, high = self._workspace
         if np.any(p < low) or np.any(p > high):
             raise RequestError(f"the {what} {np.round(p, 3).tolist()} is outside the workspace "
-                               f"{low.tolist()} .. {high.tolist()}")
+                               f"{low.tolist()} .. {high.tolist()}", code)
         return p
 
     def _goal(self, pose) -> np.ndarray:
@@ -449,34 +628,36 @@ class PlannerNode(Node):
         try:
             planner.goal_point(tip)          # the same checks as a goal: on the surface, in the region, free
         except GoalError as exc:
-            raise RequestError(str(exc).replace("the goal", "the start", 1)) from None
+            raise RequestError(str(exc).replace("the goal", "the start", 1), ErrorCode.INVALID_START) from None
         try:
             state = self._loop.rest_state(tip)
         except StartStateError as exc:
-            raise RequestError(f"no rest state at the start: {exc}") from None
+            raise RequestError(f"no rest state at the start: {exc}", ErrorCode.INVALID_START) from None
         problem = self._loop.state_problem(state.q)
         if problem:
-            raise RequestError(f"the robot cannot rest at the start: {problem}")
+            raise RequestError(f"the robot cannot rest at the start: {problem}", ErrorCode.INVALID_START)
         return state, "given_start"
 
     def _current_state(self) -> ClosedLoopState:
         with self._state_lock:
             odom, joints = self._odom, self._joints
         if odom is None or joints is None:
-            raise RequestError("no current state: no odom and joint_states received yet (is simulator_node running?)")
+            raise RequestError("no current state: no odom and joint_states received yet (is simulator_node running?)",
+                               ErrorCode.NO_STATE)
         try:
             q, v = C.state_from_msgs(odom, joints, self._robot.arm_joint_names)
         except ValueError as exc:
-            raise RequestError(f"unusable current state: {exc}") from None
+            raise RequestError(f"unusable current state: {exc}", ErrorCode.NO_STATE) from None
         t = C.seconds(odom.header.stamp)
         age = self._now() - t
         timeout = self._settings()["state_timeout"]
         if age > timeout:
             hint = " (stamps on another clock: set use_sim_time:=true)" if age > 1e6 else ""
-            raise RequestError(f"the current state is {age:.3f} s old (state_timeout {timeout:g} s){hint}")
+            raise RequestError(f"the current state is {age:.3f} s old (state_timeout {timeout:g} s){hint}",
+                               ErrorCode.NO_STATE)
         problem = self._loop.state_problem(q)
         if problem:
-            raise RequestError(f"the current state is not a valid start: {problem}")
+            raise RequestError(f"the current state is not a valid start: {problem}", ErrorCode.INVALID_START)
         return ClosedLoopState(t, q, v, ControllerState.at(q, v))
 
     # ------------------------------------------------------------------------------------ status
@@ -516,12 +697,8 @@ class PlannerNode(Node):
         self._searches.put(None)
         self._publisher.join(timeout=5.0)
         self._search_thread.join(timeout=5.0)
-        self._server_thread.join(timeout=5.0)
-        try:
-            self._server_executor.shutdown(timeout_sec=1.0)
-        except Exception:  # noqa: BLE001
-            pass
-        self._server.destroy_node()
+        self._execution.close()
+        self._companion.close(self._action_server)
 
 
 def main(args=None):

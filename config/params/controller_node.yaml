@@ -13,4 +13,8 @@
     state_timeout: 0.1           # s: no commands when the latest state is older
     max_state_jump: 0.05         # m: vehicle this far from the controller's reference -> re-hold
     status_rate: 10.0            # controller_status [Hz]
+    feedback_period: 0.1         # s of wall clock between execute_task_trajectory feedbacks (<= 0.2: >= 5 Hz)
+    rest_speed: 0.01             # canceled goal: at rest below this vehicle [m/s] and joint [rad/s] speed
+    rest_tolerance: 0.005        # ... and with the tip this close to the held point [m]
+    rest_timeout: 10.0           # ... or after this [s]: then the CANCELED result is sent
     executor: events             # events | single_threaded | multi_threaded

@@ -28,7 +28,8 @@ Reference (anyone -> controller), trajectory_msgs/MultiDOFJointTrajectory in `wo
 
 One module per topic: `frames` (frame names, stamps), `state` (state and actuator commands), `scene`
 (robot description, obstacle markers), `reference` (reference trajectories, the controller side), `plans`
-(paths, the planned reference, tree markers), `status` (diagnostics). Everything is re-exported here.
+(paths, the planned reference, tree markers), `status` (diagnostics), `actions` (the service and action
+messages of aerial_cap_interfaces: error codes, planning statistics). Everything is re-exported here.
 """
 from aerial_cap_planner.ros.conversions.frames import (  # noqa: F401
     WORLD_FRAME,
@@ -79,6 +80,7 @@ from aerial_cap_planner.ros.conversions.plans import (  # noqa: F401
     path_msg,
     reference_to_msg,
     path_arrays,
+    trajectory_tip_positions,
     planned_path,
     predicted_paths,
     planned_reference,
@@ -87,4 +89,11 @@ from aerial_cap_planner.ros.conversions.plans import (  # noqa: F401
     SOLUTION_COLOR,
     tree_markers,
     tree_from_markers,
+)
+from aerial_cap_planner.ros.conversions.actions import (  # noqa: F401
+    ERROR_NAMES,
+    error_name,
+    error_code_msg,
+    statistics_msg,
+    statistics_values,
 )

@@ -144,6 +144,13 @@ def path_arrays(msg: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, xyz.reshape(-1, 3), quat.reshape(-1, 4)
 
 
+def trajectory_tip_positions(msg) -> np.ndarray:
+    """N x 3 tip positions (transforms[0].translation) of a reference MultiDOFJointTrajectory."""
+    xyz = [[p.transforms[0].translation.x, p.transforms[0].translation.y, p.transforms[0].translation.z]
+           for p in msg.points]
+    return np.array(xyz, dtype=float).reshape(-1, 3)
+
+
 def planned_path(trajectory, pointing: bool, offset: float, period: float) -> Path:
     """The desired tip of a core PlannedTrajectory as a Path: every `period` s (and the last sample and both
     samples around every change of the search level), pose stamps trajectory.t + offset, header stamp
