@@ -28,3 +28,21 @@ def scenarios():
 def start_states(scenarios):
     from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
     return {name: ClosedLoop.build(s).start_state() for name, s in scenarios.items()}
+
+
+@pytest.fixture(scope="module")
+def loop():
+    """The pipe scenario's closed loop (the ROS tests' references and plans)."""
+    from aerial_cap_planner.core.scene.scenario import load_scenario
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+    return ClosedLoop.build(load_scenario("pipe"))
+
+
+@pytest.fixture(scope="module")
+def context():
+    """An rclpy context of the test module's own (the ROS tests' in-process nodes and recorders)."""
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)

@@ -36,19 +36,6 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 STARTUP = 90.0       # s: a node process imports rclpy, Pinocchio, numba kernels and builds the closed loop
 
 
-@pytest.fixture(scope="module")
-def loop():
-    return ClosedLoop.build(load_scenario("pipe"))
-
-
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def record_all(recorder: Recorder) -> Recorder:
     for msg_type, topic in ((Odometry, "odom"), (JointState, "joint_states"), (PoseStamped, "end_effector_pose"),
                             (Clock, "/clock"), (Vector3Stamped, "tracking_error"), (Float64MultiArray, "actuator_commands"),

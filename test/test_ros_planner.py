@@ -46,11 +46,6 @@ VALVE = [0.0, 0.0, 1.615]                          # under the valve actuator: i
 
 
 @pytest.fixture(scope="module")
-def loop():
-    return ClosedLoop.build(load_scenario("pipe"))
-
-
-@pytest.fixture(scope="module")
 def near_plan(loop):
     planner = ControlAwarePlanner(loop, PlannerConfig(time_limit=30.0))
     plan = planner.solve(loop.start_state(), np.array(NEAR_GOAL))
@@ -244,14 +239,6 @@ def check_success(response, status, goal, start_tip):
 
 
 # ====================================================================================================== in-process
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 class Spinner:
     """Spins one node with a single-threaded executor in a thread (the planner's service has its own)."""
 

@@ -211,3 +211,18 @@ class OneGoalAtATime:
                 with self._lock:
                     self._active = False
         return callback
+
+
+def call_on_executor(executor, fn, *args, timeout: float = 30.0, **kwargs):
+    """fn(*args, **kwargs) run by `executor`'s spinning thread; its return value. TimeoutError after `timeout` s.
+
+    For rclpy's ActionClient: send_goal_async / get_result_async / cancel_goal_async register their pending
+    request only after sending it, without a lock, so a response taken by the spinning thread in between is
+    dropped ("Ignoring unexpected goal response", measured with rclpy 7.1.6 on a loaded machine) and the caller
+    waits forever. Called on the spinning thread itself there is no such window."""
+    task = executor.create_task(fn, *args, **kwargs)
+    done = threading.Event()
+    task.add_done_callback(lambda _: done.set())
+    if not done.wait(timeout):
+        raise TimeoutError(f"{getattr(fn, '__name__', fn)} did not run within {timeout:g} s")
+    return task.result()

@@ -18,7 +18,7 @@ from aerial_cap_interfaces.msg import ErrorCode
 from rclpy.action import ActionClient
 
 from aerial_cap_planner.ros.conversions import error_name, seconds
-from aerial_cap_planner.ros.node_runtime import CompanionNode
+from aerial_cap_planner.ros.node_runtime import CompanionNode, call_on_executor
 
 
 @dataclass
@@ -73,8 +73,13 @@ class TaskExecutionClient:
             if feedback is not None:
                 feedback(msg.feedback)
         event = threading.Event()
-        sent = self.client.send_goal_async(ExecuteTaskTrajectory.Goal(trajectory=trajectory),
-                                           feedback_callback=on_feedback)
+        executor = self._companion.executor
+        try:
+            sent = call_on_executor(executor, self.client.send_goal_async,
+                                    ExecuteTaskTrajectory.Goal(trajectory=trajectory), feedback_callback=on_feedback,
+                                    timeout=start_timeout)
+        except TimeoutError as exc:
+            return ExecutionResult(ErrorCode.INTERNAL_ERROR, f"the client's executor is stuck: {exc}")
         sent.add_done_callback(lambda _: event.set())
         if not event.wait(start_timeout):
             return ExecutionResult(ErrorCode.CONTROLLER_LOST, f"no answer to the goal within {start_timeout:g} s")
@@ -84,18 +89,18 @@ class TaskExecutionClient:
         with lock:
             received["last"] = time.perf_counter()
         done = threading.Event()
-        result_future = handle.get_result_async()
+        result_future = call_on_executor(executor, handle.get_result_async, timeout=start_timeout)
         result_future.add_done_callback(lambda _: done.set())
         canceled = False
         while not done.wait(0.02):
             if not canceled and should_cancel is not None and should_cancel():
-                handle.cancel_goal_async()
+                call_on_executor(executor, handle.cancel_goal_async, timeout=start_timeout)
                 canceled = True
             with lock:
                 silent = time.perf_counter() - received["last"]
             if silent > lost_timeout:
-                if not canceled:
-                    handle.cancel_goal_async()      # a controller that is only slow stops the motion
+                if not canceled:                    # a controller that is only slow stops the motion
+                    call_on_executor(executor, handle.cancel_goal_async, timeout=start_timeout)
                 with lock:
                     count = received["count"]
                 return ExecutionResult(ErrorCode.CONTROLLER_LOST,

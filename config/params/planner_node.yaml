@@ -21,5 +21,6 @@
     # Output
     path_period: 0.02            # s between the poses of the response Path (predicted_path: every 10 ms)
     trajectory_period: 0.01      # s between the points of planned_trajectory (quintic Hermite in the controller)
+    execution_lost_timeout: 5.0  # plan_and_execute: controller lost after this long without feedback [s, wall]
     execution_delay: 0.5         # plan time origin = node clock at publication + this [s]; 0: header.stamp 0
     state_timeout: 0.5           # s: refuse to plan from an older current state
