@@ -24,6 +24,7 @@ from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
@@ -34,6 +35,7 @@ from ros_helpers import (ExecutorThread, Processes, Recorder, seconds, status_of
 STARTUP = 180.0
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TIP_Z = 1.615                       # pipe: tip centre height on the pipe's top line
+START_TIP = np.array([-1.0, 0.0, TIP_Z])
 FAR_GOAL = [1.0, -0.11, 1.57]       # the scenario's goal, past the valve (a search of seconds)
 VALVE = [0.0, 0.0, 1.615]           # under the valve actuator: inside it
 
@@ -64,6 +66,19 @@ class System:
         gap, tip = min(rows, key=lambda r: r[0])
         assert gap < 0.02, f"no end_effector_pose within 20 ms of t = {stamp:.3f} s"
         return tip
+
+    def reset(self) -> None:
+        """The simulator back at the scenario's start and the controller holding there: every execution test
+        starts from the same rest, whatever the one before left."""
+        response = self.recorder.call(Trigger, "/simulator/reset", Trigger.Request())
+        assert response.success, response.message
+        after = time.perf_counter()
+        wait_until(lambda: np.linalg.norm(self.tip() - START_TIP) < 0.01, 60.0, what="the tip back at the start")
+        wait_until(lambda: any(status_of(m)["message"] == "idle"
+                               for _, m in self.recorder.get("controller_status", after)), 60.0,
+                   what="the controller holding after the reset")
+        self.wait_sim_time(self.sim_now() + 1.0)
+        assert np.linalg.norm(self.tip() - START_TIP) < 0.01
 
     def wait_sim_time(self, t: float, timeout: float = 60.0) -> None:
         wait_until(lambda: self.sim_now() >= t, timeout, what=f"simulated time {t:.2f} s")
@@ -235,6 +250,7 @@ class TestPlanTaskTrajectory:
 class TestExecuteTaskTrajectory:
     def test_feedback_result_and_second_goal_rejected(self, system):
         with system.processes.explain():
+            system.reset()
             response = system.plan()
             assert response.error_code.val == ErrorCode.SUCCESS, response.message
             trajectory = response.trajectory
@@ -272,6 +288,7 @@ class TestExecuteTaskTrajectory:
     def test_cancel_mid_execution_holds_the_tip(self, system, loop):
         recorder = system.recorder
         with system.processes.explain():
+            system.reset()
             tip = system.tip()
             displacement = 0.5 if tip[0] < -0.75 else -0.5
             reference = surface_move(loop, tip, (displacement, 0.0), 0.1, 3.0, 0.5)
@@ -309,6 +326,7 @@ class TestExecuteTaskTrajectory:
 class TestPlanAndExecute:
     def test_feedback_across_both_phases(self, system):
         with system.processes.explain():
+            system.reset()
             goal = PlanAndExecute.Goal(goal=pose(system.near_goal()))
             feedback = []
             handle = system.send(system.plan_and_execute, goal, feedback)
@@ -329,6 +347,7 @@ class TestPlanAndExecute:
     def test_controller_restarted_mid_action_gives_an_aborted_result(self, system):
         processes = system.processes
         with processes.explain():
+            system.reset()
             goal = PlanAndExecute.Goal(goal=pose(system.near_goal()))
             feedback = []
             handle = system.send(system.plan_and_execute, goal, feedback)
