@@ -15,9 +15,12 @@ SUBCOMMANDS = {
     "simulate": ("simulate", "hover, then a task-space manoeuvre on the inspection surface; plots to --out"),
     "bench-sim": ("bench_sim", "cost of one closed-loop step (controller + plant + collision every 10 ms)"),
     "robot-info": ("robot_info", "actuation figures of the robot: allocation rank and conditioning, hover thrusts"),
-    "demo": ("demo", "the main job: simulator, controller and planner nodes as processes, plan, execute, compare"),
-    "bench-ros": ("bench_ros", "ROS targets: executed vs predicted tip, real-time factor, plan service overhead, memory"),
-    "compare": ("compare", "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),
+    "demo": ("demo",
+             "the main job: simulator, controller and planner nodes as processes, plan, execute, compare"),
+    "bench-ros": ("bench_ros",
+                  "ROS targets: executed vs predicted tip, real-time factor, plan service overhead, memory"),
+    "compare": ("compare",
+                "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),
 }
 
 

@@ -32,7 +32,8 @@ class Progress:
         elapsed = time.perf_counter() - self.began
         eta = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
         line = (f"{self.label} [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
-                f"{elapsed:5.1f} s elapsed" + (f", ~{eta:.0f} s left" if self.done else "") + (f"  {note}" if note else ""))
+                f"{elapsed:5.1f} s elapsed" + (f", ~{eta:.0f} s left" if self.done else "")
+                + (f"  {note}" if note else ""))
         if self.tty:
             self.stream.write("\r" + line.ljust(100))
             if self.done == self.total:

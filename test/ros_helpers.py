@@ -343,5 +343,3 @@ def plain_reference_msg(reference, task, stamp: float = 0.0, stride: int = 1, po
             point.accelerations.append(Twist(linear=Vector3(z=zdd), angular=Vector3(z=psidd)))
         msg.points.append(point)
     return msg
-
-

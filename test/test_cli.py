@@ -76,6 +76,7 @@ def test_plan_exits_2_with_the_reason_on_a_bad_goal(tmp_path):
     assert plan["success"] is False and "valve" in plan["failure_reason"]
 
 
+@pytest.mark.slow
 def test_benchmark_writes_table_i_and_figures(tmp_path):
     result = aerial_cap("benchmark", "--scenario", "pipe", "--runs", "2", "--max-iterations", "1500",
                         "--time-limit", "300", "--shortcut", "2", "--processes", "2", "--out", str(tmp_path))

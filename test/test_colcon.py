@@ -16,6 +16,8 @@ import pytest
 
 from ros_helpers import BIN, REPO, ros_env
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 PACKAGE = "aerial_cap_planner"
 EXECUTABLES = ("simulator_node", "controller_node", "planner_node")
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config")

@@ -4,7 +4,11 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from aerial_cap_planner.commands.compare import METHODS
+
+pytestmark = pytest.mark.slow
 
 
 def test_compare_writes_a_complete_report(tmp_path):

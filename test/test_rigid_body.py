@@ -22,14 +22,50 @@ TRIALS = 300
 
 THREE_LINK_URDF = """<?xml version="1.0"?>
 <robot name="three_link">
-  <link name="base_link"><inertial><mass value="1.2"/><inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.025"/></inertial></link>
-  <joint name="j1" type="revolute"><parent link="base_link"/><child link="l1"/><origin xyz="0.05 0 -0.08"/><axis xyz="0 1 0"/><limit lower="0.2" upper="2.9" velocity="3" effort="3"/></joint>
-  <link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="3e-4" iyz="0" izz="3e-4"/></inertial></link>
-  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0" rpy="0.1 0 0.2"/><axis xyz="0 1 0"/><limit lower="-2.4" upper="2.4" velocity="3" effort="2"/></joint>
-  <link name="l2"><inertial><origin xyz="0.1 0 0"/><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="3e-4" iyz="0" izz="3e-4"/></inertial></link>
-  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.2 0 0"/><axis xyz="0 0.6 0.8"/><limit lower="-2.4" upper="2.4" velocity="3" effort="1"/></joint>
-  <link name="l3"><inertial><origin xyz="0.08 0.01 0"/><mass value="0.08"/><inertia ixx="1e-5" ixy="1e-6" ixz="0" iyy="2e-4" iyz="0" izz="2e-4"/></inertial></link>
-  <joint name="tip_joint" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0.16 0 0" rpy="0 0.3 0"/></joint>
+  <link name="base_link">
+    <inertial><mass value="1.2"/><inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.025"/></inertial>
+  </link>
+  <joint name="j1" type="revolute">
+    <parent link="base_link"/>
+    <child link="l1"/>
+    <origin xyz="0.05 0 -0.08"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="0.2" upper="2.9" velocity="3" effort="3"/>
+  </joint>
+  <link name="l1">
+    <inertial>
+      <origin xyz="0.1 0 0"/><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="3e-4" iyz="0" izz="3e-4"/>
+    </inertial>
+  </link>
+  <joint name="j2" type="revolute">
+    <parent link="l1"/>
+    <child link="l2"/>
+    <origin xyz="0.2 0 0" rpy="0.1 0 0.2"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-2.4" upper="2.4" velocity="3" effort="2"/>
+  </joint>
+  <link name="l2">
+    <inertial>
+      <origin xyz="0.1 0 0"/><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="3e-4" iyz="0" izz="3e-4"/>
+    </inertial>
+  </link>
+  <joint name="j3" type="revolute">
+    <parent link="l2"/>
+    <child link="l3"/>
+    <origin xyz="0.2 0 0"/>
+    <axis xyz="0 0.6 0.8"/>
+    <limit lower="-2.4" upper="2.4" velocity="3" effort="1"/>
+  </joint>
+  <link name="l3">
+    <inertial>
+      <origin xyz="0.08 0.01 0"/>
+      <mass value="0.08"/>
+      <inertia ixx="1e-5" ixy="1e-6" ixz="0" iyy="2e-4" iyz="0" izz="2e-4"/>
+    </inertial>
+  </link>
+  <joint name="tip_joint" type="fixed">
+    <parent link="l3"/><child link="tip"/><origin xyz="0.16 0 0" rpy="0 0.3 0"/>
+  </joint>
   <link name="tip"/>
 </robot>
 """

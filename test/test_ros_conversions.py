@@ -4,11 +4,13 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
-from aerial_cap_planner.core.scene.scenario import load_scenario
-from aerial_cap_planner.core.planning.task_space import hover_then_move
-from aerial_cap_planner.core.control.tasks import Task
-from aerial_cap_planner.ros import conversions as C
+# The imports below follow importorskip on purpose (hence noqa: E402): without rclpy this module is skipped,
+# not an import error.
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop  # noqa: E402
+from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
+from aerial_cap_planner.core.planning.task_space import hover_then_move  # noqa: E402
+from aerial_cap_planner.core.control.tasks import Task  # noqa: E402
+from aerial_cap_planner.ros import conversions as C  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +67,8 @@ def _reference_msg(pipe, stride=10):
     (lambda m: setattr(m, "joint_names", ["tip"]), "joint_names must start with 'end_effector'"),
     (lambda m: setattr(m, "joint_names", ["end_effector", "elbow"]), "may only be"),
     (lambda m: setattr(m, "points", []), "no points"),
-    (lambda m: setattr(m.points[3], "time_from_start", m.points[2].time_from_start), "not strictly increasing at points[3]"),
+    (lambda m: setattr(m.points[3], "time_from_start", m.points[2].time_from_start),
+     "not strictly increasing at points[3]"),
     (lambda m: setattr(m.points[5].transforms[0].translation, "y", float("nan")), "NaN or inf in points[5].transforms"),
     (lambda m: setattr(m.points[2].velocities[0].linear, "x", float("inf")), "NaN or inf in points[2].velocities"),
     (lambda m: setattr(m.points[4].accelerations[0].angular, "z", float("nan")), "points[4].accelerations"),

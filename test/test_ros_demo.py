@@ -15,6 +15,8 @@ pytest.importorskip("rclpy")
 
 from ros_helpers import BIN, REPO, ros_env  # noqa: E402
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 NEAR_GOAL = ["-0.7", "0.0", "1.615"]
 
 

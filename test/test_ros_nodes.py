@@ -14,6 +14,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+# The imports below follow importorskip on purpose (hence noqa: E402): without rclpy this module is skipped,
+# not an import error.
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped, Vector3Stamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
@@ -26,11 +28,13 @@ from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
-from aerial_cap_planner.core.scene.scenario import load_scenario
-from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop  # noqa: E402
+from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
+from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from ros_helpers import (ExecutorThread, Processes, Recorder, executed_error, rate_over, seconds,  # noqa: E402
                          status_of, stop_in_process, surface_move, tip_position, wait_for_subscribers, wait_until)
+
+pytestmark = pytest.mark.ros
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP = 90.0       # s: a node process imports rclpy, Pinocchio, numba kernels and builds the closed loop
@@ -51,7 +55,8 @@ def context():
 
 def record_all(recorder: Recorder) -> Recorder:
     for msg_type, topic in ((Odometry, "odom"), (JointState, "joint_states"), (PoseStamped, "end_effector_pose"),
-                            (Clock, "/clock"), (Vector3Stamped, "tracking_error"), (Float64MultiArray, "actuator_commands"),
+                            (Clock, "/clock"), (Vector3Stamped, "tracking_error"),
+                            (Float64MultiArray, "actuator_commands"),
                             (DiagnosticStatus, "controller_status"), (DiagnosticStatus, "simulator_status")):
         recorder.record(msg_type, topic)
     return recorder
@@ -122,6 +127,8 @@ def inprocess(context):
 
 
 class TestInProcess:
+    """Simulator and controller nodes constructed in this process."""
+
     def test_topics_rates_and_latched_messages(self, inprocess, loop):
         simulator, controller, recorder = inprocess
         start = time.perf_counter()
@@ -169,11 +176,11 @@ class TestInProcess:
         response = recorder.call(Trigger, "/simulator/reset", Trigger.Request())
         assert response.success, response.message
         after = time.perf_counter()
-        wait_until(lambda: np.linalg.norm(current_tip(recorder) - start_tip) < 0.01, 30.0, what="the tip back at the start")
+        wait_until(lambda: np.linalg.norm(current_tip(recorder) - start_tip) < 0.01, 30.0,
+                   what="the tip back at the start")
         wait_status(recorder, after, "idle", reason="state jump")
         time.sleep(2.0)
         assert np.linalg.norm(current_tip(recorder) - start_tip) < 0.01
-
 
     def test_real_time_factor_changes_at_run_time(self, inprocess):
         simulator, _, recorder = inprocess
@@ -200,7 +207,8 @@ class TestInProcessFlexibleTask:
         from aerial_cap_planner.ros.simulator_node import SimulatorNode
         scenario = [Parameter("scenario", value="low_passage")]
         simulator = SimulatorNode(context=context, parameter_overrides=scenario)
-        controller = ControllerNode(context=context, parameter_overrides=scenario + [Parameter("use_sim_time", value=True)])
+        controller = ControllerNode(context=context,
+                                    parameter_overrides=scenario + [Parameter("use_sim_time", value=True)])
         spinners = [ExecutorThread(context, [simulator]), ExecutorThread(context, [controller])]
         recorder = record_all(Recorder(context, "flexible_recorder"))
         try:
@@ -249,6 +257,8 @@ def system(context, tmp_path_factory):
 
 
 class TestProcesses:
+    """Simulator and controller as separate executables."""
+
     def test_topic_types_rates_and_latched_description(self, system, loop):
         processes, recorder = system
         with processes.explain():
@@ -376,6 +386,8 @@ class TestProcesses:
 
 
 class TestProcessRestart:
+    """A controller process killed and restarted while the simulator runs."""
+
     def test_controller_killed_during_execution_and_restarted(self, context, tmp_path, loop):
         processes = Processes(tmp_path)
         recorder = None
@@ -427,6 +439,8 @@ class TestProcessRestart:
 
 
 class TestProcessParameters:
+    """Parameter files, overrides and bad values given to the executables."""
+
     def test_params_file_with_overrides_and_a_bad_value(self, context, tmp_path):
         processes = Processes(tmp_path)
         recorder = None

@@ -18,6 +18,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+# The imports below follow importorskip on purpose (hence noqa: E402): without rclpy this module is skipped,
+# not an import error.
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
@@ -27,13 +29,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
-from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
-from aerial_cap_planner.core.scene.scenario import load_scenario
-from aerial_cap_planner.core.planning.search_space import SearchSpace
-from aerial_cap_planner.core.plan.result import PlannedTrajectory
-from aerial_cap_planner.core.planning.task_space import hover_then_move
-from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop  # noqa: E402
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig  # noqa: E402
+from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
+from aerial_cap_planner.core.planning.search_space import SearchSpace  # noqa: E402
+from aerial_cap_planner.core.plan.result import PlannedTrajectory  # noqa: E402
+from aerial_cap_planner.core.planning.task_space import hover_then_move  # noqa: E402
+from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from ros_helpers import (Recorder, plain_reference_msg, seconds, status_of, stop_in_process, tip_position,  # noqa: E402
                          wait_until)
 
@@ -60,6 +62,8 @@ def near_plan(loop):
 
 # ====================================================================================================== no DDS
 class TestMessages:
+    """The planner's message builders, without DDS."""
+
     def test_reference_to_msg_is_the_plain_message(self, loop):
         x0 = loop.search_point(loop.scenario.start_tip)
         reference = hover_then_move(loop.task_space, x0, x0 + np.array([0.3, 0.4]), 0.1, 1.0, dt=0.001, settle=0.1)
@@ -174,7 +178,8 @@ def planner_status_after(recorder: Recorder, since: float, timeout: float = 30.0
     return wait_until(found, timeout, what=f"a {topic} after the request")
 
 
-def call(recorder: Recorder, request, timeout: float = 60.0, service: str = "plan", status_topic: str = "planner_status"):
+def call(recorder: Recorder, request, timeout: float = 60.0, service: str = "plan",
+         status_topic: str = "planner_status"):
     """(response, status, seconds) of one plan request."""
     sent = time.perf_counter()
     response = recorder.call(GetPlan, service, request, timeout=timeout)
@@ -297,7 +302,10 @@ def inprocess(context):
         stop_in_process(recorder, spinners, (planner, simulator))
 
 
+@pytest.mark.ros
 class TestInProcess:
+    """Planner, simulator and controller nodes constructed in this process."""
+
     def test_round_trip_from_the_current_state(self, inprocess, loop):
         _, _, recorder = inprocess
         tip = tip_position(recorder.get("end_effector_pose")[-1][1])
@@ -366,15 +374,18 @@ class TestInProcess:
             recorder.node.destroy_client(client)
 
 
-
+@pytest.mark.ros
 class TestInProcessWithoutState:
+    """A planner that receives no robot state."""
+
     def test_no_current_state(self, context):
         from aerial_cap_planner.ros.planner_node import PlannerNode
         planner = PlannerNode(context=context, cli_args=["--ros-args", "-r", "__node:=planner_blind", "-r",
                                                          "odom:=no_odom", "-r", "plan:=plan_blind"])
         spinner = Spinner(context, planner)
         recorder = Recorder(context, "blind_recorder")
-        recorder.record(DiagnosticStatus, "planner_status", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        recorder.record(DiagnosticStatus, "planner_status",
+                        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         try:
             response, status, _ = call(recorder, plan_request(NEAR_GOAL), service="plan_blind")
             assert not response.plan.poses and "no current state" in status["reason"]
@@ -461,7 +472,10 @@ def executed_vs_predicted(recorder: Recorder, predicted: Path, shift: float) -> 
     return np.linalg.norm(p - q, axis=1)
 
 
+@pytest.mark.ros
 class TestProcesses:
+    """Planner, simulator and controller as separate executables."""
+
     def test_graph_names_and_types(self, system):
         launcher, recorder = system
         node = recorder.node

@@ -109,7 +109,8 @@ def _bench(args, scenario, goal, env) -> dict:
         client = DemoClient("bench_client", record_state=False)
         wait_ready(client, launcher, args.startup_timeout, say)
         time.sleep(1.0)
-        say(f"nodes up (ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}); planner pid {planner.pid}, RSS {rss_mb(planner.pid):.1f} MB")
+        say(f"nodes up (ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}); planner pid {planner.pid}, "
+            f"RSS {rss_mb(planner.pid):.1f} MB")
 
         # One request answered at once (a goal in another frame) first: the service connection is established
         # before anything is timed.
@@ -165,7 +166,8 @@ def _bench(args, scenario, goal, env) -> dict:
                     k = i - args.warmup + 1
                     if k % 10 == 0 or k == args.requests:
                         rss_trace.append((k, rss_mb(planner.pid)))
-                        say(f"  {k}/{args.requests}: RSS {rss_trace[-1][1]:.1f} MB, last response {response_time:.3f} s "
+                        say(f"  {k}/{args.requests}: RSS {rss_trace[-1][1]:.1f} MB, "
+                            f"last response {response_time:.3f} s "
                             f"(core {core:.3f} s)")
             ended = time.perf_counter()
             rss_after = rss_mb(planner.pid)

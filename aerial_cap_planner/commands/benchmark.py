@@ -166,15 +166,17 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
     share = t["time_share"]
     lines += ["", "| | Steering method | Collision checking | Neighbor search | Selection of the best path |",
               "|---|---|---|---|---|",
-              "| % of total time | " + " | ".join(_fmt(100 * share[k] if share[k] is not None else None, 1)
-                                                for k in ("steering", "collision", "neighbor", "path")) + " |"]
+              "| % of total time | " + " | ".join(
+                  _fmt(100 * share[k] if share[k] is not None else None, 1)
+                  for k in ("steering", "collision", "neighbor", "path")) + " |"]
     lines.append("")
     lines.append(f"Median planning time over all runs (failures count their full budget): "
                  f"{_fmt(t['planning_time_s']['median'])} s.")
     if "trajectory_time_before_shortcut_s" in t:
         lines.append(f"Shortcutting: trajectory time {_fmt(t['trajectory_time_before_shortcut_s']['mean'])} → "
                      f"{_fmt(t['trajectory_time_s']['mean'])} s, path length "
-                     f"{_fmt(t['path_length_before_shortcut_m']['mean'])} → {_fmt(t['path_length_m']['mean'])} m (means).")
+                     f"{_fmt(t['path_length_before_shortcut_m']['mean'])} → "
+                     f"{_fmt(t['path_length_m']['mean'])} m (means).")
     if "replay_max_tip_deviation_m" in t:
         lines.append(f"Re-execution of every plan from its 10 ms samples: max tip deviation from the prediction "
                      f"{1000 * t['replay_max_tip_deviation_m']:.3f} mm, "

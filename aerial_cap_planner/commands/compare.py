@@ -281,7 +281,8 @@ def summarize(records: list[dict], method: str, scenario: str) -> dict:
              "collisions": sum(m["collision"] for m in executed),
              "input_saturation": sum(m["input_saturation"] for m in executed),
              "bound_violations": sum(m["bound_violation"] for m in executed),
-             "other_violations": sum(1 for m in executed if m["violation_kind"] in ("tracking_error", "manipulability")),
+             "other_violations": sum(1 for m in executed
+                                     if m["violation_kind"] in ("tracking_error", "manipulability")),
              "min_clearance_m": min((m["min_clearance_m"] for m in executed), default=None),
              "median_path_length_m": _median([m["path_length_m"] for m in executed]),
              "median_final_distance_m": _median([m["final_tip_distance_m"] for m in executed]),
@@ -414,7 +415,8 @@ def paths_figure(path: Path, scenario, records, methods, goal) -> Path:
         tr = r["trace_nominal"]
         tip, base = np.array(tr["tip"]), np.array(tr["base"])
         ok = "ok" if r["nominal"]["success"] else (r["nominal"]["violation_kind"] or "goal not reached")
-        ax.plot(tip[:, 0], tip[:, 1], color=COLORS.get(method, "k"), lw=1.8, label=f"{method} tip (seed {r['seed']}, {ok})")
+        ax.plot(tip[:, 0], tip[:, 1], color=COLORS.get(method, "k"), lw=1.8,
+                label=f"{method} tip (seed {r['seed']}, {ok})")
         ax.plot(base[:, 0], base[:, 1], color=COLORS.get(method, "k"), lw=0.8, ls="--", alpha=0.8)
         ax.plot(*tip[-1, :2], "o", color=COLORS.get(method, "k"), ms=5)
     start = np.array(next((r["trace_nominal"]["tip"][0] for r in records if r["scenario"] == scenario.name
@@ -530,8 +532,10 @@ def _claims(summaries: list[dict], sweep: list[dict], args) -> list[str]:
                          f"{_f(s['median_vehicle_deviation_m'], digits=3)} m (median over runs of the per-run max)")
             lines.append(f"- `{name}` `{method}`: plans found {s['planned']}/{s['runs']}, executions succeeded "
                          f"{n['success']}/{n['population']}; max tip tracking error median "
-                         f"{_f(n['median_max_tip_error_m'], 1000, 3)} mm, worst {_f(n['worst_tip_error_m'], 1000, 3)} mm; "
-                         f"runs with collisions {n['collisions']}, input saturation {n['input_saturation']}, state-bound "
+                         f"{_f(n['median_max_tip_error_m'], 1000, 3)} mm, "
+                         f"worst {_f(n['worst_tip_error_m'], 1000, 3)} mm; "
+                         f"runs with collisions {n['collisions']}, input saturation {n['input_saturation']}, "
+                         "state-bound "
                          f"violations {n['bound_violations']}{extra}.")
     lines += ["", "**3. Full-state kinodynamic planning is intractable for this robot.**"]
     for name in args.scenarios:
@@ -576,8 +580,9 @@ def _verdicts(by: dict, args) -> list[str]:
         k, n = total("nsb", "nominal")
         kp, np_ = total("nsb", "perturbed")
         out.append(f"- Claim 1 (reactive control gets trapped): NSB reached the goal in {k}/{n} nominal and "
-                   f"{kp}/{np_} perturbed runs; " + ("consistent with the paper." if k == 0 and kp == 0 else
-                                                    "NOT what the paper reports: it reached the goal in some runs."))
+                   f"{kp}/{np_} perturbed runs; "
+                   + ("consistent with the paper." if k == 0 and kp == 0 else
+                      "NOT what the paper reports: it reached the goal in some runs."))
     kin = [m for m in KINEMATIC if any(key[0] == m for key in by)]
     if kin:
         ca = worst("control-aware") if any(key[0] == "control-aware" for key in by) else None
@@ -620,14 +625,16 @@ def _verdicts(by: dict, args) -> list[str]:
 
 
 def sweep_table(sweep: list[dict]) -> str:
-    head = "| Influence d_inf [m] | Safety d_s [m] | Obstacle gain [1/s] | Composition | Outcome | Final tip distance [m] | Valid |"
+    head = ("| Influence d_inf [m] | Safety d_s [m] | Obstacle gain [1/s] | Composition | Outcome "
+            "| Final tip distance [m] | Valid |")
     lines = [head, "|---|---|---|---|---|---|---|"]
     from aerial_cap_planner.core.baselines.nsb import NSBConfig
     d = NSBConfig()
     for r in sweep:
         p = r["params"]
         m = r["metrics"]
-        lines.append(f"| {p.get('influence_distance', d.influence_distance)} | {p.get('safety_distance', d.safety_distance)} "
+        lines.append(f"| {p.get('influence_distance', d.influence_distance)} "
+                     f"| {p.get('safety_distance', d.safety_distance)} "
                      f"| {p.get('obstacle_gain', d.obstacle_gain)} | {p.get('composition', d.composition)} "
                      f"| {r['outcome']} | {m['final_tip_distance_m']:.3f} | "
                      f"{'yes' if m['valid'] else m['violation_kind']} |")
@@ -648,7 +655,8 @@ def write_report(out: Path, args, summaries, records, sweep, figures, wall_s: fl
         "reported as measured.", "",
         "## Setup", "",
         f"- Runs: {args.runs} seeds per method and scenario ({args.seed}..{args.seed + args.runs - 1}); kinodynamic "
-        f"planners {args.kinodynamic_runs} seeds each; NSB is deterministic (one nominal run; one perturbed run per seed).",
+        f"planners {args.kinodynamic_runs} seeds each; NSB is deterministic (one nominal run; "
+        "one perturbed run per seed).",
         f"- Budgets: control-aware search {args.planner_time_limit:g} s / {args.planner_max_iterations} iterations + "
         f"{args.shortcut} shortcut attempts; kinematic RRTConnect {args.kinematic_budget:g} s (+ simplification), "
         f"clearance margin {args.kinematic_margin:g} m; kinodynamic {args.kinodynamic_budget:g} s per query; NSB at "
@@ -737,8 +745,8 @@ def run(args) -> int:
     for name, scenario in scenarios.items():
         goal = goal_on_surface(scenario, scenario.goal)
         figures.append((f"{name}: executed paths of every method (the first seed with a plan; a dot marks where "
-                        f"each execution ends)", paths_figure(out / f"compare_{name}_paths.png", scenario,
-                                                                     records, methods, goal).name))
+                        f"each execution ends)",
+                        paths_figure(out / f"compare_{name}_paths.png", scenario, records, methods, goal).name))
     figures.append(("Tip tracking error over time (representative runs)",
                     tracking_figure(out / "compare_tracking.png", args.scenarios, records, methods).name))
     if "u_trap" in scenarios and "nsb" in methods:

@@ -88,11 +88,13 @@ def _demo(args, scenario, goal, env) -> int:
     client = None
     status = 1
     try:
-        say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
+        say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
+            f"discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
             f"node logs in {log_dir}/")
         planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
                                                 ("shortcut_attempts", args.shortcut)) if v is not None}
-        simulator_parameters = ({"real_time_factor": args.real_time_factor} if args.real_time_factor is not None else {})
+        simulator_parameters = ({"real_time_factor": args.real_time_factor}
+                                if args.real_time_factor is not None else {})
         for executable, parameters in (("simulator_node", simulator_parameters), ("controller_node", {}),
                                        ("planner_node", planner_parameters)):
             node = launcher.start(executable, parameters)
@@ -126,14 +128,15 @@ def _demo(args, scenario, goal, env) -> int:
             "delivery": "client republished planned_trajectory on reference_trajectory",
             "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
             "wall_time_s": execution.wall_time,
-            "executed_vs_predicted_tip": {k: comparison[k] for k in ("max_m", "rms_m", "mean_m", "final_m",
-                                                                      "samples", "span_s", "coverage")},
+            "executed_vs_predicted_tip": {k: comparison[k] for k in (
+                "max_m", "rms_m", "mean_m", "final_m", "samples", "span_s", "coverage")},
             "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
             "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
                                                                    "reference_duration")}),
             "simulator_real_time_factor": rtf,
         }
-        say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, rms {comparison['rms_m'] * 1000:.2f} mm, "
+        say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, "
+            f"rms {comparison['rms_m'] * 1000:.2f} mm, "
             f"final {comparison['final_m'] * 1000:.2f} mm over {comparison['samples']} poses "
             f"({comparison['span_s']:.2f} s; target max 10 mm: {'met' if comparison['max_m'] <= 0.01 else 'MISSED'})")
         say(f"controller: max tracking error {float(controller.get('max_tracking_error', 'nan')) * 1000:.2f} mm at "
@@ -236,4 +239,3 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
     files["plan"] = str(plan_figure(out / f"demo_{name}_plan.png", scenario, plan_like,
                                     f"{name}: search tree and plan (from planning_tree / plan / predicted_base_path)"))
     return files
-

@@ -10,7 +10,8 @@ from pathlib import Path
 def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None = "pipe") -> None:
     group = parser.add_mutually_exclusive_group(required=default is None)
     group.add_argument("--scenario", default=None, metavar="NAME",
-                       help=f"a shipped scenario (config/scenarios/NAME.yaml){f'; default {default}' if default else ''}")
+                       help="a shipped scenario (config/scenarios/NAME.yaml)"
+                       + (f"; default {default}" if default else ""))
     group.add_argument("--scenario-file", type=Path, metavar="PATH", help="any scenario YAML file")
     parser.set_defaults(default_scenario=default)
 

@@ -175,7 +175,8 @@ class DemoClient:
         """Send a plan request (start None: from the current state); returns the rclpy Future."""
         request = self.GetPlan.Request()
         request.goal.header.frame_id = frame
-        request.goal.pose.position.x, request.goal.pose.position.y, request.goal.pose.position.z = (float(x) for x in goal)
+        position = request.goal.pose.position
+        position.x, position.y, position.z = (float(x) for x in goal)
         request.goal.pose.orientation.w = 1.0
         if start is not None:
             request.start.header.frame_id = "world"
@@ -284,6 +285,8 @@ def _request_id(status: dict) -> int:
 
 @dataclass
 class Execution:
+    """One plan executed through the controller: its time origin, duration and final controller status."""
+
     origin: float                 # simulated time the reference started (its header.stamp)
     shift: float                  # origin - the planner's origin (stamps of predicted/path move by this)
     duration: float

@@ -66,6 +66,9 @@ IDLE, EXECUTING, FINISHED, REJECTED = "idle", "executing", "finished", "rejected
 
 
 class ControllerNode(Node):
+    """The core's task controller (paper Sec. V) as a node: executes reference trajectories on the simulator's state
+    and publishes actuator commands."""
+
     NODE_NAME = "controller"
 
     def __init__(self, **kwargs):
@@ -201,12 +204,14 @@ class ControllerNode(Node):
         for name in task.names:
             d, m = y0[task.slice(name)], measured[task.slice(name)]
             if name == "tip_position":
-                gap, what, setting = float(np.linalg.norm(d - m)), "first point from the current tip", "max_start_deviation"
+                gap, what = float(np.linalg.norm(d - m)), "first point from the current tip"
+                setting = "max_start_deviation"
             elif name == "tip_pointing":
                 gap = float(np.arccos(np.clip(d @ m, -1.0, 1.0)))
                 what, setting = "first pointing axis from the current last link", "max_start_angle"
             elif name == "base_height":
-                gap, what, setting = abs(float(d[0] - m[0])), "first base height from the vehicle's", "max_start_deviation"
+                gap, what = abs(float(d[0] - m[0])), "first base height from the vehicle's"
+                setting = "max_start_deviation"
             else:
                 gap = abs(float((d[0] - m[0] + np.pi) % (2 * np.pi) - np.pi))
                 what, setting = "first base yaw from the vehicle's", "max_start_angle"

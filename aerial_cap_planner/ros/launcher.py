@@ -85,6 +85,8 @@ def _die_with_parent() -> None:
 # ------------------------------------------------------------------------------------------------ processes
 @dataclass
 class NodeProcess:
+    """A node executable started as a child process, with its command line and log file."""
+
     name: str
     args: list
     log_path: Path

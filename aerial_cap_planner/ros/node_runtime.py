@@ -54,7 +54,8 @@ def declare(node, name: str, default, description: str, read_only: bool = True):
             raise TypeError
         return [float(x) for x in value]
     except (TypeError, ValueError):
-        raise NodeConfigError(f"parameter {name!r} must be {'a number' if isinstance(default, float) else 'a list of numbers'}, "
+        kind = "a number" if isinstance(default, float) else "a list of numbers"
+        raise NodeConfigError(f"parameter {name!r} must be {kind}, "
                               f"got {value!r}") from None
 
 

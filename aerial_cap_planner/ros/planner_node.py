@@ -129,6 +129,9 @@ def _check_setting(name: str, value) -> str | None:
 
 
 class PlannerNode(Node):
+    """The control-aware planner (Algorithm 1) as a node: the `plan` service (nav_msgs/GetPlan) from the robot's
+    current state, with the plan's trajectory, predicted path and search tree as topics."""
+
     NODE_NAME = "planner"
 
     def __init__(self, **kwargs):
@@ -203,7 +206,8 @@ class PlannerNode(Node):
                                       "will be on another clock than the controller's")
         s = self._settings()
         self.get_logger().info(
-            f"scenario {scenario.name!r}: serving {self._service_name} (time limit {s['time_limit']:g} s, seed {s['seed']}, "
+            f"scenario {scenario.name!r}: serving {self._service_name} "
+            f"(time limit {s['time_limit']:g} s, seed {s['seed']}, "
             f"flexible {s['flexible']}, {s['shortcut_attempts']} shortcut attempts); one request at a time, "
             f"others answered busy")
         self._publisher.start()
@@ -224,7 +228,8 @@ class PlannerNode(Node):
         out = {}
         for name, (default, _) in SETTINGS.items():
             value = self.get_parameter(name).value
-            out[name] = value if isinstance(default, str) else (int(value) if isinstance(default, int) else float(value))
+            out[name] = (value if isinstance(default, str)
+                         else int(value) if isinstance(default, int) else float(value))
         return out
 
     def _on_odom(self, msg: Odometry) -> None:

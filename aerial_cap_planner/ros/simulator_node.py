@@ -67,6 +67,8 @@ MAX_BATCH = 20          # steps integrated without looking at the clock again
 
 
 class SimulatorNode(Node):
+    """The plant (dynamics (1)) as a node: integrates actuator commands, publishes the state and the /clock."""
+
     NODE_NAME = "simulator"
 
     def __init__(self, **kwargs):
@@ -86,7 +88,8 @@ class SimulatorNode(Node):
         com_offset = declare(self, "com_offset", [0.0, 0.0, 0.0], "plant model error: vehicle CoM offset [m]")
         disturbance = declare(self, "disturbance", [0.0] * 6, "constant world wrench on the vehicle [N, N m]")
         status_period = declare(self, "status_period", 1.0, "simulator_status period [s, wall]")
-        self._rtf_log_period = declare(self, "rtf_log_period", 10.0, "log the achieved real-time factor every [s, wall]")
+        self._rtf_log_period = declare(self, "rtf_log_period", 10.0,
+                                       "log the achieved real-time factor every [s, wall]")
 
         if not rate > 0 or not rtf > 0 or not self._timeout > 0 or not status_period > 0:
             raise NodeConfigError("rate, real_time_factor, command_timeout and status_period must be > 0")
@@ -101,7 +104,8 @@ class SimulatorNode(Node):
 
         scenario = load_scenario_parameters(self)
         error = ModelError(float(mass_scale), float(inertia_scale), tuple(float(x) for x in com_offset))
-        config = SimulationConfig(dt=1.0 / rate, integrator=integrator, disturbance=tuple(float(x) for x in disturbance))
+        config = SimulationConfig(dt=1.0 / rate, integrator=integrator,
+                                  disturbance=tuple(float(x) for x in disturbance))
         self._loop = ClosedLoop.build(scenario, plant_error=error, config=config)
         try:
             self._start = self._loop.start_state()

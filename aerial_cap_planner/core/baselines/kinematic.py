@@ -73,6 +73,8 @@ from aerial_cap_planner.core.baselines.execution import (
 
 @dataclass(frozen=True)
 class KinematicConfig:
+    """Settings of the kinematic baseline (OMPL constrained RRTConnect on the configuration space)."""
+
     time_limit: float = 30.0         # s: RRTConnect budget
     simplify_time: float = 5.0       # s: PathSimplifier budget
     seed: int = 0
@@ -218,8 +220,9 @@ class KinematicPlanner:
         reach = float(np.linalg.norm(robot.end_effector(robot.create_data(), robot.configuration([0, 0, 0])).position)
                       ) + 0.3
         margin = config.joint_margin
-        self.lower = np.concatenate([lim.workspace_min - reach, [scenario.base_yaw - math.pi], robot.arm.lower + margin])
-        self.upper = np.concatenate([lim.workspace_max + reach, [scenario.base_yaw + math.pi], robot.arm.upper - margin])
+        yaw = scenario.base_yaw
+        self.lower = np.concatenate([lim.workspace_min - reach, [yaw - math.pi], robot.arm.lower + margin])
+        self.upper = np.concatenate([lim.workspace_max + reach, [yaw + math.pi], robot.arm.upper - margin])
         self._w_data = robot.create_data()
         self.search_space = SearchSpace.of(scenario)
         if config.clearance_margin > 0:
@@ -497,6 +500,8 @@ space plan, tracking.DynamicTracker), parameterized like the first."""
 
 @dataclass
 class KinematicReference:
+    """A kinematic plan time-parameterized into a task reference the controller can track."""
+
     task_space: TaskSpace
     reference: TaskReference
     trajectory_time_s: float           # until the end of the motion (the hold at the goal follows)

@@ -48,6 +48,8 @@ PLANNERS = ("RRT", "KPIECE1", "EST")
 
 @dataclass(frozen=True)
 class KinodynamicConfig:
+    """Settings of the kinodynamic baseline (OMPL control planners on the open-loop inputs)."""
+
     planner: str = "RRT"
     time_limit: float = 60.0          # s of wall clock
     seed: int = 0
@@ -198,6 +200,8 @@ def _bounds(space, low, high) -> None:
 
 @dataclass
 class KinodynamicPlan:
+    """A kinodynamic baseline's result: the piecewise-constant input sequence found, if any."""
+
     planned: bool
     planning_time_s: float
     info: dict

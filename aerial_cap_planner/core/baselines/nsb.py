@@ -83,6 +83,8 @@ from aerial_cap_planner.core.baselines.tracking import DynamicTracker
 
 @dataclass(frozen=True)
 class NSBConfig:
+    """Gains and distances of the null-space-based behavioural controller baseline."""
+
     influence_distance: float = 0.35     # m: d_inf, obstacle rows considered below it
     safety_distance: float = 0.1         # m: d_s, no approach closer; pushed away below it
     obstacle_gain: float = 4.0           # 1/s: d_dot >= k_o (d_s - d) below d_s

@@ -39,6 +39,8 @@ from aerial_cap_planner.core.simulation.simulator import SimulationConfig
 
 @dataclass(frozen=True)
 class Perturbation:
+    """The model error and disturbance wrench of one perturbed execution, drawn from a seed."""
+
     model_error: ModelError
     disturbance: tuple[float, ...]
     seed: int

@@ -33,6 +33,9 @@ Reference = Callable[[int, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 class DynamicTracker:
+    """The core's dynamic controller (paper Sec. V-A) tracking a joint-space reference on the plant, with the
+    validity checks of the core's simulator."""
+
     def __init__(self, scenario: Scenario, plant_error: ModelError = ModelError(), disturbance=(0.0,) * 6,
                  dt: float = 1e-3, check_every: int = 10):
         self.scenario = scenario

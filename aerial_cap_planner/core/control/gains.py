@@ -8,6 +8,8 @@ from aerial_cap_planner.core.config import Section
 
 @dataclass(frozen=True)
 class ControllerGains:
+    """Gains of the inverse-kinematics and dynamic controllers (paper Sec. V)."""
+
     damping: float = 1e-3          # lambda of the damped pseudo-inverse of the task Jacobian
     task_kp: float = 100.0         # eq. (7) K_P
     task_kd: float = 20.0          # eq. (7) K_D

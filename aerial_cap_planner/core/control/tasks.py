@@ -17,6 +17,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class TaskComponent:
+    """One component of the task vector y: its code in the compiled kernels, size and Jacobian rows."""
+
     name: str
     code: int
     dim: int                # entries in the reference y^d
@@ -39,6 +41,8 @@ COMPONENTS = {c.name: c for c in (TIP_POSITION, TIP_POINTING, BASE_HEIGHT, BASE_
 
 @dataclass(frozen=True)
 class Task:
+    """The ordered task components the controller tracks (the layout of y^d)."""
+
     components: tuple[TaskComponent, ...]
 
     @staticmethod

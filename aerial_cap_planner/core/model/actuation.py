@@ -17,6 +17,8 @@ from aerial_cap_planner.core.config import ConfigError, Section
 
 @dataclass(frozen=True)
 class Rotor:
+    """One rotor of the vehicle: position, thrust direction and spin in the body frame (paper Sec. II)."""
+
     position: np.ndarray   # p_i in the body frame [m]
     axis: np.ndarray       # unit thrust direction d_i in the body frame
     spin: int              # +1 counter-clockwise seen from above (drag torque along -d_i), -1 clockwise
@@ -24,6 +26,9 @@ class Rotor:
 
 @dataclass(frozen=True)
 class Actuation:
+    """The rotors, their drag coefficient and thrust bounds; the allocation matrix G of (1) maps thrusts to
+    the body wrench."""
+
     rotors: tuple[Rotor, ...]
     drag_coefficient: float   # c_tau [m]: drag torque per newton of thrust
     f_min: float

@@ -27,6 +27,8 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @dataclass(frozen=True)
 class ArmLimits:
+    """Position, velocity and effort bounds of the arm joints."""
+
     lower: np.ndarray      # joint position limits [rad or m]
     upper: np.ndarray
     velocity: np.ndarray   # |v_A| bound
@@ -45,6 +47,8 @@ class MotionLimits:
 
 @dataclass(frozen=True)
 class CollisionShapeSpec:
+    """A collision primitive attached to a link of the robot."""
+
     name: str
     link: str
     kind: str                 # box | sphere | capsule | cylinder
@@ -297,5 +301,3 @@ def _collision_shape(section: Section, model: pin.Model) -> CollisionShapeSpec:
     spec = CollisionShapeSpec(name, link, kind, dims, placement, section.boolean("tool_tip", False))
     section.close()
     return spec
-
-

@@ -19,6 +19,8 @@ from aerial_cap_planner.core.control.tasks import COMPONENTS, TaskReference
 
 @dataclass
 class PlannedTrajectory:
+    """The solution's task trajectory y^d(t), sampled every dt, with the search level of every sample."""
+
     t: np.ndarray                    # (N,), every dt
     level: np.ndarray                # (N,) search level of the motion that ENDS at each sample (sample 0: first)
     components: tuple[str, ...]      # column groups of y: tip_position, [tip_pointing], flexible names
@@ -89,6 +91,8 @@ class PlannedTrajectory:
 
 @dataclass
 class PlanStats:
+    """Statistics of one planning query (Table I): time, iterations, nodes, rejections and time shares."""
+
     planning_time_s: float = 0.0
     iterations: int = 0
     accepted_nodes: int = 0
@@ -112,7 +116,8 @@ class PlanStats:
         return {
             "planning_time_s": self.planning_time_s, "iterations": self.iterations,
             "accepted_nodes": self.accepted_nodes, "rejected_nodes": self.rejected_nodes,
-            "partial_extensions": self.partial_extensions, "rejections": dict(self.rejections), "trajectory_time_s": self.trajectory_time_s,
+            "partial_extensions": self.partial_extensions, "rejections": dict(self.rejections),
+            "trajectory_time_s": self.trajectory_time_s,
             "path_length_m": self.path_length_m, "time_share": self.time_share, "time_s": dict(self.time_s),
             "enlargements": list(self.enlargements),
             "closest_goal_distance_m": None if math.isinf(self.closest_goal_distance_m)
@@ -123,6 +128,9 @@ class PlanStats:
 
 @dataclass
 class Plan:
+    """The result of a planning query: success or the reason of failure, the task trajectory and the predicted
+    closed-loop motion."""
+
     success: bool
     failure_reason: str | None
     goal: np.ndarray | None                 # requested tip goal (world)

@@ -46,5 +46,3 @@ def replay_from_file_samples(loop, plan: Plan, period: float = PERIOD) -> dict:
         "max_tip_tracking_error_m": float(motion.tip_error.max()),
         "period_s": period,
     }
-
-

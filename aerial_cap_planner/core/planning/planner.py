@@ -42,6 +42,8 @@ from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInf
 
 @dataclass(frozen=True)
 class PlannerConfig:
+    """Settings of the control-aware planner (Algorithm 1): budgets, goal handling, extension and flexibility."""
+
     time_limit: float = 30.0             # s of wall clock for the search
     max_iterations: int = 20000
     seed: int = 0

@@ -18,6 +18,9 @@ from aerial_cap_planner.core.planning.trajectory import AxisLimits
 
 @dataclass(frozen=True)
 class SearchSpace:
+    """Sampling and trajectory bounds of every search coordinate, and the flexible components that enlarge the
+    search (paper Sec. VI)."""
+
     base: TaskSpace                    # surface coordinates only
     names: tuple[str, ...]             # flexible component names, in enlargement order
     lower: np.ndarray                  # sampling bounds of every coordinate (2 + len(names))

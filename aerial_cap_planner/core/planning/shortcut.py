@@ -21,6 +21,8 @@ from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInf
 
 @dataclass(frozen=True)
 class ShortcutConfig:
+    """Budget of the control-aware shortcutting of a successful plan."""
+
     attempts: int = 30
     time_budget: float = 3.0     # s of wall clock
     seed: int = 0
@@ -82,7 +84,8 @@ def _try(planner: ControlAwarePlanner, edges: list[Edge], states: np.ndarray, i:
     cols = space.columns(level)
     start = edges[i].motion.state_at(0)          # edge k leaves vertex k
     try:
-        trajectory = plan_task_trajectory(TaskState.from_vector(states[i][cols]), TaskState.from_vector(states[j][cols]),
+        trajectory = plan_task_trajectory(TaskState.from_vector(states[i][cols]),
+                                          TaskState.from_vector(states[j][cols]),
                                           space.axis_limits(level), space.axis_wrap(level), quantum=dt)
     except TrajectoryInfeasible:
         return None

@@ -19,6 +19,9 @@ from aerial_cap_planner.core.control.tasks import TIP_POINTING, TIP_POSITION, CO
 
 @dataclass(frozen=True)
 class TaskSpace:
+    """The task the planner searches in (paper Sec. III): surface coordinates of the tip, pointing, and the
+    flexible components added to it."""
+
     surface: Surface                 # where the tip centre lies in contact (inspection surface + tip radius)
     pointing: bool
     extra: tuple[str, ...] = ()      # flexible components, in search-space order after s1, s2

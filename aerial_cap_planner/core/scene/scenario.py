@@ -46,6 +46,8 @@ class FlexibleComponent:
 
 @dataclass(frozen=True)
 class Scenario:
+    """One planning problem: the robot, the obstacles, the inspection surface, the task limits, start and goal."""
+
     name: str
     description: str
     source: Path | None

@@ -29,6 +29,9 @@ class StartStateError(ValueError):
 
 @dataclass
 class ClosedLoop:
+    """A scenario with its task space, controller, plant model, collision checker and simulator: what the
+    planner steers through (paper Sec. IV)."""
+
     scenario: Scenario
     task_space: TaskSpace
     plant: RobotModel

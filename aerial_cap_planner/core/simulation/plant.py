@@ -31,6 +31,8 @@ def compiled_model(robot: RobotModel) -> ModelArrays | None:
 
 
 class Plant:
+    """The true dynamics (1) with saturated inputs and a disturbance wrench, stepped by an integrator."""
+
     def __init__(self, robot: RobotModel, disturbance=(0.0,) * 6, integrator: str = "euler"):
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")

@@ -38,8 +38,11 @@ from aerial_cap_planner.core.model.robot import LWA, RobotModel
 from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.simulation.validity import Violation, bounds_violation, saturation_violation
 
+
 @dataclass(frozen=True)
 class SimulationConfig:
+    """Time step, checks and integrator of a closed-loop simulation."""
+
     dt: float = 1e-3
     check_every: int = 10                 # steps between checks of collision/tracking/manipulability and records
     stop_at_violation: bool = True

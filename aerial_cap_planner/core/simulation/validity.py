@@ -20,6 +20,8 @@ VIOLATION_KINDS = ("collision", "joint_limit", "velocity_limit", "input_saturati
 
 @dataclass(frozen=True)
 class Violation:
+    """The first violated validity condition of a motion: kind, time, value and bound."""
+
     kind: str       # one of VIOLATION_KINDS
     time: float     # [s]
     value: float

@@ -18,6 +18,8 @@ class ReferenceRejected(ValueError):
 
 @dataclass(frozen=True)
 class ParsedReference:
+    """A reference trajectory message read back: the task reference, its task and header stamp."""
+
     reference: TaskReference      # t = time_from_start [s], layout of `task`
     task: Task
     stamp: float                  # header.stamp [s], 0 when unset
@@ -72,7 +74,8 @@ def _point_arrays(points, j: int):
     return T, twists("velocities"), twists("accelerations")
 
 
-def reference_from_msg(msg: MultiDOFJointTrajectory, task: Task, base_components: tuple[str, ...] = ()) -> ParsedReference:
+def reference_from_msg(msg: MultiDOFJointTrajectory, task: Task,
+                       base_components: tuple[str, ...] = ()) -> ParsedReference:
     """A TaskReference in the controller's task layout, or ReferenceRejected with the reason.
 
     `task` is the controller's task without flexible components (tip_position [+ tip_pointing]);

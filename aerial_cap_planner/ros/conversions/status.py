@@ -21,7 +21,8 @@ def vector3_stamped_msg(x: np.ndarray, t: float, frame: str = WORLD_FRAME) -> Ve
 LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
 
 
-def diagnostic_status(name: str, message: str, values: dict, level: str = "ok", hardware_id: str = "") -> DiagnosticStatus:
+def diagnostic_status(name: str, message: str, values: dict, level: str = "ok",
+                      hardware_id: str = "") -> DiagnosticStatus:
     """DiagnosticStatus with `values` as KeyValue pairs (floats with 6 significant digits)."""
     def text(value):
         if isinstance(value, float):
