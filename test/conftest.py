@@ -32,7 +32,7 @@ def start_states(scenarios):
 
 @pytest.fixture(scope="module")
 def loop():
-    """The pipe scenario's closed loop (the ROS tests' references and plans)."""
+    """The pipe scenario's ClosedLoop, for the ROS tests' references and plans."""
     from aerial_cap_planner.core.scene.scenario import load_scenario
     from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
     return ClosedLoop.build(load_scenario("pipe"))

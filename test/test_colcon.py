@@ -17,6 +17,8 @@ import pytest
 
 from ros_helpers import BIN, REPO, ros_env
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 PACKAGE = "aerial_cap_planner"
 INTERFACES = "aerial_cap_interfaces"
 EXECUTABLES = ("simulator_node", "controller_node", "planner_node")
@@ -41,8 +43,8 @@ def workspace(tmp_path_factory):
     # on PATH (FindPython3), its prefix for CMake and ament. colcon does not look into a package's folder for more
     # packages, hence the second base path (as the README says).
     venv = Path(sys.prefix)
-    env = {k: v for k, v in os.environ.items() if k not in ("AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH",
-                                                             "CMAKE_PREFIX_PATH")}
+    underlay = ("AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH", "CMAKE_PREFIX_PATH")
+    env = {k: v for k, v in os.environ.items() if k not in underlay}
     env.update(PATH=f"{BIN}{os.pathsep}{env.get('PATH', '')}", CMAKE_PREFIX_PATH=str(venv),
                AMENT_PREFIX_PATH=str(venv))
     began = time.perf_counter()

@@ -41,6 +41,8 @@ VALVE = [0.0, 0.0, 1.615]           # under the valve actuator: inside it
 
 
 class System:
+    """The three node processes, the recorder and the clients of the service and the actions."""
+
     def __init__(self, processes: Processes, recorder: Recorder):
         self.processes = processes
         self.recorder = recorder
@@ -62,7 +64,8 @@ class System:
         return [x + 0.3 if x < -0.7 else x - 0.3, 0.0, TIP_Z]
 
     def tip_at(self, stamp: float) -> np.ndarray:
-        rows = [(abs(seconds(m.header.stamp) - stamp), tip_position(m)) for _, m in self.recorder.get("end_effector_pose")]
+        rows = [(abs(seconds(m.header.stamp) - stamp), tip_position(m))
+                for _, m in self.recorder.get("end_effector_pose")]
         gap, tip = min(rows, key=lambda r: r[0])
         assert gap < 0.02, f"no end_effector_pose within 20 ms of t = {stamp:.3f} s"
         return tip
@@ -107,6 +110,10 @@ class System:
         return wait_until_done(self.on_executor(handle.get_result_async), timeout, "the action's result")
 
 
+def reference_msg(reference, loop) -> MultiDOFJointTrajectory:
+    return C.reference_to_msg(reference, loop.task_space.controller_task())
+
+
 def pose(xyz, frame: str = "world") -> PoseStamped:
     msg = PoseStamped()
     msg.header.frame_id = frame
@@ -129,7 +136,8 @@ def system(context, tmp_path_factory):
             processes.start(executable, name=executable.split("_")[0])
         recorder = Recorder(context, "interfaces_recorder")
         recorder.record(PoseStamped, "end_effector_pose")
-        recorder.record(DiagnosticStatus, "controller_status", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        recorder.record(DiagnosticStatus, "controller_status", reliable)
         recorder.record(MultiDOFJointTrajectory, "planned_trajectory", LATCHED)
         system = System(processes, recorder)
         with processes.explain():
@@ -164,6 +172,8 @@ def points_equal(a: MultiDOFJointTrajectory, b: MultiDOFJointTrajectory) -> None
 
 # ====================================================================================================== service
 class TestPlanTaskTrajectory:
+    """plan_task_trajectory: the round trip, the error codes, busy."""
+
     def test_round_trip_returns_the_full_task_trajectory(self, system):
         recorder = system.recorder
         with system.processes.explain():
@@ -248,6 +258,8 @@ class TestPlanTaskTrajectory:
 
 # ====================================================================================================== controller
 class TestExecuteTaskTrajectory:
+    """execute_task_trajectory: feedback, result, the second goal, cancel."""
+
     def test_feedback_result_and_second_goal_rejected(self, system):
         with system.processes.explain():
             system.reset()
@@ -293,7 +305,7 @@ class TestExecuteTaskTrajectory:
             displacement = 0.5 if tip[0] < -0.75 else -0.5
             reference = surface_move(loop, tip, (displacement, 0.0), 0.1, 3.0, 0.5)
             feedback = []
-            goal = ExecuteTaskTrajectory.Goal(trajectory=C.reference_to_msg(reference, loop.task_space.controller_task()))
+            goal = ExecuteTaskTrajectory.Goal(trajectory=reference_msg(reference, loop))
             handle = system.send(system.execute, goal, feedback)
             assert handle.accepted
             wait_until(lambda: feedback and feedback[-1][1].time_from_start > 1.4, 60.0, what="the move under way")
@@ -316,14 +328,16 @@ class TestExecuteTaskTrajectory:
             overshoot = np.linalg.norm(during - held, axis=1).max()
             drift = np.linalg.norm(after - held, axis=1)
             print(f"\ncancel at {result.executed_duration:.2f} s of {reference.t[-1]:.2f} s: braking overshoot "
-                  f"{overshoot * 1000:.1f} mm, then at rest within {drift.max() * 1000:.2f} mm of the tip at the cancel "
-                  f"(final {drift[-1] * 1000:.2f} mm)")
+                  f"{overshoot * 1000:.1f} mm, then at rest within {drift.max() * 1000:.2f} mm of the tip at the "
+                  f"cancel (final {drift[-1] * 1000:.2f} mm)")
             assert drift.max() < 0.01
             assert status_of(recorder.last("controller_status"))["message"] == "idle"
 
 
 # ====================================================================================================== planner action
 class TestPlanAndExecute:
+    """plan_and_execute: both phases, the controller restarted."""
+
     def test_feedback_across_both_phases(self, system):
         with system.processes.explain():
             system.reset()
@@ -398,17 +412,20 @@ def isolated(context):
 
 
 class TestWithoutState:
+    """In-process nodes without state: NO_STATE from both, INTERNAL_ERROR from an injected fault."""
+
     def test_no_state_and_internal_error(self, isolated, monkeypatch):
         from aerial_cap_planner.ros import planner_node
         _, _, recorder = isolated
         request = PlanTaskTrajectory.Request(goal=pose([-0.7, 0.0, TIP_Z]))
         response = recorder.call(PlanTaskTrajectory, "/isolated/plan_task_trajectory", request, timeout=60.0)
         assert response.error_code.val == ErrorCode.NO_STATE and "no current state" in response.message
+
         # a fault inside the node: INTERNAL_ERROR, and the node goes on serving
         def broken(*args, **kwargs):
             raise RuntimeError("injected fault")
         monkeypatch.setattr(planner_node.ControlAwarePlanner, "solve", broken)
-        request.start = pose([-1.0, 0.0, TIP_Z])
+        request.start = pose(START_TIP)
         response = recorder.call(PlanTaskTrajectory, "/isolated/plan_task_trajectory", request, timeout=60.0)
         assert response.error_code.val == ErrorCode.INTERNAL_ERROR and "injected fault" in response.message
         monkeypatch.undo()
@@ -421,9 +438,10 @@ class TestWithoutState:
         try:
             assert client.wait_for_server(timeout_sec=60.0)
             reference = surface_move(loop, np.array([-1.0, 0.0, TIP_Z]), (0.3, 0.0), 0.1, 2.0, 0.5)
-            goal = ExecuteTaskTrajectory.Goal(trajectory=C.reference_to_msg(reference, loop.task_space.controller_task()))
+            goal = ExecuteTaskTrajectory.Goal(trajectory=reference_msg(reference, loop))
             executor = recorder.spinner.executor
-            handle = wait_until_done(call_on_executor(executor, client.send_goal_async, goal), 30.0, "the goal response")
+            handle = wait_until_done(call_on_executor(executor, client.send_goal_async, goal), 30.0,
+                                     "the goal response")
             assert handle.accepted
             outcome = wait_until_done(call_on_executor(executor, handle.get_result_async), 30.0, "the result")
             assert outcome.status == GoalStatus.STATUS_ABORTED

@@ -27,8 +27,9 @@ Action
                                 executes is REJECTED (the running one goes on). Cancel = hold the tip where it
                                 is at that moment (the hold mode below); the CANCELED result is sent once the
                                 robot is at rest (tip within `rest_tolerance` of the held point, vehicle
-                                and joint speeds below `rest_speed`; or after `rest_timeout`). A reference_trajectory message accepted meanwhile replaces the
-                                goal's trajectory (ABORTED), as does a hold forced by a stale state or a state jump.
+                                and joint speeds below `rest_speed`; or after `rest_timeout`). A
+                                reference_trajectory message accepted meanwhile replaces the goal's
+                                trajectory (ABORTED), as does a hold forced by a stale state or a state jump.
 
 Reference: checked on receipt (frame `world`, joint names, strictly increasing times, finite numbers, first
 value within `max_start_deviation` [m] / `max_start_angle` [rad] of the measured one); a bad one is rejected
@@ -86,6 +87,9 @@ CHECK_PERIOD = 0.02     # s of wall clock between the action thread's looks at t
 
 
 class ControllerNode(Node):
+    """The core's task controller (paper Sec. V) as a node: executes reference trajectories on the simulator's state
+    and publishes actuator commands."""
+
     NODE_NAME = "controller"
 
     def __init__(self, **kwargs):
@@ -253,12 +257,14 @@ class ControllerNode(Node):
         for name in task.names:
             d, m = y0[task.slice(name)], measured[task.slice(name)]
             if name == "tip_position":
-                gap, what, setting = float(np.linalg.norm(d - m)), "first point from the current tip", "max_start_deviation"
+                gap, what = float(np.linalg.norm(d - m)), "first point from the current tip"
+                setting = "max_start_deviation"
             elif name == "tip_pointing":
                 gap = float(np.arccos(np.clip(d @ m, -1.0, 1.0)))
                 what, setting = "first pointing axis from the current last link", "max_start_angle"
             elif name == "base_height":
-                gap, what, setting = abs(float(d[0] - m[0])), "first base height from the vehicle's", "max_start_deviation"
+                gap, what = abs(float(d[0] - m[0])), "first base height from the vehicle's"
+                setting = "max_start_deviation"
             else:
                 gap = abs(float((d[0] - m[0] + np.pi) % (2 * np.pi) - np.pi))
                 what, setting = "first base yaw from the vehicle's", "max_start_angle"

@@ -61,7 +61,6 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.exceptions import ParameterException
@@ -174,6 +173,9 @@ def _check_setting(name: str, value) -> str | None:
 
 
 class PlannerNode(Node):
+    """The control-aware planner (Algorithm 1) as a node: the `plan` service (nav_msgs/GetPlan) from the robot's
+    current state, with the plan's trajectory, predicted path and search tree as topics."""
+
     NODE_NAME = "planner"
 
     def __init__(self, **kwargs):
@@ -286,7 +288,8 @@ class PlannerNode(Node):
         out = {}
         for name, (default, _) in SETTINGS.items():
             value = self.get_parameter(name).value
-            out[name] = value if isinstance(default, str) else (int(value) if isinstance(default, int) else float(value))
+            out[name] = (value if isinstance(default, str)
+                         else int(value) if isinstance(default, int) else float(value))
         return out
 
     def _on_odom(self, msg: Odometry) -> None:
@@ -495,9 +498,9 @@ class PlannerNode(Node):
             for name in ("state", "time_from_start", "duration", "fraction", "tracking_error", "max_tracking_error"):
                 setattr(feedback, name, getattr(fb, name))
             goal_handle.publish_feedback(feedback)
-        execution = self._execution.execute(trajectory, feedback=execution_progress,
-                                            should_cancel=lambda: goal_handle.is_cancel_requested or self._stop.is_set(),
-                                            lost_timeout=self._lost_timeout)
+        execution = self._execution.execute(
+            trajectory, feedback=execution_progress, lost_timeout=self._lost_timeout,
+            should_cancel=lambda: goal_handle.is_cancel_requested or self._stop.is_set())
         message = f"planned: {outcome.message}; executed: {C.error_name(execution.code)}: {execution.message}"
         result = self._action_result(execution.code, message, outcome.values, trajectory, execution)
         if execution.code == ErrorCode.SUCCESS:

@@ -23,6 +23,8 @@ from aerial_cap_planner.ros.node_runtime import CompanionNode, call_on_executor
 
 @dataclass
 class ExecutionResult:
+    """The outcome of one execute_task_trajectory goal, as the controller reported it or as the client saw it."""
+
     code: int                       # aerial_cap_interfaces/ErrorCode value
     message: str
     max_tracking_error: float = 0.0
