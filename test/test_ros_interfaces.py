@@ -32,6 +32,8 @@ from aerial_cap_planner.ros.node_runtime import call_on_executor  # noqa: E402
 from ros_helpers import (ExecutorThread, Processes, Recorder, seconds, status_of, surface_move,  # noqa: E402
                          tip_position, wait_until)
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 STARTUP = 180.0
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TIP_Z = 1.615                       # pipe: tip centre height on the pipe's top line
