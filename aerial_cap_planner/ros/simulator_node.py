@@ -90,6 +90,8 @@ class SimulatorSettings:
 
 
 class SimulatorNode(Node):
+    """The plant (dynamics (1)) as a node: integrates actuator commands, publishes the state and the /clock."""
+
     NODE_NAME = "simulator"
 
     def __init__(self, **kwargs):
