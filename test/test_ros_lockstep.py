@@ -95,6 +95,8 @@ def send_move(recorder: Recorder, publisher, loop, displacement, duration: float
 
 
 class TestLockstep:
+    """simulator_node in lockstep with controller_node, as separate processes."""
+
     def test_every_command_matches_its_state_and_a_stale_stamp_is_rejected(self, context, tmp_path, loop):
         processes = Processes(tmp_path)
         recorder = recorder_for(context, "lockstep_recorder")
