@@ -19,7 +19,7 @@ def one_metre_reference(loop, start, duration=3.0, settle=2.0):
 
 
 def start_tip(loop, start):
-    return loop.plant.end_effector(loop.plant.create_data(), start.q).position
+    return loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position
 
 
 @pytest.mark.parametrize("name", ["pipe", "cluttered"])
@@ -76,7 +76,28 @@ def test_required_inputs_beyond_bounds_are_reported_not_hidden(scenarios, start_
     x0 = loop.search_point(start_tip(loop, start))
     result = loop.simulator.run(start, hover_then_move(loop.task_space, x0, x0 + np.array([2.0, 0.0]), 0.1, 0.4))
     assert result.violation is not None and result.violation.kind == "input_saturation"
-    rotors = loop.plant.n_rotors
-    outside = (result.u_required[:, :rotors] < 0.0) | (result.u_required[:, :rotors] > loop.plant.actuation.f_max)
+    rotors = loop.plant_model.n_rotors
+    outside = (result.u_required[:, :rotors] < 0.0) | (result.u_required[:, :rotors] > loop.plant_model.actuation.f_max)
     assert outside.any()
-    assert result.u[:, :rotors].min() >= 0.0 and result.u[:, :rotors].max() <= loop.plant.actuation.f_max
+    assert result.u[:, :rotors].min() >= 0.0 and result.u[:, :rotors].max() <= loop.plant_model.actuation.f_max
+
+
+def test_compiled_task_codes_are_the_components_table():
+    """The compiled kernels branch on the codes of control/tasks.py's components, and each code evaluates its
+    own component: f_y(q) of every component alone against its definition measured on a rotated, lifted q."""
+    from aerial_cap_planner.core.control import tasks
+    from aerial_cap_planner.core.simulation import compiled_loop
+
+    for component in tasks.COMPONENTS.values():
+        assert getattr(compiled_loop, component.name.upper()) == component.code
+    assert len({c.code for c in tasks.COMPONENTS.values()}) == len(tasks.COMPONENTS)
+    yaw, height = 0.7, 1.9
+    # a vehicle yawed by `yaw` (quaternion x, y, z, w as Pinocchio stores it), lifted to `height`
+    q = np.array([0.3, -0.2, height, 0.0, 0.0, np.sin(0.5 * yaw), np.cos(0.5 * yaw), 0.4, -0.3])
+    R_E = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    p_E = np.array([1.0, 2.0, 3.0])
+    expected = {"tip_position": p_E, "tip_pointing": R_E[:, 0], "base_height": [height], "base_yaw": [yaw]}
+    for name, value in expected.items():
+        task = tasks.Task.of(name)
+        y = compiled_loop.main_task_values(task.codes, task.dim, p_E, R_E, q)
+        np.testing.assert_allclose(y, value, atol=1e-12)

@@ -18,7 +18,7 @@ SERIES = ("t", "q", "v", "v_dot", "u", "u_required", "tip", "tip_desired", "task
 
 
 def manoeuvre(loop, start, delta, hover=0.2, duration=4.3, settle=0.5):
-    tip = loop.plant.end_effector(loop.plant.create_data(), start.q).position
+    tip = loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position
     x0 = loop.search_point(tip, start.q)
     return hover_then_move(loop.task_space, x0, x0 + np.asarray(delta, dtype=float), hover, duration, settle=settle)
 
@@ -78,8 +78,8 @@ def test_plant_with_other_kinematics_matches_the_reference(scenarios, start_stat
     """A plant whose arm is mounted 5 mm lower than the controller believes: separate forward passes."""
     loop = ClosedLoop.build(scenarios["cluttered"], config=SimulationConfig(stop_at_violation=False,
                                                                             check_collisions=False))
-    plant = copy.copy(loop.plant)
-    plant.model = loop.plant.model.copy()
+    plant = copy.copy(loop.plant_model)
+    plant.model = loop.plant_model.model.copy()
     joint = plant.model.getJointId("arm_joint_1")
     placement = plant.model.jointPlacements[joint]
     plant.model.jointPlacements[joint] = pin.SE3(placement.rotation, placement.translation + [0.0, 0.0, -0.005])
@@ -114,7 +114,7 @@ def test_short_references(n_samples, scenarios, start_states):
 
 def loop_with(scenario, arm=None, limits=None, plant_error=ModelError(), stop=True):
     loop = ClosedLoop.build(scenario, plant_error=plant_error, config=SimulationConfig(stop_at_violation=stop))
-    robot = copy.copy(loop.plant)
+    robot = copy.copy(loop.plant_model)
     if limits:
         robot.limits = replace(robot.limits, **limits)
     if arm is not None:
@@ -188,11 +188,11 @@ def test_a_model_without_compiled_kernels_runs_the_reference_loop(scenarios, sta
     reference = manoeuvre(loop, start, [0.3, 0.1], duration=1.0)
     expected = loop.simulator.run(start, reference)
     loop.controller.rigid = None
-    fallback = ClosedLoopSimulator(loop.plant, loop.controller, loop.checker, loop.simulator.config)
+    fallback = ClosedLoopSimulator(loop.plant_model, loop.controller, loop.checker, loop.simulator.config)
     assert fallback._loop is None
     assert_same_motion(fallback.run(start, reference), expected)
     assert np.abs(loop.rest_state(start_tip(loop, start)).q - start.q).max() < 1e-9
 
 
 def start_tip(loop, start):
-    return loop.plant.end_effector(loop.plant.create_data(), start.q).position
+    return loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position

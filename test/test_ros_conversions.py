@@ -113,7 +113,7 @@ def test_base_link_entries_feed_the_flexible_components():
 
 def test_actuator_commands(pipe):
     loop, _ = pipe
-    names = C.input_names(loop.plant)
+    names = C.input_names(loop.plant_model)
     assert names == ("rotor_1", "rotor_2", "rotor_3", "rotor_4", "rotor_5", "rotor_6", "arm_joint_1", "arm_joint_2")
     u = np.linspace(0.5, 4.0, 8)
     msg = C.actuator_command_msg(u, names)
@@ -134,7 +134,7 @@ def test_actuator_commands(pipe):
 
 def test_state_round_trip_and_joint_order(pipe):
     loop, _ = pipe
-    robot = loop.plant
+    robot = loop.plant_model
     state = loop.start_state()
     v = np.arange(1.0, robot.nv + 1)
     odom = C.odometry_msg(state.q, v, 3.25)

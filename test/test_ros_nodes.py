@@ -133,7 +133,7 @@ class TestInProcess:
         msg = odom[-1][1]
         assert (msg.header.frame_id, msg.child_frame_id) == ("world", "base_link")
         joints = recorder.last("joint_states")
-        assert list(joints.name) == list(loop.plant.arm_joint_names) and len(joints.effort) == 2
+        assert list(joints.name) == list(loop.plant_model.arm_joint_names) and len(joints.effort) == 2
         assert recorder.last("end_effector_pose").header.frame_id == "world"
         # stamps are simulated time and agree between the state topics
         assert seconds(joints.header.stamp) > 0

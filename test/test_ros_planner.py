@@ -86,14 +86,14 @@ class TestMessages:
         np.testing.assert_allclose(xyz[-1], plan.trajectory.tip[-1], atol=1e-12)
         # orientation: x axis along the desired direction of the last link
         np.testing.assert_allclose(C.axis_x(quat[-1:])[0], plan.trajectory.y[-1, 3:6], atol=1e-9)
-        reference, task = C.planned_reference(plan.trajectory, plan.motion, planner.space, loop.plant)
+        reference, task = C.planned_reference(plan.trajectory, plan.motion, planner.space, loop.plant_model)
         assert task == loop.task_space.controller_task()
         msg = C.reference_to_msg(reference, task, stamp=10.0, stride=10)
         parsed = C.reference_from_msg(msg, task)
         assert parsed.stamp == pytest.approx(10.0)
         assert parsed.reference.t[-1] == pytest.approx(plan.trajectory.duration)
         np.testing.assert_allclose(parsed.reference.y[0], plan.trajectory.y[0, :6], atol=1e-12)
-        tip_path, base_path = C.predicted_paths(plan.motion, loop.plant, 10.0 - t0)
+        tip_path, base_path = C.predicted_paths(plan.motion, loop.plant_model, 10.0 - t0)
         tt, txyz, _ = C.path_arrays(tip_path)
         np.testing.assert_allclose(tt, plan.motion.t + 10.0 - t0, atol=1e-9)
         np.testing.assert_allclose(txyz, plan.motion.tip, atol=1e-12)
@@ -138,7 +138,7 @@ class TestMessages:
         v = np.zeros((11, nv))
         controller = np.hstack([q, v, np.zeros((11, nv))])
         motion = SimpleNamespace(t=motion_t, q=q, controller=controller)
-        reference, task = C.planned_reference(trajectory, motion, space, loop.plant)
+        reference, task = C.planned_reference(trajectory, motion, space, loop.plant_model)
         assert "base_height" in task.names
         col = task.slice("base_height").start
         early = t <= 0.5

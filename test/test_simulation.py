@@ -46,7 +46,7 @@ def test_plant_saturates_and_adds_the_disturbance(robot):
 
 
 def manoeuvre(loop, start, delta, duration=2.0):
-    tip = loop.plant.end_effector(loop.plant.create_data(), start.q).position
+    tip = loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position
     x0 = loop.search_point(tip)
     return hover_then_move(loop.task_space, x0, x0 + np.asarray(delta), 0.2, duration, settle=0.3)
 
@@ -81,7 +81,7 @@ def reference_slice(reference, a, b):
 def loop_with(scenario, plant_changes=None, limits=None):
     """A closed loop whose plant has modified limits (built before the simulator reads them)."""
     loop = ClosedLoop.build(scenario)
-    robot = copy.copy(loop.plant)
+    robot = copy.copy(loop.plant_model)
     if limits:
         robot.limits = replace(robot.limits, **limits)
     for key, value in (plant_changes or {}).items():
@@ -115,7 +115,7 @@ def test_detects_joint_limit(scenarios, start_states):
 
 def height_change(loop, start, dz):
     loop.set_task_space(loop.task_space.with_extra("base_height"))
-    tip = loop.plant.end_effector(loop.plant.create_data(), start.q).position
+    tip = loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position
     x0 = loop.search_point(tip, start.q)
     return hover_then_move(loop.task_space, x0, x0 + np.array([0.0, 0.0, dz]), 0.1, 1.0)
 
@@ -139,10 +139,10 @@ def test_detects_tracking_error(scenarios, start_states):
     """10 % too heavy: the tip sags about 3 mm before the integral action catches up; bound it at 1 mm."""
     from aerial_cap_planner.core.model.robot import ModelError
     loop = ClosedLoop.build(scenarios["cluttered"], plant_error=ModelError(mass_scale=1.1))
-    loop.plant.limits = replace(loop.plant.limits, tracking_error=1e-3)
+    loop.plant_model.limits = replace(loop.plant_model.limits, tracking_error=1e-3)
     violation = expect(loop.simulator.run(start_states["cluttered"],
                                           manoeuvre(loop, start_states["cluttered"], [0.5, 0.0])), "tracking_error")
-    assert violation.value > loop.plant.limits.tracking_error
+    assert violation.value > loop.plant_model.limits.tracking_error
 
 
 def test_detects_low_manipulability(scenarios, start_states):

@@ -66,7 +66,8 @@ def run(args) -> int:
         return 2
     m = plan.motion
     tracking_figure(out / "plan_tracking.png", m.t, m.tip, m.tip_desired, m.q, m.u,
-                    (loop.plant.actuation.f_min, loop.plant.actuation.f_max), loop.plant.arm_joint_names,
+                    (loop.plant_model.actuation.f_min, loop.plant_model.actuation.f_max),
+                    loop.plant_model.arm_joint_names,
                     f"{scenario.name}: predicted execution of the plan")
     print(f"wrote {out / 'plan.json'}, {out / 'plan_tree.png'} and {out / 'plan_tracking.png'}")
     return 0

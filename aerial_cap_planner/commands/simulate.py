@@ -30,15 +30,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import numpy as np
-
-    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
-    from aerial_cap_planner.core.simulation.simulator import SimulationConfig
-    from aerial_cap_planner.core.planning.task_space import hover_then_move
-    from aerial_cap_planner.plots import tracking_figure
-
+    """Build the closed loop, run the manoeuvre, print and write the summary and the tracking figure."""
     if min(args.hover, args.settle) < 0 or args.duration <= 0 or args.dt <= 0:
         fail("--hover and --settle must be >= 0, --duration and --dt > 0")
+    loop, start, reference = _manoeuvre(args)
+    began = time.perf_counter()
+    result = loop.simulator.run(start, reference)
+    summary = _summary(loop, result, time.perf_counter() - began)
+    _print_summary(summary, loop, result)
+    _write_outputs(args.out, summary, loop, result)
+    return 0 if result.valid else 1
+
+
+def _manoeuvre(args):
+    """(closed loop, start state, reference): hover, then a move of `--displacement` along the surface."""
+    import numpy as np
+
+    from aerial_cap_planner.core.planning.task_space import hover_then_move
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+    from aerial_cap_planner.core.simulation.simulator import SimulationConfig
     scenario = load_scenario_from_args(args)
     config = SimulationConfig(dt=args.dt, check_every=max(1, round(0.01 / args.dt)), stop_at_violation=False,
                               integrator=args.integrator, disturbance=tuple(args.disturbance))
@@ -52,15 +62,16 @@ def run(args) -> int:
         displacement = (0.6, 0.5) if scenario.surface.kind == "cylinder" else (1.0, 0.0)
     x0 = loop.search_point(scenario.start_tip)
     x1 = x0 + np.asarray(displacement, dtype=float)
-    reference = hover_then_move(loop.task_space, x0, x1, args.hover, args.duration, args.dt, args.settle)
-    began = time.perf_counter()
-    result = loop.simulator.run(start, reference)
-    elapsed = time.perf_counter() - began
+    return loop, start, hover_then_move(loop.task_space, x0, x1, args.hover, args.duration, args.dt, args.settle)
 
+
+def _summary(loop, result, elapsed: float) -> dict:
+    import numpy as np
     error = result.tip_error
-    rotors = loop.plant.n_rotors
-    summary = {
-        "scenario": scenario.name,
+    robot = loop.plant_model
+    rotors = robot.n_rotors
+    return {
+        "scenario": loop.scenario.name,
         "simulated_s": float(result.t[-1] - result.t[0]),
         "wall_clock_s": elapsed,
         "us_per_step": elapsed / max(result.steps, 1) * 1e6,
@@ -69,22 +80,29 @@ def run(args) -> int:
         "final_tip_error_m": float(error[-1]),
         "thrust_min_N": float(result.u_required[:, :rotors].min()),
         "thrust_max_N": float(result.u_required[:, :rotors].max()),
-        "thrust_bounds_N": [loop.plant.actuation.f_min, loop.plant.actuation.f_max],
-        "model_error": vars(loop.plant.model_error),
+        "thrust_bounds_N": [robot.actuation.f_min, robot.actuation.f_max],
+        "model_error": vars(robot.model_error),
         "valid": result.valid,
         "violation": result.violation.as_dict() if result.violation else None,
     }
-    print(f"scenario {scenario.name}: {summary['simulated_s']:.1f} s simulated in {elapsed:.2f} s "
-          f"({summary['us_per_step']:.1f} us/step)")
+
+
+def _print_summary(summary: dict, loop, result) -> None:
+    actuation = loop.plant_model.actuation
+    print(f"scenario {summary['scenario']}: {summary['simulated_s']:.1f} s simulated in "
+          f"{summary['wall_clock_s']:.2f} s ({summary['us_per_step']:.1f} us/step)")
     print(f"tip error: max {summary['max_tip_error_m'] * 1000:.3f} mm, rms {summary['rms_tip_error_m'] * 1000:.3f} mm, "
           f"final {summary['final_tip_error_m'] * 1000:.4f} mm")
     print(f"rotor thrusts required: {summary['thrust_min_N']:.2f} .. {summary['thrust_max_N']:.2f} N "
-          f"(bounds {loop.plant.actuation.f_min:.1f} .. {loop.plant.actuation.f_max:.1f} N)")
+          f"(bounds {actuation.f_min:.1f} .. {actuation.f_max:.1f} N)")
     print("validity: " + ("valid" if result.valid else f"INVALID, {result.violation}"))
-    out = args.out
-    figure = tracking_figure(out / f"simulate_{scenario.name}.png", result.t, result.tip, result.tip_desired,
-                             result.q, result.u, (loop.plant.actuation.f_min, loop.plant.actuation.f_max),
-                             loop.plant.arm_joint_names, f"{scenario.name}: hover, then a surface manoeuvre")
-    write_json(out / f"simulate_{scenario.name}.json", summary)
-    print(f"wrote {figure} and {out / f'simulate_{scenario.name}.json'}")
-    return 0 if result.valid else 1
+
+
+def _write_outputs(out, summary: dict, loop, result) -> None:
+    from aerial_cap_planner.plots import tracking_figure
+    name, robot = summary["scenario"], loop.plant_model
+    figure = tracking_figure(out / f"simulate_{name}.png", result.t, result.tip, result.tip_desired, result.q,
+                             result.u, (robot.actuation.f_min, robot.actuation.f_max), robot.arm_joint_names,
+                             f"{name}: hover, then a surface manoeuvre")
+    write_json(out / f"simulate_{name}.json", summary)
+    print(f"wrote {figure} and {out / f'simulate_{name}.json'}")

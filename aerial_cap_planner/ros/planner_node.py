@@ -154,7 +154,7 @@ class PlannerNode(Node):
         scenario = load_scenario_parameters(self)
         self._scenario = scenario
         self._loop = ClosedLoop.build(scenario)
-        self._robot = self._loop.plant
+        self._robot = self._loop.plant_model
         self._workspace = (scenario.limits.workspace_min.copy(), scenario.limits.workspace_max.copy())
         try:
             start = self._loop.start_state()          # the scenario itself must be valid

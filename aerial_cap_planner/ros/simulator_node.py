@@ -107,7 +107,7 @@ class SimulatorNode(Node):
             self._start = self._loop.start_state()
         except StartStateError as exc:
             raise NodeConfigError(str(exc)) from exc
-        robot = self._loop.plant
+        robot = self._loop.plant_model
         self._robot = robot
         self._plant = Plant(robot, config.disturbance, integrator)
         self._failsafe_controller = self._loop.controller      # nominal model: the robot's own fail-safe

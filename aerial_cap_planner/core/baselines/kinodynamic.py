@@ -48,6 +48,9 @@ PLANNERS = ("RRT", "KPIECE1", "EST")
 
 @dataclass(frozen=True)
 class KinodynamicConfig:
+    """An OMPL control planner (RRT, KPIECE1, EST) in the full state space (q, v) with rotor thrusts and
+    joint torques as controls (the full-state planning paper Sec. I argues against): its budget, propagation
+    step and goal region."""
     planner: str = "RRT"
     time_limit: float = 60.0          # s of wall clock
     seed: int = 0
@@ -69,7 +72,6 @@ class _Problem:
     """OMPL objects of one query (they do not pickle: build them in the process that plans)."""
 
     def __init__(self, scenario: Scenario, goal_tip: np.ndarray, config: KinodynamicConfig):
-        from ompl import base as ob
         from ompl import control as oc
         self.scenario, self.config = scenario, config
         robot = self.robot = scenario.robot
@@ -79,7 +81,23 @@ class _Problem:
         self.data = robot.create_data()
         self.goal = goal_on_surface(scenario, goal_tip)
         self.steps = max(1, int(round(config.propagation_step / config.dt)))
-        lim = scenario.limits
+        self.space = self._state_space()
+        self.controls = self._control_space(self.space)
+        self.setup = oc.SimpleSetup(self.controls)
+        si = self.si = self.setup.getSpaceInformation()
+        si.setPropagationStepSize(config.propagation_step)
+        si.setMinMaxControlDuration(config.min_steps, config.max_steps)
+        self.setup.setStatePropagator(self._propagate)
+        self.setup.setStateValidityChecker(self._valid)
+        self.propagations = 0
+        self.validity_calls = 0
+        self.goal_region = self._goal_region(si)
+
+    def _state_space(self):
+        """(vehicle position, SO(3) attitude, arm joints, velocities v) with the workspace (enlarged by the
+        robot's reach), joint limits and velocity bounds; projection: the vehicle position on a grid."""
+        from ompl import base as ob
+        robot, config, lim = self.robot, self.config, self.scenario.limits
         reach = float(np.linalg.norm(robot.end_effector(robot.create_data(), robot.configuration([0, 0, 0])).position)
                       ) + 0.3
         space = ob.CompoundStateSpace()
@@ -98,35 +116,37 @@ class _Problem:
         position.registerDefaultProjection(
             ob.RealVectorOrthogonalProjectionEvaluator(position, [config.cell_size] * 3, [0, 1, 2]))
         space.registerDefaultProjection(ob.SubspaceProjectionEvaluator(space, 0))
+        return space
+
+    def _control_space(self, space):
+        """The inputs u (rotor thrusts, joint torques) within their bounds."""
+        from ompl import base as ob
+        from ompl import control as oc
+        robot = self.robot
         controls = oc.RealVectorControlSpace(space, robot.nu)
         cb = ob.RealVectorBounds(robot.nu)
         for i in range(robot.nu):
             cb.setLow(i, float(robot.u_min[i]))
             cb.setHigh(i, float(robot.u_max[i]))
         controls.setBounds(cb)
-        self.space, self.controls = space, controls
-        self.setup = oc.SimpleSetup(controls)
-        si = self.si = self.setup.getSpaceInformation()
-        si.setPropagationStepSize(config.propagation_step)
-        si.setMinMaxControlDuration(config.min_steps, config.max_steps)
-        self.setup.setStatePropagator(self._propagate)
-        self.setup.setStateValidityChecker(self._valid)
-        self.propagations = 0
-        self.validity_calls = 0
+        return controls
 
-        problem = self
+    def _goal_region(self, si):
+        """States whose tip is within the goal tolerance of the goal (on the tip surface)."""
+        from ompl import base as ob
+        problem, robot, tolerance = self, self.robot, float(self.config.goal_tolerance)
 
         class TipGoal(ob.GoalRegion):
             def __init__(self, si_):
                 super().__init__(si_)
-                self.setThreshold(float(config.goal_tolerance))
+                self.setThreshold(tolerance)
 
             def distanceGoal(self, state):
                 q, _ = problem.read(state)
                 pin.framesForwardKinematics(robot.model, problem.data, q)
                 return float(np.linalg.norm(problem.data.oMf[robot.ee_frame_id].translation - problem.goal))
 
-        self.goal_region = TipGoal(si)
+        return TipGoal(si)
 
     # ------------------------------------------------------------------ state <-> (q, v)
     def read(self, state) -> tuple[np.ndarray, np.ndarray]:
@@ -198,6 +218,8 @@ def _bounds(space, low, high) -> None:
 
 @dataclass
 class KinodynamicPlan:
+    """What a kinodynamic query found: an open-loop control sequence (controls held for their durations)
+    from the start configuration at rest, or nothing within the budget."""
     planned: bool
     planning_time_s: float
     info: dict
@@ -236,10 +258,10 @@ def plan_kinodynamic(scenario: Scenario, goal_tip=None, config: KinodynamicConfi
         return KinodynamicPlan(False, elapsed, info, start_q)
     path = problem.setup.getSolutionPath()
     nu = scenario.robot.nu
-    K = path.getControlCount()
-    controls = np.array([[path.getControl(k)[i] for i in range(nu)] for k in range(K)])
-    durations = np.array([path.getControlDuration(k) for k in range(K)])
-    info["controls"] = K
+    n_controls = path.getControlCount()
+    controls = np.array([[path.getControl(k)[i] for i in range(nu)] for k in range(n_controls)])
+    durations = np.array([path.getControlDuration(k) for k in range(n_controls)])
+    info["controls"] = n_controls
     return KinodynamicPlan(True, elapsed, info, start_q, controls, durations)
 
 
@@ -249,22 +271,16 @@ def replay(scenario: Scenario, plan: KinodynamicPlan, plant_error: ModelError = 
     """Open-loop execution of the control sequence on a plant (records every check_every steps). The
     desired tip is the planned one (desired_tip = (t, tip) of the nominal replay), the executed one if None.
     `hold` s of the last control are appended (an open-loop plan has no rest state; 0 by default)."""
-    from aerial_cap_planner.core.simulation.validity import saturation_violation
-    from aerial_cap_planner.core.baselines.execution import violation_at
     nominal = scenario.robot
     robot = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
     plant = Plant(robot, disturbance)
     checker = CollisionChecker(robot, scenario.obstacles)
     data = robot.create_data()
-    fid = robot.ee_frame_id
-    u_seq = np.repeat(plan.controls, np.round(plan.durations / dt).astype(int), axis=0)
-    if hold > 0:
-        u_seq = np.vstack([u_seq, np.tile(u_seq[-1], (int(round(hold / dt)), 1))])
+    u_seq = _input_sequence(plan, dt, hold)
     q, v = plan.start_q.copy(), np.zeros(nominal.nv)
     rec = {k: [] for k in ("t", "q", "v", "v_dot", "u", "tip")}
     violation = None
     n = u_seq.shape[0]
-    surface = scenario.tip_surface
     for k in range(n + 1):
         t = k * dt
         u = u_seq[min(k, n - 1)]
@@ -274,24 +290,47 @@ def replay(scenario: Scenario, plan: KinodynamicPlan, plant_error: ModelError = 
             a, u_applied = plant.acceleration(q, v, u)
         if k % check_every == 0 or k == n:
             pin.framesForwardKinematics(robot.model, data, q)
-            tip = data.oMf[fid].translation.copy()
+            tip = data.oMf[robot.ee_frame_id].translation.copy()
             for name, value in (("t", t), ("q", q), ("v", v), ("v_dot", a), ("u", u_applied), ("tip", tip)):
                 rec[name].append(np.array(value, dtype=float, copy=True))
-            if violation is None:
-                pair = checker.first_collision(q)
-                if pair is not None:
-                    violation = violation_at("collision", t, f"{pair[0]} touches {pair[1]}")
-                elif float(surface.signed_distance(tip)) < -0.01:
-                    violation = violation_at("collision", t, "the tip passes through the inspection surface")
+            violation = violation or _contact_violation(scenario, checker, q, tip, t)
         if k == n:
             break
-        if violation is None:
-            bound = plant.bounds_violation(q_next, v_next, t + dt)
-            if bound is not None:
-                violation = bound
-            if np.any(u < robot.u_min - 1e-9) or np.any(u > robot.u_max + 1e-9):
-                violation = saturation_violation(robot, u, int(np.argmax(np.abs(u))), t)
+        if violation is None:    # the planned input out of bounds outranks a state bound at the same step
+            violation = _input_violation(robot, u, t) or plant.bounds_violation(q_next, v_next, t + dt)
         q, v = q_next, v_next
+    return _open_loop_result(rec, q, v, violation, n, dt, desired_tip)
+
+
+def _input_sequence(plan: KinodynamicPlan, dt: float, hold: float) -> np.ndarray:
+    """The plan's controls repeated for their durations at dt, then `hold` s of the last one."""
+    u_seq = np.repeat(plan.controls, np.round(plan.durations / dt).astype(int), axis=0)
+    if hold > 0:
+        u_seq = np.vstack([u_seq, np.tile(u_seq[-1], (int(round(hold / dt)), 1))])
+    return u_seq
+
+
+def _contact_violation(scenario: Scenario, checker: CollisionChecker, q: np.ndarray, tip: np.ndarray, t: float):
+    """A collision, or the tip through the inspection surface (more than 1 cm), at a record."""
+    from aerial_cap_planner.core.baselines.execution import violation_at
+    pair = checker.first_collision(q)
+    if pair is not None:
+        return violation_at("collision", t, f"{pair[0]} touches {pair[1]}")
+    if float(scenario.tip_surface.signed_distance(tip)) < -0.01:
+        return violation_at("collision", t, "the tip passes through the inspection surface")
+    return None
+
+
+def _input_violation(robot, u: np.ndarray, t: float):
+    """input_saturation when the planned control is outside the bounds (OMPL samples within them)."""
+    from aerial_cap_planner.core.simulation.validity import saturation_violation
+    if np.any(u < robot.u_min - 1e-9) or np.any(u > robot.u_max + 1e-9):
+        return saturation_violation(robot, u, int(np.argmax(np.abs(u))), t)
+    return None
+
+
+def _open_loop_result(rec: dict, q, v, violation, steps: int, dt: float,
+                      desired_tip: tuple[np.ndarray, np.ndarray] | None) -> SimulationResult:
     arrays = {k: np.array(val) for k, val in rec.items()}
     if desired_tip is None:
         tip_desired = arrays["tip"].copy()
@@ -302,7 +341,7 @@ def replay(scenario: Scenario, plan: KinodynamicPlan, plant_error: ModelError = 
                             u_required=arrays["u"], tip=arrays["tip"], tip_desired=tip_desired,
                             task_error=tip_desired - arrays["tip"],
                             controller=np.zeros((arrays["t"].shape[0], 0)), violation=violation, final=final,
-                            steps=n, dt=dt)
+                            steps=steps, dt=dt)
 
 
 def run_kinodynamic(scenario: Scenario, goal_tip=None, config: KinodynamicConfig = KinodynamicConfig(),

@@ -33,28 +33,27 @@ Reference = Callable[[int, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 class DynamicTracker:
+    """Gamma_DY alone (feedback linearization, paper Sec. V-A) tracking a joint-space reference (q^d, v^d,
+    v_dot^d) on the (perturbed) plant, with the core's validity checks: the executor of NSB and of the
+    joint-space kinematic variant."""
+
     def __init__(self, scenario: Scenario, plant_error: ModelError = ModelError(), disturbance=(0.0,) * 6,
                  dt: float = 1e-3, check_every: int = 10):
         self.scenario = scenario
         self.nominal = scenario.robot
-        self.plant_robot = self.nominal if plant_error.is_exact() else self.nominal.with_model_error(plant_error)
-        self.plant = Plant(self.plant_robot, disturbance)
-        self.checker = CollisionChecker(self.plant_robot, scenario.obstacles)
+        self.plant_model = self.nominal if plant_error.is_exact() else self.nominal.with_model_error(plant_error)
+        self.plant = Plant(self.plant_model, disturbance)
+        self.checker = CollisionChecker(self.plant_model, scenario.obstacles)
         self.dt, self.check_every = dt, check_every
 
     def run(self, q0: np.ndarray, v0: np.ndarray, reference: Reference, n_steps: int,
             stop: Callable[[float, np.ndarray], str | None] | None = None,
             stop_at_violation: bool = False) -> tuple[SimulationResult, str]:
-        """Track the reference for n_steps (or until stop(t, tip) returns an outcome at a record)."""
-        nominal, plant_robot = self.nominal, self.plant_robot
-        model = nominal.model
-        dy_data, ref_data, check_data = nominal.create_data(), nominal.create_data(), plant_robot.create_data()
-        gains = nominal.gains
-        kp, kd, ki = gains.dynamic_kp, gains.dynamic_kd, gains.dynamic_ki
-        u_min, u_max = plant_robot.u_min, plant_robot.u_max
-        limits = plant_robot.limits
-        surface = self.scenario.tip_surface
-        fid = nominal.ee_frame_id
+        """Track the reference for n_steps (or until stop(t, tip) returns an outcome at a record): per step
+        Gamma_DY, the input bounds, the plant; at a record the checks and the record; then the state bounds."""
+        nominal = self.nominal
+        dy_data, ref_data, check_data = nominal.create_data(), nominal.create_data(), self.plant_model.create_data()
+        surface, limits = self.scenario.tip_surface, self.plant_model.limits
         dt, every = self.dt, self.check_every
         q, v = q0.copy(), v0.copy()
         xi = np.zeros(nominal.nv)
@@ -68,22 +67,12 @@ class DynamicTracker:
             t = k * dt
             last = k == n_steps
             q_d, v_d, v_dot_d = reference(k, t)
-            e_q = pin.difference(model, q, q_d)
-            v_dot_star = v_dot_d + kd * (v_d - v) + kp * e_q + ki * xi
-            u = nominal.inverse_dynamics(dy_data, q, v, v_dot_star)
-            if violation is None:
-                low, high = u < u_min - 1e-9, u > u_max + 1e-9
-                if np.any(low | high):
-                    excess = np.where(low, u_min - u, 0.0) + np.where(high, u - u_max, 0.0)
-                    violation = saturation_violation(plant_robot, u, int(np.argmax(excess)), t)
+            u, e_q = self._joint_control(dy_data, q, v, q_d, v_d, v_dot_d, xi)
+            violation = violation or self._saturation(u, t)
             q_next, v_next, a, u_applied = self.plant.step(q, v, u, dt)
             if last or k % every == 0:
-                pin.framesForwardKinematics(plant_robot.model, check_data, q)
-                tip = check_data.oMf[fid].translation.copy()
-                pin.framesForwardKinematics(model, ref_data, q_d)
-                tip_ref = ref_data.oMf[fid].translation.copy()
-                if violation is None:
-                    violation = self._check(q, tip, tip_ref, t, check_data, surface, limits)
+                tip, tip_ref = self._tips(q, q_d, check_data, ref_data)
+                violation = violation or self._check(q, tip, tip_ref, t, check_data, surface, limits)
                 for name, value in (("t", t), ("q", q), ("v", v), ("v_dot", a), ("u", u_applied),
                                     ("u_required", u), ("tip", tip), ("tip_desired", tip_ref),
                                     ("controller", np.concatenate([q_d, v_d, xi]))):
@@ -97,19 +86,45 @@ class DynamicTracker:
                     break
             if last:
                 break
-            bound = self.plant.bounds_violation(q_next, v_next, t + dt)
-            if bound is not None and violation is None:
-                violation = bound
+            violation = violation or self.plant.bounds_violation(q_next, v_next, t + dt)
             xi = xi + e_q * dt
             q, v = q_next, v_next
+        return self._motion(records, q, v, np.concatenate([q_d, v_d, xi]), violation, k), outcome
+
+    def _joint_control(self, data, q, v, q_d, v_d, v_dot_d, xi) -> tuple[np.ndarray, np.ndarray]:
+        """Gamma_DY (Sec. V-A) on the nominal model: u = G^-1 (M v_dot* - c - g) and e_q = q^d (-) q."""
+        gains = self.nominal.gains
+        e_q = pin.difference(self.nominal.model, q, q_d)
+        v_dot_star = v_dot_d + gains.dynamic_kd * (v_d - v) + gains.dynamic_kp * e_q + gains.dynamic_ki * xi
+        return self.nominal.inverse_dynamics(data, q, v, v_dot_star), e_q
+
+    def _saturation(self, u: np.ndarray, t: float) -> Violation | None:
+        """input_saturation when u asks for more than the plant's bounds, at its most exceeded input."""
+        u_min, u_max = self.plant_model.u_min, self.plant_model.u_max
+        low, high = u < u_min - 1e-9, u > u_max + 1e-9
+        if not np.any(low | high):
+            return None
+        excess = np.where(low, u_min - u, 0.0) + np.where(high, u - u_max, 0.0)
+        return saturation_violation(self.plant_model, u, int(np.argmax(excess)), t)
+
+    def _tips(self, q, q_d, check_data, ref_data) -> tuple[np.ndarray, np.ndarray]:
+        """The executed tip (plant's kinematics at q) and the desired one (nominal kinematics at q^d)."""
+        fid = self.nominal.ee_frame_id
+        pin.framesForwardKinematics(self.plant_model.model, check_data, q)
+        tip = check_data.oMf[fid].translation.copy()
+        pin.framesForwardKinematics(self.nominal.model, ref_data, q_d)
+        return tip, ref_data.oMf[fid].translation.copy()
+
+    def _motion(self, records: dict, q, v, controller: np.ndarray, violation: Violation | None,
+                steps: int) -> SimulationResult:
         arrays = {name: np.array(values) for name, values in records.items()}
         final = ClosedLoopState(float(arrays["t"][-1]), q.copy(), v.copy(),
-                                ControllerState(np.concatenate([q_d, v_d, xi]), nominal.nq))
-        motion = SimulationResult(t=arrays["t"], q=arrays["q"], v=arrays["v"], v_dot=arrays["v_dot"],
-                                  u=arrays["u"], u_required=arrays["u_required"], tip=arrays["tip"],
-                                  tip_desired=arrays["tip_desired"], task_error=arrays["tip_desired"] - arrays["tip"],
-                                  controller=arrays["controller"], violation=violation, final=final, steps=k, dt=dt)
-        return motion, outcome
+                                ControllerState(controller, self.nominal.nq))
+        return SimulationResult(t=arrays["t"], q=arrays["q"], v=arrays["v"], v_dot=arrays["v_dot"],
+                                u=arrays["u"], u_required=arrays["u_required"], tip=arrays["tip"],
+                                tip_desired=arrays["tip_desired"], task_error=arrays["tip_desired"] - arrays["tip"],
+                                controller=arrays["controller"], violation=violation, final=final, steps=steps,
+                                dt=self.dt)
 
     def _check(self, q, tip, tip_ref, t, data, surface, limits) -> Violation | None:
         error = float(np.linalg.norm(tip - tip_ref))
@@ -120,7 +135,7 @@ class DynamicTracker:
         if contact > limits.tracking_error:
             return violation_at("tracking_error", t, f"tip {contact * 1000:.1f} mm off the surface > "
                                 f"{limits.tracking_error * 1000:.1f} mm", contact, limits.tracking_error)
-        w = self.plant_robot.arm_manipulability(data, q)
+        w = self.plant_model.arm_manipulability(data, q)
         if w < limits.manipulability:
             return violation_at("manipulability", t, f"arm manipulability {w:.4f} < {limits.manipulability:.4f}",
                                 w, limits.manipulability)

@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from aerial_cap_planner.core.simulation import compiled_loop as K
+from aerial_cap_planner.core.simulation import compiled_loop
 from aerial_cap_planner.core.control.gains import ControllerGains
 from aerial_cap_planner.core.simulation.plant import compiled_model
 from aerial_cap_planner.core.model.robot import LWA, RobotModel
@@ -63,26 +63,26 @@ class ControllerState:
 
 def control_parameters(gains: ControllerGains, yaw_nominal: float, robot: RobotModel,
                        nominal_posture: np.ndarray) -> np.ndarray:
-    """The `params` vector of kernels.control_step: gains, nominal posture, joint limits."""
-    g = np.zeros(K.N_GAINS)
-    g[K.G_DAMPING] = gains.damping
-    g[K.G_TASK_KP] = gains.task_kp
-    g[K.G_TASK_KD] = gains.task_kd
-    g[K.G_ATT_KP] = gains.attitude_kp
-    g[K.G_ATT_KD] = gains.attitude_kd
-    g[K.G_ATT_WEIGHT] = gains.attitude_weight
-    g[K.G_POST_KP] = gains.posture_kp
-    g[K.G_POST_KD] = gains.posture_kd
-    g[K.G_POST_WEIGHT] = gains.posture_weight
-    g[K.G_JL_GAIN] = gains.joint_limit_gain
-    g[K.G_JL_ACT] = gains.joint_limit_activation
-    g[K.G_VEL_DAMP] = gains.velocity_damping
-    g[K.G_DAMP_WEIGHT] = gains.damping_weight
-    g[K.G_YAW_NOMINAL] = yaw_nominal
-    g[K.G_YAW_COS], g[K.G_YAW_SIN] = math.cos(yaw_nominal), math.sin(yaw_nominal)
-    g[K.G_DY_KP] = gains.dynamic_kp
-    g[K.G_DY_KD] = gains.dynamic_kd
-    g[K.G_DY_KI] = gains.dynamic_ki
+    """The `params` vector of compiled_loop.control_step: gains, nominal posture, joint limits."""
+    g = np.zeros(compiled_loop.N_GAINS)
+    g[compiled_loop.G_DAMPING] = gains.damping
+    g[compiled_loop.G_TASK_KP] = gains.task_kp
+    g[compiled_loop.G_TASK_KD] = gains.task_kd
+    g[compiled_loop.G_ATT_KP] = gains.attitude_kp
+    g[compiled_loop.G_ATT_KD] = gains.attitude_kd
+    g[compiled_loop.G_ATT_WEIGHT] = gains.attitude_weight
+    g[compiled_loop.G_POST_KP] = gains.posture_kp
+    g[compiled_loop.G_POST_KD] = gains.posture_kd
+    g[compiled_loop.G_POST_WEIGHT] = gains.posture_weight
+    g[compiled_loop.G_JL_GAIN] = gains.joint_limit_gain
+    g[compiled_loop.G_JL_ACT] = gains.joint_limit_activation
+    g[compiled_loop.G_VEL_DAMP] = gains.velocity_damping
+    g[compiled_loop.G_DAMP_WEIGHT] = gains.damping_weight
+    g[compiled_loop.G_YAW_NOMINAL] = yaw_nominal
+    g[compiled_loop.G_YAW_COS], g[compiled_loop.G_YAW_SIN] = math.cos(yaw_nominal), math.sin(yaw_nominal)
+    g[compiled_loop.G_DY_KP] = gains.dynamic_kp
+    g[compiled_loop.G_DY_KD] = gains.dynamic_kd
+    g[compiled_loop.G_DY_KI] = gains.dynamic_ki
     return np.concatenate([g, nominal_posture, robot.arm.lower, robot.arm.upper])
 
 
@@ -100,7 +100,7 @@ class TaskController:
         self.nominal_posture = robot.nominal_posture if nominal_posture is None else np.asarray(nominal_posture)
         self._ik_data = robot.create_data()
         self._dy_data = robot.create_data()
-        # the controller's model for the compiled closed loop (kernels.simulate_steps); None for a joint type
+        # the controller's model for the compiled closed loop (compiled_loop.simulate_steps); None for a joint type
         # rigid_body.py does not implement (then the simulator runs its Pinocchio reference loop)
         self.rigid = compiled_model(robot)
         self._zero = np.zeros(robot.nv)
@@ -115,14 +115,18 @@ class TaskController:
         """Swap the top-priority task (flexible task, Sec. IV); the reference layout changes with it."""
         self.task = task
         self._codes = task.codes
-        self._m = task.dim
-        self._rows = task.rows
         self._params = control_parameters(self.gains, self.yaw_nominal, self.robot, self.nominal_posture)
         self.task_error = np.zeros(task.dim)
 
-    def set_yaw_nominal(self, yaw: float) -> None:
-        self.yaw_nominal = yaw
-        self._params = control_parameters(self.gains, yaw, self.robot, self.nominal_posture)
+    @property
+    def codes(self) -> np.ndarray:
+        """The task's component codes, the layout compiled_loop.main_task_rows evaluates."""
+        return self._codes
+
+    @property
+    def params(self) -> np.ndarray:
+        """The `params` vector of compiled_loop.control_step (see control_parameters)."""
+        return self._params
 
     # ------------------------------------------------------------------ state
     @property
@@ -153,21 +157,22 @@ class TaskController:
         """
         J6, drift6, H = self.reference_kinematics()
         e_q = pin.difference(self.robot.model, q, self._q_d)
-        v_dot_star = K.control_step(self._codes, self._rows, J6, drift6, H, self._state.vector, e_q, v,
-                                    reference, self._params, dt, self.task_error)
+        v_dot_star = compiled_loop.control_step(self._codes, self.task.rows, J6, drift6, H, self._state.vector,
+                                                e_q, v, reference, self._params, dt, self.task_error)
         return pin.rnea(self.robot.model, self._dy_data, q, v, v_dot_star)
 
     def compiled_record(self, dt: float = 1e-3) -> np.ndarray:
-        """A record of the compiled loop (kernels.loop_dtype) holding this controller: its model, a workspace,
-        its parameters and task, and its state (q^d, v^d, xi), for kernels.settle_steps."""
+        """A record of the compiled loop (compiled_loop.loop_dtype) holding this controller: its model, a workspace,
+        its parameters and task, and its state (q^d, v^d, xi), for compiled_loop.settle_steps."""
         robot, task = self.robot, self.task
         codes = task.codes
-        if task.dim > MAX_TASK_DIM or codes.shape[0] > K.MAX_CODES or task.rows > robot.nv:
+        if task.dim > MAX_TASK_DIM or codes.shape[0] > compiled_loop.MAX_CODES or task.rows > robot.nv:
             raise ValueError(f"task {task.names} too large for the compiled loop")
-        L = np.zeros(1, dtype=K.loop_dtype(robot.nq, robot.nv, robot.nu, self.rigid.njoints, self._params.shape[0],
-                                           MAX_TASK_DIM))
+        L = np.zeros(1, dtype=compiled_loop.loop_dtype(robot.nq, robot.nv, robot.nu, self.rigid.njoints,
+                                                       self._params.shape[0], MAX_TASK_DIM))
         nq, nv = robot.nq, robot.nv
-        for name, value in (("ci", self.rigid.ints), ("cr", self.rigid.reals), ("cw", self.rigid.workspace()),
+        for name, value in (("controller_ints", self.rigid.ints), ("controller_reals", self.rigid.reals),
+                            ("controller_work", self.rigid.workspace()),
                             ("params", self._params), ("n_codes", codes.shape[0]), ("rows", task.rows),
                             ("m", task.dim), ("dt", dt), ("q_d", self._state.vector[:nq]),
                             ("v_d", self._state.vector[nq:nq + nv]), ("xi", self._state.vector[nq + nv:])):
@@ -179,13 +184,13 @@ class TaskController:
         """One control period: u(t) = G^-1 tau and the index of its most violated bound (-1: feasible)."""
         robot = self.robot
         tau = self.generalized_force(q, v, reference, dt)
-        return K.allocate(robot.G_inv, tau, robot.u_min, robot.u_max, SATURATION_TOLERANCE)
+        return compiled_loop.allocate(robot.G_inv, tau, robot.u_min, robot.u_max, SATURATION_TOLERANCE)
 
     def measure_task(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """f_y(q) of the current task with the controller's kinematics."""
         pin.forwardKinematics(self.robot.model, data, q)
         H = pin.updateFramePlacement(self.robot.model, data, self.robot.ee_frame_id).homogeneous
-        return K.main_task_values(self._codes, self._m, H[:3, 3].copy(), H[:3, :3].copy(), q)
+        return compiled_loop.main_task_values(self._codes, self.task.dim, H[:3, 3].copy(), H[:3, :3].copy(), q)
 
 
 def settle(controller: TaskController, y: np.ndarray, q_guess: np.ndarray, dt: float = 1e-3,
@@ -195,7 +200,7 @@ def settle(controller: TaskController, y: np.ndarray, q_guess: np.ndarray, dt: f
     Runs Gamma_IK alone (the reference dynamics of eq. (7) with its null-space objectives, i.e. the closed
     loop with a perfect inner loop) from q_guess until (q^d, v^d) is at rest (checked every 50 steps); starting
     a simulation there means no transient of the secondary objectives. The remaining task error is the damped
-    inverse's O(lambda^2) leak of the secondary objectives (about 1e-7 m here). Compiled (kernels.settle_steps
+    inverse's O(lambda^2) leak of the secondary objectives (about 1e-7 m here). Compiled (compiled_loop.settle_steps
     in the closed loop's record, the tip kinematics from rigid_body.py). Raises RuntimeError when it does not
     settle within max_time.
     """
@@ -205,15 +210,16 @@ def settle(controller: TaskController, y: np.ndarray, q_guess: np.ndarray, dt: f
     n_max = int(round(max_time / dt))
     if controller.rigid is not None:
         L = controller.compiled_record(dt)
-        steps = K.settle_steps(L, reference, n_max, 50, speed_tolerance, error_tolerance)
+        steps = compiled_loop.settle_steps(L, reference, n_max, 50, speed_tolerance, error_tolerance)
         nq, nv = controller.robot.nq, controller.robot.nv
         state.vector[:nq], state.vector[nq:nq + nv], state.vector[nq + nv:] = L["q_d"][0], L["v_d"][0], L["xi"][0]
         controller.task_error[:] = L["task_error"][0, :controller.task.dim]
     else:
         steps, zero = -1, np.zeros(controller.robot.nv)
         for k in range(n_max):
-            K.control_step(controller._codes, controller._rows, *controller.reference_kinematics(), state.vector,
-                           zero, state.v_d.copy(), reference, controller._params, dt, controller.task_error)
+            compiled_loop.control_step(controller.codes, controller.task.rows, *controller.reference_kinematics(),
+                                       state.vector, zero, state.v_d.copy(), reference, controller.params, dt,
+                                       controller.task_error)
             if k % 50 == 0 and (np.abs(state.v_d).max() < speed_tolerance
                                 and np.abs(controller.task_error).max() < error_tolerance):
                 steps = k + 1

@@ -8,6 +8,9 @@ from aerial_cap_planner.core.config import Section
 
 @dataclass(frozen=True)
 class ControllerGains:
+    """The gains of Gamma_IK (eq. (7): task K_P, K_D and the damped pseudo-inverse; the null-space attitude,
+    posture, joint-limit and damping objectives) and of Gamma_DY (K_P, K_D, K_I of the joint-space loop,
+    paper Sec. V), read from the robot's YAML."""
     damping: float = 1e-3          # lambda of the damped pseudo-inverse of the task Jacobian
     task_kp: float = 100.0         # eq. (7) K_P
     task_kd: float = 20.0          # eq. (7) K_D

@@ -1,12 +1,13 @@
 """Composable controller tasks y = f_y(q) (paper Sec. III, eq. (3)) and their references.
 
 A `Task` is an ordered tuple of components; the inverse-kinematics controller stacks their rows into the
-top-priority task of eq. (7). Components can be added or removed at run time (`with_component`,
-`without`), which is how the planner's flexible task (Sec. IV) hands extra DoFs (vehicle height, yaw)
-from the controller's null space to the planner's search space.
+top-priority task of eq. (7). Components can be added at run time (`with_component`), which is how the
+planner's flexible task (Sec. IV) hands extra DoFs (vehicle height, yaw) from the controller's null space to
+the planner's search space.
 
 Each component has an integer `code` understood by the compiled controller kernel
-(`kernels.main_task_rows`), which evaluates f_y, its Jacobian J and the drift J_dot v.
+(`simulation/compiled_loop.main_task_rows`, whose constants are read from this table), which evaluates f_y,
+its Jacobian J and the drift J_dot v.
 """
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class TaskComponent:
+    """One component of the task y = f_y(q) (paper eq. (3)): its name, the code the compiled kernels branch
+    on, its size in y^d and its rows in the task Jacobian."""
     name: str
     code: int
     dim: int                # entries in the reference y^d
@@ -39,6 +42,8 @@ COMPONENTS = {c.name: c for c in (TIP_POSITION, TIP_POINTING, BASE_HEIGHT, BASE_
 
 @dataclass(frozen=True)
 class Task:
+    """The top-priority task of Gamma_IK (paper eq. (7)): an ordered tuple of components whose references are
+    stacked in that order in y^d."""
     components: tuple[TaskComponent, ...]
 
     @staticmethod
@@ -80,9 +85,6 @@ class Task:
         if self.has(component.name):
             return self
         return Task(self.components + (component,))
-
-    def without(self, name: str) -> "Task":
-        return Task(tuple(c for c in self.components if c.name != name))
 
 
 def _hermite_basis(s):

@@ -17,6 +17,7 @@ from aerial_cap_planner.core.config import ConfigError, Section
 
 @dataclass(frozen=True)
 class Rotor:
+    """One rotor of the multidirectional-thrust vehicle: position and thrust axis in the body frame, spin."""
     position: np.ndarray   # p_i in the body frame [m]
     axis: np.ndarray       # unit thrust direction d_i in the body frame
     spin: int              # +1 counter-clockwise seen from above (drag torque along -d_i), -1 clockwise
@@ -24,6 +25,8 @@ class Rotor:
 
 @dataclass(frozen=True)
 class Actuation:
+    """The vehicle's rotors, drag coefficient and thrust bounds: the allocation part of G(q) in the dynamics
+    (1) of paper Sec. II (u = rotor thrusts, then joint torques)."""
     rotors: tuple[Rotor, ...]
     drag_coefficient: float   # c_tau [m]: drag torque per newton of thrust
     f_min: float

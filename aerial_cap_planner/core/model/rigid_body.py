@@ -1,7 +1,7 @@
 """Compiled (numba) kinematics and dynamics of a free-flyer root with a tree of 1-DoF joints.
 
 What the closed-loop step needs from Pinocchio, written out so that a whole stretch of simulation runs in
-one compiled call (kernels.simulate_steps): joint placements, the end-effector frame's pose, Jacobian and
+one compiled call (compiled_loop.simulate_steps): joint placements, the end-effector frame's pose, Jacobian and
 classical acceleration, inverse dynamics (RNEA), forward dynamics (ABA) and the configuration difference.
 `ModelArrays.from_pinocchio` extracts the constant model from a `pin.Model`; test/test_rigid_body.py checks
 every function against Pinocchio.
@@ -28,15 +28,9 @@ velocity, acceleration, force, articulated inertia, ...) and a scratch row. Smal
 tuples of floats (registers, no allocation): `rot_mul`, `motion_to_child`, ... take and return tuples; a
 3 x 3 rotation is a row-major 9-tuple, a spatial vector a 6-tuple. Nothing here allocates.
 
-Performance notes (numba 0.68): arguments are few plain arrays because a tuple argument costs
-microseconds to dispatch from Python and taking an array out of a named tuple inside a loop costs an
-atomic reference-count pair each time (that version ran 10x slower). Called from kernels.simulate_steps
-with the fields of its record, whose shapes are compile-time constants, the joint loops unroll.
-
-Caching: numba's on-disk cache of a function is invalidated by changes to the function's own file only.
-kernels.py compiles these functions into its own (simulate_steps, settle_steps), so after editing this file
-clear the caches (`find aerial_cap_planner -name '*.nbi' -o -name '*.nbc' | xargs rm`) or touch kernels.py;
-otherwise the closed loop keeps running the previous version.
+Editing this file: compiled_loop.py compiles these functions into its own and numba's cache only watches
+each function's own file, so clear the caches or touch compiled_loop.py afterwards (the command, and why the
+arguments are few plain arrays: docs/implementation_notes.md).
 """
 from __future__ import annotations
 
@@ -117,27 +111,7 @@ class ModelArrays:
             name = joint.shortname()
             parent[i] = model.parents[i]
             idx_q[i], idx_v[i] = joint.idx_q, joint.idx_v
-            where = f"joint {i} ({model.names[i]!r}, {name})"
-            if i == 1:
-                if name != "JointModelFreeFlyer" or parent[i] != 0:
-                    raise UnsupportedModel(f"{where}: the root joint must be a free flyer attached to the universe")
-                kind[i] = FREE_FLYER
-            else:
-                if parent[i] < 1 or parent[i] >= i:
-                    raise UnsupportedModel(f"{where}: parent {parent[i]} must be a moving joint numbered before it")
-                if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
-                    kind[i], axis[i] = REVOLUTE, _AXES[name[-1]]
-                elif name == "JointModelRevoluteUnaligned":
-                    kind[i], axis[i] = REVOLUTE, joint.extract().axis
-                elif name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
-                    kind[i], axis[i] = PRISMATIC, _AXES[name[-1]]
-                elif name == "JointModelPrismaticUnaligned":
-                    kind[i], axis[i] = PRISMATIC, joint.extract().axis
-                else:
-                    raise UnsupportedModel(f"{where}: only revolute and prismatic joints are supported "
-                                           "after the free-flyer root")
-                if joint.nq != 1 or joint.nv != 1 or idx_q[i] != idx_v[i] + 1:
-                    raise UnsupportedModel(f"{where}: expected one coordinate at q[{idx_v[i] + 1}]")
+            kind[i], axis[i] = _joint_kind(joint, i, int(parent[i]), f"joint {i} ({model.names[i]!r}, {name})")
             placement = model.jointPlacements[i]
             R_tree[i], p_tree[i] = placement.rotation, placement.translation
             inertia = model.inertias[i]
@@ -161,6 +135,31 @@ class ModelArrays:
         work[0, OR:OR + 9] = np.eye(3).ravel()     # the universe: world frame, at rest
         work[0, LIR:LIR + 9] = np.eye(3).ravel()
         return work
+
+
+def _joint_kind(joint, i: int, parent: int, where: str) -> tuple[int, np.ndarray]:
+    """(kind, unit axis) of Pinocchio joint i; UnsupportedModel for anything but a free-flyer root and 1-DoF
+    revolute or prismatic joints numbered after their parents."""
+    name = joint.shortname()
+    if i == 1:
+        if name != "JointModelFreeFlyer" or parent != 0:
+            raise UnsupportedModel(f"{where}: the root joint must be a free flyer attached to the universe")
+        return FREE_FLYER, np.zeros(3)
+    if parent < 1 or parent >= i:
+        raise UnsupportedModel(f"{where}: parent {parent} must be a moving joint numbered before it")
+    if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+        kind, axis = REVOLUTE, _AXES[name[-1]]
+    elif name == "JointModelRevoluteUnaligned":
+        kind, axis = REVOLUTE, joint.extract().axis
+    elif name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+        kind, axis = PRISMATIC, _AXES[name[-1]]
+    elif name == "JointModelPrismaticUnaligned":
+        kind, axis = PRISMATIC, joint.extract().axis
+    else:
+        raise UnsupportedModel(f"{where}: only revolute and prismatic joints are supported after the free-flyer root")
+    if joint.nq != 1 or joint.nv != 1 or joint.idx_q != joint.idx_v + 1:
+        raise UnsupportedModel(f"{where}: expected one coordinate at q[{joint.idx_v + 1}]")
+    return kind, axis
 
 
 def spatial_inertia(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from aerial_cap_planner.core.simulation import compiled_loop as K
+from aerial_cap_planner.core.simulation import compiled_loop
 from aerial_cap_planner.core.model.actuation import Actuation, actuation_from_config
 from aerial_cap_planner.core.config import ConfigError, Section, load_yaml, package_config_dir
 from aerial_cap_planner.core.control.gains import ControllerGains
@@ -27,6 +27,7 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @dataclass(frozen=True)
 class ArmLimits:
+    """Position, velocity and effort limits of the arm joints (the state and input bounds of paper Sec. II)."""
     lower: np.ndarray      # joint position limits [rad or m]
     upper: np.ndarray
     velocity: np.ndarray   # |v_A| bound
@@ -45,6 +46,7 @@ class MotionLimits:
 
 @dataclass(frozen=True)
 class CollisionShapeSpec:
+    """One collision primitive of the robot attached to a link (the shapes the collision checker uses)."""
     name: str
     link: str
     kind: str                 # box | sphere | capsule | cylinder
@@ -272,12 +274,12 @@ class RobotModel:
         return pin.getFrameClassicalAcceleration(self.model, data, self.ee_frame_id, LWA).vector.copy()
 
     def arm_manipulability(self, data: pin.Data, q) -> float:
-        """Yoshikawa's measure of the arm columns of the tip's linear Jacobian (kernels.arm_manipulability).
+        """Yoshikawa's measure of the arm columns of the tip's linear Jacobian (compiled_loop.arm_manipulability).
 
         The vehicle columns are excluded: a fully actuated base makes the full Jacobian full rank
         everywhere, while the arm's own singularities are what the controller must stay away from.
         """
-        return float(K.arm_manipulability(self.tip_jacobian(data, q), self.arm_rank))
+        return float(compiled_loop.arm_manipulability(self.tip_jacobian(data, q), self.arm_rank))
 
 
 def _collision_shape(section: Section, model: pin.Model) -> CollisionShapeSpec:

@@ -15,10 +15,13 @@ import numpy as np
 
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
 from aerial_cap_planner.core.control.tasks import COMPONENTS, TaskReference
+from aerial_cap_planner.core.planning.task_space import base_task_dim
 
 
 @dataclass
 class PlannedTrajectory:
+    """The planned task trajectory x_y^d(t) in the controller's reference layout (module docstring): what
+    Gamma_IK tracks, level by level (flexible task, paper Sec. IV), to reproduce the predicted motion."""
     t: np.ndarray                    # (N,), every dt
     level: np.ndarray                # (N,) search level of the motion that ENDS at each sample (sample 0: first)
     components: tuple[str, ...]      # column groups of y: tip_position, [tip_pointing], flexible names
@@ -89,6 +92,8 @@ class PlannedTrajectory:
 
 @dataclass
 class PlanStats:
+    """Figures of one planning query: budget used, tree growth, rejections by reason, where the time went,
+    flexible-task enlargements and the shortcut's effect (the columns of Table I, paper Sec. VII)."""
     planning_time_s: float = 0.0
     iterations: int = 0
     accepted_nodes: int = 0
@@ -123,6 +128,8 @@ class PlanStats:
 
 @dataclass
 class Plan:
+    """The control-aware planner's result (Algorithm 1, paper Sec. VI): success or the reason of failure, the
+    task trajectory to give the controller, the predicted closed-loop motion and the statistics."""
     success: bool
     failure_reason: str | None
     goal: np.ndarray | None                 # requested tip goal (world)
@@ -162,7 +169,7 @@ def concatenate_motions(motions: list[SimulationResult]) -> SimulationResult:
 
 def replay(loop, start: ClosedLoopState, trajectory: PlannedTrajectory, search_space) -> SimulationResult:
     """Execute a planned trajectory through the closed loop of `loop`, switching the task level by level."""
-    base_dim = 3 + (3 if loop.scenario.pointing else 0)
+    base_dim = base_task_dim(loop.scenario.pointing)
     state, motions = start, []
     with loop.switching_task_space(search_space.task_space(0)):
         for level, reference in trajectory.segments(base_dim):

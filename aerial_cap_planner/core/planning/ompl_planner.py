@@ -101,9 +101,9 @@ def simple_setup(loop: ClosedLoop, start: ClosedLoopState, goal_tip: np.ndarray,
     setup.setStateValidityChecker(lambda state: True)
     si = setup.getSpaceInformation()
     root = si.allocState()
-    data = loop.plant.create_data()
-    tip = loop.plant.end_effector(data, start.q).position
-    values, rates = space.measure_extras(start.controller.q_d, start.controller.v_d, loop.plant)
+    data = loop.plant_model.create_data()
+    tip = loop.plant_model.end_effector(data, start.q).position
+    values, rates = space.measure_extras(start.controller.q_d, start.controller.v_d, loop.plant_model)
     x = np.zeros(3 * space.dim)
     x[:2] = space.base.coordinates(tip)
     x[2:space.dim] = values

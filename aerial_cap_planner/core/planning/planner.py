@@ -42,6 +42,8 @@ from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInf
 
 @dataclass(frozen=True)
 class PlannerConfig:
+    """Budgets and parameters of the control-aware planner (Algorithm 1, paper Sec. VI): time and iteration
+    limits, goal bias and tolerance, RRT step, valid-prefix rule, flexible-task mode (Sec. IV)."""
     time_limit: float = 30.0             # s of wall clock for the search
     max_iterations: int = 20000
     seed: int = 0
@@ -124,7 +126,7 @@ class ControlAwarePlanner:
         """Compile (or load from numba's cache) the kernels a search runs, outside any planning budget: 20 ms
         of the closed loop holding the start, and one quasi-metric evaluation."""
         with self.loop.switching_task_space(self.space.task_space(0)):
-            tip = self.loop.plant.end_effector(self.loop.plant.create_data(), start.q).position
+            tip = self.loop.plant_model.end_effector(self.loop.plant_model.create_data(), start.q).position
             t = start.t + np.arange(21) * self.loop.simulator.config.dt
             self.loop.simulator.run(start, self.loop.task_space.hold(t, self.loop.search_point(tip)))
         top = self.space.levels - 1
@@ -231,7 +233,7 @@ class _Search:
         x[2 * D + d] = x_planned[2 * k:]
         if self.space.names:
             values, rates = self.space.measure_extras(state.controller.q_d, state.controller.v_d,
-                                                      self.loop.plant)
+                                                      self.loop.plant_model)
             for j in range(2 + level, D):
                 x[j] = values[j - 2]
                 x[D + j] = rates[j - 2]
@@ -251,8 +253,8 @@ class _Search:
         return i
 
     def _add_root(self, start: ClosedLoopState) -> None:
-        data = self.loop.plant.create_data()
-        tip = self.loop.plant.end_effector(data, start.q).position
+        data = self.loop.plant_model.create_data()
+        tip = self.loop.plant_model.end_effector(data, start.q).position
         s = self.space.base.coordinates(tip)
         # Algorithm 1 line 1: the initial task state by forward kinematics, at rest in the task.
         x = np.concatenate([s, np.zeros(2), np.zeros(2)])
@@ -329,9 +331,20 @@ class _Search:
         return int(np.argmin(distances))
 
     def _extend(self, near: int, x_rand: np.ndarray, level: int) -> int | None:
-        """Steering method (Sec. VI-A): local trajectory, closed-loop simulation, validity."""
-        stats, space = self.stats, self.space
+        """Steering method (Sec. VI-A): steer (local trajectory), propagate (closed-loop simulation), accept
+        (validity, the valid prefix of an invalid motion); the new vertex or None."""
         t0 = time.perf_counter()
+        steered = self._steer(near, x_rand, level, t0)
+        if steered is None:
+            return None
+        x, xd, xdd, reference = steered
+        motion = self._propagate(level, self.states[near], reference, t0)
+        return self._accept(near, level, x, xd, xdd, reference, motion)
+
+    def _steer(self, near: int, x_rand: np.ndarray, level: int, t0: float):
+        """Step 1: the local task trajectory from vertex `near` towards x_rand, sampled every dt, and its
+        controller reference; None (rejection recorded) when infeasible or outside the task region/workspace."""
+        space = self.space
         cols = space.columns(level)
         try:
             trajectory = plan_task_trajectory(TaskState.from_vector(self.X[near][cols]),
@@ -348,15 +361,26 @@ class _Search:
         x, xd, xdd = trajectory.sample(t_local)[:3]
         if not np.all(space.inside(x, level)):
             return self._reject("task_region", t0)
-        start = self.states[near]
-        reference = space.task_space(level).reference(start.t + t_local, x, xd, xdd)
+        reference = space.task_space(level).reference(self.states[near].t + t_local, x, xd, xdd)
         tips = reference.y[:, :3]
         if np.any(tips < space.workspace_min) or np.any(tips > space.workspace_max):
             return self._reject("workspace", t0)
+        return x, xd, xdd, reference
+
+    def _propagate(self, level: int, start: ClosedLoopState, reference: TaskReference, t0: float
+                   ) -> SimulationResult:
+        """Step 2: the closed loop along the reference; steering time counted without the collision checks."""
         motion = self._simulate(level, start, reference)
-        stats.time_s["collision"] += motion.timing.get("collision", 0.0)
-        stats.time_s["steering"] += time.perf_counter() - t0 - motion.timing.get("collision", 0.0)
-        end = n
+        collision = motion.timing.get("collision", 0.0)
+        self.stats.time_s["collision"] += collision
+        self.stats.time_s["steering"] += time.perf_counter() - t0 - collision
+        return motion
+
+    def _accept(self, near: int, level: int, x, xd, xdd, reference: TaskReference,
+                motion: SimulationResult) -> int | None:
+        """Step 3: a valid motion becomes a vertex; an invalid one its valid prefix, if long enough."""
+        stats, start = self.stats, self.states[near]
+        end = x.shape[0] - 1
         if not motion.valid:
             kind = motion.violation.kind
             stats.rejections[kind] = stats.rejections.get(kind, 0) + 1

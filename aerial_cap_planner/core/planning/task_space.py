@@ -17,8 +17,16 @@ from aerial_cap_planner.core.scene.surfaces import Surface
 from aerial_cap_planner.core.control.tasks import TIP_POINTING, TIP_POSITION, COMPONENTS, Task, TaskReference
 
 
+def base_task_dim(pointing: bool) -> int:
+    """Entries of the base task y^d: the tip position, and the tip pointing when the scenario has it; the
+    flexible components (Sec. IV) come after these columns."""
+    return TIP_POSITION.dim + (TIP_POINTING.dim if pointing else 0)
+
+
 @dataclass(frozen=True)
 class TaskSpace:
+    """The planner's task space and its map to the controller's task (paper Sec. III-IV): surface coordinates
+    (plus flexible components) to the reference of tip position, pointing and the extra components."""
     surface: Surface                 # where the tip centre lies in contact (inspection surface + tip radius)
     pointing: bool
     extra: tuple[str, ...] = ()      # flexible components, in search-space order after s1, s2
@@ -31,15 +39,17 @@ class TaskSpace:
     def wrap(self) -> tuple[bool, ...]:
         return tuple(self.surface.wrap) + tuple(COMPONENTS[name].angular for name in self.extra)
 
+    @property
+    def base_dim(self) -> int:
+        """Columns of the base task in a reference or plan row (see `base_task_dim`)."""
+        return base_task_dim(self.pointing)
+
     def controller_task(self) -> Task:
         components = (TIP_POSITION,) + ((TIP_POINTING,) if self.pointing else ())
         return Task(components + tuple(COMPONENTS[name] for name in self.extra))
 
     def with_extra(self, name: str) -> "TaskSpace":
         return self if name in self.extra else TaskSpace(self.surface, self.pointing, self.extra + (name,))
-
-    def without_extra(self, name: str) -> "TaskSpace":
-        return TaskSpace(self.surface, self.pointing, tuple(e for e in self.extra if e != name))
 
     def reference(self, t: np.ndarray, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> TaskReference:
         """Controller reference for a task trajectory x(t) (N x dim) in search-space coordinates."""

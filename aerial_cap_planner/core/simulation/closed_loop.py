@@ -29,9 +29,12 @@ class StartStateError(ValueError):
 
 @dataclass
 class ClosedLoop:
+    """The closed loop of paper Sec. V for a scenario: the controller on the nominal model, the plant model
+    (the true `RobotModel`, off by a model error if asked), the collision checker and the simulator; the
+    planner's steering engine (Sec. VI-A), shared by planners, baselines, the CLI and the ROS nodes."""
     scenario: Scenario
     task_space: TaskSpace
-    plant: RobotModel
+    plant_model: RobotModel
     controller: TaskController
     checker: CollisionChecker
     simulator: ClosedLoopSimulator
@@ -41,12 +44,12 @@ class ClosedLoop:
               config: SimulationConfig = SimulationConfig(), extra: tuple[str, ...] = ()) -> "ClosedLoop":
         """The controller uses the nominal model; the plant is off by `plant_error` (exact by default)."""
         nominal = scenario.robot
-        plant = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
+        plant_model = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
         task_space = TaskSpace(scenario.tip_surface, scenario.pointing, tuple(extra))
         controller = TaskController(nominal, task_space.controller_task(), yaw_nominal=scenario.base_yaw)
-        checker = CollisionChecker(plant, scenario.obstacles)
-        return ClosedLoop(scenario, task_space, plant, controller, checker,
-                          ClosedLoopSimulator(plant, controller, checker, config))
+        checker = CollisionChecker(plant_model, scenario.obstacles)
+        return ClosedLoop(scenario, task_space, plant_model, controller, checker,
+                          ClosedLoopSimulator(plant_model, controller, checker, config))
 
     def set_task_space(self, task_space: TaskSpace) -> None:
         """Flexible task: the controller now tracks the extra components the planner searches over."""
@@ -75,7 +78,7 @@ class ClosedLoop:
 
     def rest_state(self, tip: np.ndarray, yaw: float | None = None) -> ClosedLoopState:
         """The closed loop at rest with the tip in contact at (the surface projection of) `tip`."""
-        robot = self.plant
+        robot = self.plant_model
         yaw = self.scenario.base_yaw if yaw is None else yaw
         x = self.search_point(tip, robot.configuration([0, 0, 0], [0, 0, yaw]))
         y_hold = self.task_space.hold(np.zeros(1), x).y[0]
@@ -99,18 +102,19 @@ class ClosedLoop:
 
     def state_problem(self, q: np.ndarray) -> str | None:
         """Why configuration q is not a valid rest state, or None."""
-        arm = self.plant.arm
+        robot = self.plant_model
+        arm = robot.arm
         qa = q[7:]
-        margin = self.plant.limits.joint_limit_margin
-        for name, value, low, high in zip(self.plant.arm_joint_names, qa, arm.lower + margin, arm.upper - margin):
+        margin = robot.limits.joint_limit_margin
+        for name, value, low, high in zip(robot.arm_joint_names, qa, arm.lower + margin, arm.upper - margin):
             if not low <= value <= high:
                 return f"{name} = {value:.3f} rad outside [{low:.3f}, {high:.3f}]"
         pair = self.checker.first_collision(q)
         if pair is not None:
             return f"{pair[0]} touches {pair[1]}"
-        w = self.plant.arm_manipulability(self.plant.create_data(), q)
-        if w < self.plant.limits.manipulability:
-            return f"arm manipulability {w:.4f} below {self.plant.limits.manipulability}"
+        w = robot.arm_manipulability(robot.create_data(), q)
+        if w < robot.limits.manipulability:
+            return f"arm manipulability {w:.4f} below {robot.limits.manipulability}"
         return None
 
 

@@ -4,22 +4,13 @@ The controller math of Sec. V: the stacked task rows of eqs. (6)-(7), the priori
 the joint-space PID of Gamma_DY, the input allocation, the Lie-group integration of the free-flyer and the
 state-bound checks. `simulate_steps` runs whole stretches of the closed loop (controller with the
 controller's model, plant with the plant's, both through rigid_body.py) between two collision checks in
-one call; simulation.py drives it.
+one call; simulator.py drives it.
 
-The `*_into` functions write into arrays passed in and allocate nothing (a numba allocation with its
-reference counting costs about as much as the arithmetic of a whole 8 x 8 loop here); the functions
-without the suffix keep the allocating signatures for callers outside the compiled loop (the Pinocchio
-reference loop, the ROS nodes) and run the same `*_into` code. The loops over 8 x 8 matrices are written
-out so that nothing calls BLAS.
-
-Performance notes (numba 0.68, measured): in `simulate_steps` every per-step array is a field of one
-structured record (loop_dtype); numba types such fields with their shapes, so nv and the number of joints
-are compile-time constants there and the small loops unroll (the inverse kinematics runs 2.3x faster than
-on plain arrays, with bit-identical results). The task's size stays a run-time value: one compilation per
-robot size. A reshape inside a per-step function costs about 30 ns, a tuple argument from Python
-microseconds; both are avoided on the hot path. The few large functions simulate_steps calls once per step
-are inlined into it (inline="always", numba IR level): passing them twenty record fields by value cost 11 %
-of the step; inlining everything gained little more and doubled the compile time.
+The `*_into` functions write into arrays passed in and allocate nothing; the functions without the suffix
+keep allocating signatures for callers outside the compiled loop (the Pinocchio reference loop, the ROS
+nodes) and run the same `*_into` code. Why the loop is laid out as one structured record (`loop_dtype`),
+written-out 8 x 8 loops and a few `inline="always"` helpers, with the numba-version-specific measurements:
+docs/implementation_notes.md.
 
 Vectors follow Pinocchio's conventions (see robot.py).
 """
@@ -31,11 +22,16 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from aerial_cap_planner.core.model import rigid_body as rb
+from aerial_cap_planner.core.model import rigid_body
+from aerial_cap_planner.core.control import tasks
 from aerial_cap_planner.core.model.rigid_body import cross, quaternion_rotation
 
-# Task component codes: see tasks.py.
-TIP_POSITION, TIP_POINTING, BASE_HEIGHT, BASE_YAW = 0, 1, 2, 3
+# The task component codes main_task_rows and main_task_values branch on, from the components' table
+# (control/tasks.py); numba reads these module globals as compile-time constants.
+TIP_POSITION = tasks.TIP_POSITION.code
+TIP_POINTING = tasks.TIP_POINTING.code
+BASE_HEIGHT = tasks.BASE_HEIGHT.code
+BASE_YAW = tasks.BASE_YAW.code
 
 # Layout of the `params` vector of control_step / ik_acceleration: these gains, then nominal posture, lower and upper
 # joint limits (n_arm each).
@@ -51,16 +47,6 @@ N_BOUNDS = 3
 
 # Codes of state-bound violations returned by advance_and_check.
 OK, JOINT_LIMIT, JOINT_VELOCITY, BASE_LINEAR_VELOCITY, BASE_ANGULAR_VELOCITY = 0, 1, 2, 3, 4
-
-
-@njit(cache=True)
-def quaternion_to_rotation(qx, qy, qz, qw):
-    R = np.empty((3, 3))
-    r = quaternion_rotation(qx, qy, qz, qw)
-    for i in range(3):
-        for j in range(3):
-            R[i, j] = r[3 * i + j]
-    return R
 
 
 @njit(cache=True)
@@ -129,14 +115,6 @@ def damped_least_squares_into(A, m, b, lam, S, y, x):
 
 
 @njit(cache=True)
-def damped_least_squares(A, b, lam):
-    m, n = A.shape
-    x = np.empty(n)
-    damped_least_squares_into(A, m, b, lam, np.empty((m, m)), np.empty(m), x)
-    return x
-
-
-@njit(cache=True)
 def null_space_basis_into(A, m, W, V, Z, beta):
     """Orthonormal basis Z[:, :n - m] of the null space of the first m rows of A (n columns, m <= n), by
     Householder QR of A^T; W (n x m), V (m x n) and beta (m) are scratch.
@@ -202,14 +180,6 @@ def _reflect(V, j, beta, X, c0, c1, n):
         t *= beta
         for i in range(n):
             X[i, c] -= V[j, i] * t
-
-
-@njit(cache=True)
-def null_space_basis(A):
-    m, n = A.shape
-    Z = np.empty((n, n - m))
-    null_space_basis_into(A, m, np.empty((n, m)), np.empty((m, n)), Z, np.empty(m))
-    return Z
 
 
 @njit(cache=True)
@@ -730,8 +700,10 @@ def loop_dtype(nq: int, nv: int, nu: int, nj: int, n_params: int, max_task_dim: 
     f8, i8 = np.float64, np.int64
     fields = [
         # models (rigid_body.ModelArrays packed) and their workspaces: controller, plant
-        ("ci", i8, (nj, rb.N_INTS)), ("cr", f8, (nj, rb.N_REALS)), ("cw", f8, (nj + 1, rb.N_WORK)),
-        ("pi", i8, (nj, rb.N_INTS)), ("pr", f8, (nj, rb.N_REALS)), ("pw", f8, (nj + 1, rb.N_WORK)),
+        ("controller_ints", i8, (nj, rigid_body.N_INTS)), ("controller_reals", f8, (nj, rigid_body.N_REALS)),
+        ("controller_work", f8, (nj + 1, rigid_body.N_WORK)),
+        ("plant_ints", i8, (nj, rigid_body.N_INTS)), ("plant_reals", f8, (nj, rigid_body.N_REALS)),
+        ("plant_work", f8, (nj + 1, rigid_body.N_WORK)),
         # constants of the run
         ("G_inv", f8, (nu, nv)), ("G", f8, (nv, nu)), ("u_min", f8, (nu,)), ("u_max", f8, (nu,)),
         ("wrench", f8, (6,)), ("bounds", f8, (N_BOUNDS + 3 * n_arm,)), ("params", f8, (n_params,)),
@@ -818,20 +790,21 @@ def simulate_steps(L, y, yd, ydd, rec):
     EVENT_COLLISION_CHECK, or EVENT_LAST_COLLISION_CHECK at the last instant, with that instant's record
     written and q in q_check) or the end (EVENT_DONE).
 
-    Per 1 ms step k at t = t0 + k dt, exactly as the reference loop of simulation.py: at a record instant
+    Per 1 ms step k at t = t0 + k dt, exactly as the reference loop of simulator.py: at a record instant
     (every `every` steps and the last) the controller state is recorded before the step; the controller
-    (model ci/cr, workspace cw) computes the tip kinematics at (q^d, v^d), e_q = q^d (-) q, Gamma_IK and
-    v_dot* (control_step_into), tau = RNEA(q, v, v_dot*); u = G^-1 tau with its most violated bound
-    (input_saturation at t); the plant (pi/pr, pw) saturates u, adds the disturbance and integrates
-    v_dot = ABA(q, v, tau_plant). When `shared` (the models differ only in their inertias, e.g.
-    RobotModel.with_model_error) RNEA and ABA share one forward pass at (q, v). At a record instant the tip
-    tracking error and the arm manipulability are checked with the plant's kinematics at q and the record
-    written; the collision check is the caller's (coal), so the loop returns there when one is needed. Then,
-    unless the motion stops at a violation, semi-implicit Euler and the state bounds at t + dt. Only the
-    first violation is kept.
+    (model controller_ints/controller_reals, workspace controller_work) computes the tip kinematics at
+    (q^d, v^d), e_q = q^d (-) q, Gamma_IK and v_dot* (control_step_into), tau = RNEA(q, v, v_dot*);
+    u = G^-1 tau with its most violated bound (input_saturation at t); the plant (plant_ints/plant_reals,
+    plant_work) saturates u, adds the disturbance and integrates v_dot = ABA(q, v, tau_plant). When `shared`
+    (the models differ only in their inertias, e.g. RobotModel.with_model_error) RNEA and ABA share one
+    forward pass at (q, v). At a record instant the tip tracking error and the arm manipulability are checked
+    with the plant's kinematics at q and the record written; the collision check is the caller's (coal), so
+    the loop returns there when one is needed. Then, unless the motion stops at a violation, semi-implicit
+    Euler and the state bounds at t + dt. Only the first violation is kept.
     """
     x = L[0]
-    ci, cr, cw, pi, pr, pw = x.ci, x.cr, x.cw, x.pi, x.pr, x.pw
+    controller_ints, controller_reals, controller_work = x.controller_ints, x.controller_reals, x.controller_work
+    plant_ints, plant_reals, plant_work = x.plant_ints, x.plant_reals, x.plant_work
     G_inv, G, u_min, u_max, wrench, bounds, params = x.G_inv, x.G, x.u_min, x.u_max, x.wrench, x.bounds, x.params
     q, v, q_d, v_d, xi, a, u, u_applied = x.q, x.v, x.q_d, x.v_d, x.xi, x.a, x.u, x.u_applied
     tau, tau_plant, v_dot_star, e_q, zero = x.tau, x.tau_plant, x.v_dot_star, x.e_q, x.zero
@@ -858,15 +831,16 @@ def simulate_steps(L, y, yd, ydd, rec):
         if record:
             _record_controller(rec, n, q_d, v_d, xi)
         if not last:
-            rb.frame_kinematics(ci, cr, cw, q_d, v_d, zero, H, J6, drift6)
-            rb.difference_into(q, q_d, e_q)
+            rigid_body.frame_kinematics(controller_ints, controller_reals, controller_work, q_d, v_d, zero, H, J6,
+                                        drift6)
+            rigid_body.difference_into(q, q_d, e_q)
             control_step_into(codes, rows, J6, drift6, H, q_d, v_d, xi, e_q, v, y[k], yd[k], ydd[k], params, dt,
                               e_out, work, v_dot_star)
             if shared:         # one forward pass at (q, v) for RNEA and ABA
-                rb.joint_velocities(pi, pr, pw, q, v)
-                rb.rnea_after_velocities(ci, cr, pw, v_dot_star, tau)
+                rigid_body.joint_velocities(plant_ints, plant_reals, plant_work, q, v)
+                rigid_body.rnea_after_velocities(controller_ints, controller_reals, plant_work, v_dot_star, tau)
             else:
-                rb.rnea_into(ci, cr, cw, q, v, v_dot_star, tau)
+                rigid_body.rnea_into(controller_ints, controller_reals, controller_work, q, v, v_dot_star, tau)
             worst = allocate_into(G_inv, tau, u_min, u_max, tol, u)
             plant_generalized_force_into(G, u, u_min, u_max, q, wrench, u_applied, tau_plant)
             if worst >= 0 and x.kind == V_NONE:
@@ -878,17 +852,17 @@ def simulate_steps(L, y, yd, ydd, rec):
                 for i in range(nu):
                     x.verdict_u[i] = u[i]
             if shared:
-                rb.aba_after_velocities(pi, pr, pw, tau_plant, a)
+                rigid_body.aba_after_velocities(plant_ints, plant_reals, plant_work, tau_plant, a)
             else:
-                rb.aba_into(pi, pr, pw, q, v, tau_plant, a)
+                rigid_body.aba_into(plant_ints, plant_reals, plant_work, q, v, tau_plant, a)
         if record:
             y_row = y[k]
-            if last:           # otherwise ABA left the plant's placements at q in pw
-                rb.joint_placements(pi, pr, pw, q)
-            R_E, p_E = rb.frame_placement(pi, pr, pw)
+            if last:           # otherwise ABA left the plant's placements at q in plant_work
+                rigid_body.joint_placements(plant_ints, plant_reals, plant_work, q)
+            R_E, p_E = rigid_body.frame_placement(plant_ints, plant_reals, plant_work)
             for r in range(3):
                 H[r, 0], H[r, 1], H[r, 2], H[r, 3] = R_E[3 * r], R_E[3 * r + 1], R_E[3 * r + 2], p_E[r]
-            rb.frame_jacobian(pi, pr, pw, p_E, J6)
+            rigid_body.frame_jacobian(plant_ints, plant_reals, plant_work, p_E, J6)
             dx, dy, dz = p_E[0] - y_row[tip], p_E[1] - y_row[tip + 1], p_E[2] - y_row[tip + 2]
             error = np.sqrt(dx * dx + dy * dy + dz * dz)
             found = V_NONE
@@ -929,7 +903,8 @@ def settle_steps(L, reference, n_max, every, speed_tolerance, error_tolerance):
     [y, 0, 0]. Every `every` steps (the first included) it stops when max|v^d| < speed_tolerance and the task
     error max|y - f_y(q^d)| < error_tolerance; returns the number of steps, or -1 after n_max."""
     x = L[0]
-    ci, cr, cw, q_d, v_d, xi = x.ci, x.cr, x.cw, x.q_d, x.v_d, x.xi
+    controller_ints, controller_reals, controller_work = x.controller_ints, x.controller_reals, x.controller_work
+    q_d, v_d, xi = x.q_d, x.v_d, x.xi
     H, J6, drift6, zero, v, v_dot_star, e_out = x.H, x.J6, x.drift6, x.zero, x.v, x.v_dot_star, x.task_error
     work = ControlWork(x.J1, x.r1, x.S, x.y, x.W, x.V, x.Z, x.beta, x.h, x.g, x.A, x.b, x.z, x.v_dot_d,
                        x.ik_euler_v, x.ik_euler_q)
@@ -938,7 +913,8 @@ def settle_steps(L, reference, n_max, every, speed_tolerance, error_tolerance):
     y_ref, yd_ref, ydd_ref = reference[0:m], reference[m:2 * m], reference[2 * m:3 * m]
     nv = v.shape[0]
     for k in range(n_max):
-        rb.frame_kinematics(ci, cr, cw, q_d, v_d, zero, H, J6, drift6)
+        rigid_body.frame_kinematics(controller_ints, controller_reals, controller_work, q_d, v_d, zero, H, J6,
+                                    drift6)
         for i in range(nv):
             v[i] = v_d[i]
         control_step_into(codes, rows, J6, drift6, H, q_d, v_d, xi, zero, v, y_ref, yd_ref, ydd_ref, params, dt,

@@ -5,15 +5,15 @@ a constant world-frame wrench [f; tau] may act on the vehicle CoM. Integrators: 
 Euler on the Lie group, v+ = v + v_dot dt, q+ = q (+) v+ dt (the default, at 1 ms), or classical RK4 with
 the input held over the step (for accuracy studies; `aerial-cap bench-sim --accuracy` compares them).
 
-`Plant.step` / `acceleration` (the ROS simulator node, the reference loop of simulation.py) use Pinocchio;
-`Plant.rigid` is the same model for the compiled loop (rigid_body.py, kernels.simulate_steps).
+`Plant.step` / `acceleration` (the ROS simulator node, the reference loop of simulator.py) use Pinocchio;
+`Plant.rigid` is the same model for the compiled loop (rigid_body.py, compiled_loop.simulate_steps).
 """
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
-from aerial_cap_planner.core.simulation import compiled_loop as K
+from aerial_cap_planner.core.simulation import compiled_loop
 from aerial_cap_planner.core.model.rigid_body import ModelArrays, UnsupportedModel
 from aerial_cap_planner.core.model.robot import RobotModel
 from aerial_cap_planner.core.simulation.validity import Violation, bounds_violation, state_bounds
@@ -31,6 +31,9 @@ def compiled_model(robot: RobotModel) -> ModelArrays | None:
 
 
 class Plant:
+    """The true dynamics (1) of paper Sec. II integrated with saturated inputs and an optional disturbance
+    wrench (module docstring); `robot` is the plant model it integrates."""
+
     def __init__(self, robot: RobotModel, disturbance=(0.0,) * 6, integrator: str = "euler"):
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
@@ -41,21 +44,21 @@ class Plant:
         self.integrator = integrator
         self.bounds = state_bounds(robot)
         self.data = robot.create_data()
-        # the true model for the compiled closed loop (kernels.simulate_steps); None for a joint type
+        # the true model for the compiled closed loop (compiled_loop.simulate_steps); None for a joint type
         # rigid_body.py does not implement
         self.rigid = compiled_model(robot)
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """v_dot of eq. (1) for the input u, which the plant saturates; returns (v_dot, u applied)."""
         robot = self.robot
-        u_applied, tau = K.plant_generalized_force(robot.G, u, robot.u_min, robot.u_max, q, self.wrench)
+        u_applied, tau = compiled_loop.plant_generalized_force(robot.G, u, robot.u_min, robot.u_max, q, self.wrench)
         return pin.aba(robot.model, self.data, q, v, tau), u_applied
 
     def step(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float):
         """One step with u held: (q+, v+, v_dot at the start, u applied)."""
         a, u_applied = self.acceleration(q, v, u)
         if self.integrator == "euler":
-            q_next, v_next = K.semi_implicit_euler(q, v, a, dt)
+            q_next, v_next = compiled_loop.semi_implicit_euler(q, v, a, dt)
         else:
             q_next, v_next = self.rk4(q, v, a, u, dt)
         return q_next, v_next, a, u_applied
@@ -75,5 +78,5 @@ class Plant:
 
     def bounds_violation(self, q: np.ndarray, v: np.ndarray, t: float) -> Violation | None:
         """Joint limits, joint and vehicle velocity bounds at (q, v)."""
-        code, index, value = K.check_state_bounds(q, v, self.bounds)
-        return None if code == K.OK else bounds_violation(self.robot, code, index, value, t)
+        code, index, value = compiled_loop.check_state_bounds(q, v, self.bounds)
+        return None if code == compiled_loop.OK else bounds_violation(self.robot, code, index, value, t)

@@ -10,7 +10,7 @@ arm manipulability and collisions every `check_every` steps (10 ms by default), 
 the recorded time series. The first violated constraint is reported with its time.
 
 Two implementations of the same loop. With the semi-implicit Euler integrator, `run` calls the compiled
-`kernels.simulate_steps` once per check period: controller, plant, state bounds, saturation, tracking and
+`compiled_loop.simulate_steps` once per check period: controller, plant, state bounds, saturation, tracking and
 manipulability checks and the records all run there (rigid_body.py replaces Pinocchio), and Python only
 does the coal collision check and the bookkeeping. `_run_reference` is the step-by-step Python loop on
 Pinocchio; RK4 (for accuracy studies) uses it, and test/test_fast_rollout.py checks that both agree.
@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from aerial_cap_planner.core.simulation import compiled_loop as K
+from aerial_cap_planner.core.simulation import compiled_loop
 from aerial_cap_planner.core.scene.collision import CollisionChecker
 from aerial_cap_planner.core.control.controllers import (
     MAX_TASK_DIM,
@@ -38,8 +38,10 @@ from aerial_cap_planner.core.model.robot import LWA, RobotModel
 from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.simulation.validity import Violation, bounds_violation, saturation_violation
 
+
 @dataclass(frozen=True)
 class SimulationConfig:
+    """Step, check period, integrator and disturbance of a closed-loop simulation (paper Sec. VI-A steps 2-3)."""
     dt: float = 1e-3
     check_every: int = 10                 # steps between checks of collision/tracking/manipulability and records
     stop_at_violation: bool = True
@@ -111,45 +113,57 @@ class SimulationResult:
 
 
 class ClosedLoopSimulator:
-    """Simulates Gamma (controller, its own model) on the plant (true model) along a task reference."""
+    """Simulates Gamma (controller, its own model) on the plant (true model) along a task reference: the
+    steering step of Sec. VI-A (steps 2 and 3), with the validity checks of `validity.py`.
 
-    def __init__(self, plant: RobotModel, controller: TaskController, checker: CollisionChecker | None = None,
-                 config: SimulationConfig = SimulationConfig()):
+    `plant_model` is the true `RobotModel` (possibly off the controller's by a model error); `plant` is the
+    `Plant` that integrates it.
+    """
+
+    def __init__(self, plant_model: RobotModel, controller: TaskController,
+                 checker: CollisionChecker | None = None, config: SimulationConfig = SimulationConfig()):
         if config.integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {config.integrator!r}")
         if not controller.task.has("tip_position"):
             raise ValueError("the controller's task must contain tip_position")
-        self.plant = Plant(plant, config.disturbance, config.integrator)
+        self.plant = Plant(plant_model, config.disturbance, config.integrator)
         self.controller = controller
         self.checker = checker if config.check_collisions else None
         self.config = config
-        self._check_data = plant.create_data()
+        self._check_data = plant_model.create_data()
         self._collision_time = 0.0
-        # The record of the compiled loop (kernels.loop_dtype) with the models' workspaces (rigid_body.py); None
-        # (the Pinocchio reference loop) for RK4 or a model the compiled kernels do not implement.
-        self._loop = None
-        robot, ca, pa = self.plant.robot, controller.rigid, self.plant.rigid
-        if (config.integrator == "euler" and ca is not None and pa is not None and ca.njoints == pa.njoints
-                and (ca.nq, ca.nv) == (pa.nq, pa.nv)):
-            self._loop = np.zeros(1, dtype=K.loop_dtype(robot.nq, robot.nv, robot.nu, pa.njoints,
-                                                        controller._params.shape[0], MAX_TASK_DIM))
-            self._loop["cw"][0] = ca.workspace()
-            self._loop["pw"][0] = pa.workspace()
+        self._loop = self._compiled_record()
+
+    def _compiled_record(self) -> np.ndarray | None:
+        """The record of the compiled loop (compiled_loop.loop_dtype) with the models' workspaces
+        (rigid_body.py); None (the Pinocchio reference loop) for RK4 or a model the compiled kernels do not
+        implement."""
+        controller_arrays, plant_arrays = self.controller.rigid, self.plant.rigid
+        if (self.config.integrator != "euler" or controller_arrays is None or plant_arrays is None
+                or controller_arrays.njoints != plant_arrays.njoints
+                or (controller_arrays.nq, controller_arrays.nv) != (plant_arrays.nq, plant_arrays.nv)):
+            return None
+        robot = self.plant.robot
+        record = np.zeros(1, dtype=compiled_loop.loop_dtype(robot.nq, robot.nv, robot.nu, plant_arrays.njoints,
+                                                            self.controller.params.shape[0], MAX_TASK_DIM))
+        record["controller_work"][0] = controller_arrays.workspace()
+        record["plant_work"][0] = plant_arrays.workspace()
+        return record
 
     # ------------------------------------------------------------------ checks
     def _check(self, q, tip_desired, t):
         """Collision, tip tracking and manipulability at q; returns (tip, violation or None)."""
-        plant, data = self.plant.robot, self._check_data
-        J6 = pin.computeFrameJacobian(plant.model, data, q, plant.ee_frame_id, LWA)
-        H = pin.updateFramePlacement(plant.model, data, plant.ee_frame_id).homogeneous
+        plant_model, data = self.plant.robot, self._check_data
+        J6 = pin.computeFrameJacobian(plant_model.model, data, q, plant_model.ee_frame_id, LWA)
+        H = pin.updateFramePlacement(plant_model.model, data, plant_model.ee_frame_id).homogeneous
         tip = H[:3, 3]
-        limits = plant.limits
+        limits = plant_model.limits
         error = math.dist(tip, tip_desired)
         if error > limits.tracking_error:
-            return tip, H, _tracking_violation(plant, error, t)
-        w = K.arm_manipulability(J6, plant.arm_rank)
+            return tip, H, _tracking_violation(plant_model, error, t)
+        w = compiled_loop.arm_manipulability(J6, plant_model.arm_rank)
         if w < limits.manipulability:
-            return tip, H, _manipulability_violation(plant, w, t)
+            return tip, H, _manipulability_violation(plant_model, w, t)
         if self.checker is not None:
             began = time.perf_counter()
             pair = self.checker.first_collision(q)
@@ -167,49 +181,58 @@ class ClosedLoopSimulator:
         return self._run_reference(start, reference)
 
     def _run_compiled(self, start: ClosedLoopState, reference: TaskReference) -> SimulationResult:
-        """`run` with kernels.simulate_steps: one compiled call per check period, collisions in Python."""
-        cfg = self.config
-        dt = cfg.dt
-        ctrl = self.controller
-        plant = self.plant.robot
+        """`run` with compiled_loop.simulate_steps: one compiled call per check period, collisions in Python."""
+        ctrl, plant_model = self.controller, self.plant.robot
         self._collision_time = 0.0
         Y, Yd, Ydd = (np.ascontiguousarray(a, dtype=float) for a in (reference.y, reference.yd, reference.ydd))
-        n_steps = Y.shape[0] - 1
-        nq, nv, nu = plant.nq, plant.nv, plant.nu
-        m, rows = ctrl.task.dim, ctrl.task.rows
-        codes = ctrl.task.codes
+        m, codes = ctrl.task.dim, ctrl.codes
         # the compiled loop does not check its indices: the sizes must fit its record
         if Y.shape[1] != m:
             raise ValueError(f"the reference has {Y.shape[1]} components, the task {ctrl.task.names} {m}")
-        if m > MAX_TASK_DIM or codes.shape[0] > K.MAX_CODES or rows > nv:
+        if m > MAX_TASK_DIM or codes.shape[0] > compiled_loop.MAX_CODES or ctrl.task.rows > plant_model.nv:
             raise ValueError(f"task {ctrl.task.names} too large for the compiled loop")
-        columns = K.record_layout(nq, nv, nu, m)
-        rec = np.empty((n_steps // cfg.check_every + 2, columns["controller"].stop))
-        L = self._loop
-        ca, pa = ctrl.rigid, self.plant.rigid
-        limits = plant.limits
+        n_steps = Y.shape[0] - 1
+        columns = compiled_loop.record_layout(plant_model.nq, plant_model.nv, plant_model.nu, m)
+        rec = np.empty((n_steps // self.config.check_every + 2, columns["controller"].stop))
+        self._load_record(start, n_steps)
+        collided = self._run_chunks(Y, Yd, Ydd, rec)
+        return self._compiled_result(start, rec, columns, collided)
+
+    def _load_record(self, start: ClosedLoopState, n_steps: int) -> None:
+        """The run's constants (models, gains, bounds, task) and the start state into the compiled record."""
+        cfg, ctrl, plant_model = self.config, self.controller, self.plant.robot
+        controller_arrays, plant_arrays = ctrl.rigid, self.plant.rigid
+        limits = plant_model.limits
+        codes = ctrl.codes
         values = {
-            "ci": ca.ints, "cr": ca.reals, "pi": pa.ints, "pr": pa.reals,
-            "G_inv": ctrl.robot.G_inv, "G": plant.G, "u_min": plant.u_min, "u_max": plant.u_max,
-            "wrench": self.plant.wrench, "bounds": self.plant.bounds, "params": ctrl._params,
-            "n_codes": codes.shape[0], "rows": rows, "m": m, "tip": ctrl.task.slice("tip_position").start,
+            "controller_ints": controller_arrays.ints, "controller_reals": controller_arrays.reals,
+            "plant_ints": plant_arrays.ints, "plant_reals": plant_arrays.reals,
+            "G_inv": ctrl.robot.G_inv, "G": plant_model.G, "u_min": plant_model.u_min, "u_max": plant_model.u_max,
+            "wrench": self.plant.wrench, "bounds": self.plant.bounds, "params": ctrl.params,
+            "n_codes": codes.shape[0], "rows": ctrl.task.rows, "m": ctrl.task.dim,
+            "tip": ctrl.task.slice("tip_position").start,
             "every": cfg.check_every, "n_steps": n_steps, "stop": cfg.stop_at_violation,
-            "collisions": self.checker is not None, "rank": plant.arm_rank, "shared": same_kinematics(ca, pa),
-            "dt": dt, "t0": start.t, "tol": SATURATION_TOLERANCE, "tracking": limits.tracking_error,
+            "collisions": self.checker is not None, "rank": plant_model.arm_rank,
+            "shared": same_kinematics(controller_arrays, plant_arrays),
+            "dt": cfg.dt, "t0": start.t, "tol": SATURATION_TOLERANCE, "tracking": limits.tracking_error,
             "manipulability": limits.manipulability,
-            "k": 0, "n_rec": 0, "pending": 0, "checks": 0, "kind": K.V_NONE, "code": 0, "index": -1, "step": 0,
-            "value": 0.0, "time": 0.0, "verdict_u": 0.0,
+            "k": 0, "n_rec": 0, "pending": 0, "checks": 0, "kind": compiled_loop.V_NONE, "code": 0, "index": -1,
+            "step": 0, "value": 0.0, "time": 0.0, "verdict_u": 0.0,
             "q": start.q, "v": start.v, "q_d": start.controller.q_d, "v_d": start.controller.v_d,
             "xi": start.controller.xi, "a": 0.0, "u": 0.0, "u_applied": 0.0, "task_error": 0.0,
         }
+        record = self._loop
         for name, value in values.items():
-            L[name][0] = value
-        L["codes"][0, :codes.shape[0]] = codes
-        # The loop of the chunks: one compiled call per check period, the coal collision check here.
-        simulate, q_check = K.simulate_steps, L["q_check"][0]
+            record[name][0] = value
+        record["codes"][0, :codes.shape[0]] = codes
+
+    def _run_chunks(self, Y, Yd, Ydd, rec) -> tuple[str, str] | None:
+        """One compiled call per check period, the coal collision check here; returns the colliding pair."""
+        L, stop_at_violation = self._loop, self.config.stop_at_violation
+        simulate, q_check = compiled_loop.simulate_steps, L["q_check"][0]
         first_collision = self.checker.first_collision if self.checker is not None else None
         clock, collision_time, collided = time.perf_counter, 0.0, None
-        done, last_check = K.EVENT_DONE, K.EVENT_LAST_COLLISION_CHECK
+        done, last_check = compiled_loop.EVENT_DONE, compiled_loop.EVENT_LAST_COLLISION_CHECK
         while True:
             event = simulate(L, Y, Yd, Ydd, rec)
             if event == done:
@@ -218,118 +241,123 @@ class ClosedLoopSimulator:
             collided = first_collision(q_check)
             collision_time += clock() - began
             if collided is not None:
-                L["kind"][0] = K.V_COLLISION
+                L["kind"][0] = compiled_loop.V_COLLISION
                 L["step"][0] = L["k"][0]
                 L["time"][0] = rec[L["n_rec"][0] - 1, 0]
-                if cfg.stop_at_violation:
+                if stop_at_violation:
                     break
             if event == last_check:
                 break
         self._collision_time = collision_time
-        x = L[0]
-        k, n_rec, kind = int(x["k"]), int(x["n_rec"]), int(x["kind"])
-        value, when, index = float(x["value"]), float(x["time"]), int(x["index"])
-        violation: Violation | None = None
-        if kind == K.V_SATURATION:
-            violation = saturation_violation(plant, x["verdict_u"].copy(), index, when)
-        elif kind == K.V_STATE_BOUND:
-            violation = bounds_violation(plant, int(x["code"]), index, value, when)
-        elif kind == K.V_TRACKING:
-            violation = _tracking_violation(plant, value, when)
-        elif kind == K.V_MANIPULABILITY:
-            violation = _manipulability_violation(plant, value, when)
-        elif kind == K.V_COLLISION:
-            violation = Violation("collision", when, 0.0, 0.0, f"{collided[0]} touches {collided[1]}")
-        ctrl.state = ControllerState(np.concatenate([x["q_d"], x["v_d"], x["xi"]]), nq)
-        ctrl.task_error[:] = x["task_error"][:m]
-        series = {name: np.ascontiguousarray(rec[:n_rec, cols]) for name, cols in columns.items()}
-        series["t"] = series["t"][:, 0].copy()
-        _wrap_angular(ctrl, series["task_error"])
+        return collided
+
+    def _compiled_violation(self, collided: tuple[str, str] | None) -> Violation | None:
+        """The compiled record's verdict as a Violation."""
+        x, plant_model = self._loop[0], self.plant.robot
+        kind, value, when, index = int(x["kind"]), float(x["value"]), float(x["time"]), int(x["index"])
+        if kind == compiled_loop.V_SATURATION:
+            return saturation_violation(plant_model, x["verdict_u"].copy(), index, when)
+        if kind == compiled_loop.V_STATE_BOUND:
+            return bounds_violation(plant_model, int(x["code"]), index, value, when)
+        if kind == compiled_loop.V_TRACKING:
+            return _tracking_violation(plant_model, value, when)
+        if kind == compiled_loop.V_MANIPULABILITY:
+            return _manipulability_violation(plant_model, value, when)
+        if kind == compiled_loop.V_COLLISION:
+            return Violation("collision", when, 0.0, 0.0, f"{collided[0]} touches {collided[1]}")
+        return None
+
+    def _compiled_result(self, start: ClosedLoopState, rec: np.ndarray, columns: dict[str, slice],
+                         collided: tuple[str, str] | None) -> SimulationResult:
+        """The controller's final state back from the record, and the recorded series as a SimulationResult."""
+        ctrl, dt = self.controller, self.config.dt
+        x = self._loop[0]
+        k, n_rec = int(x["k"]), int(x["n_rec"])
+        violation = self._compiled_violation(collided)
+        ctrl.state = ControllerState(np.concatenate([x["q_d"], x["v_d"], x["xi"]]), self.plant.robot.nq)
+        ctrl.task_error[:] = x["task_error"][:ctrl.task.dim]
         final = ClosedLoopState(start.t + k * dt, x["q"].copy(), x["v"].copy(), ctrl.state.copy())
-        return SimulationResult(**series, violation=violation, final=final, steps=k, dt=dt,
-                                timing={"collision": self._collision_time})
+        return _result(ctrl, rec[:n_rec], columns, violation, final, k, dt, self._collision_time)
 
     def _run_reference(self, start: ClosedLoopState, reference: TaskReference) -> SimulationResult:
         """`run` step by step in Python with Pinocchio (and the plant's RK4 when configured)."""
-        cfg = self.config
-        dt = cfg.dt
-        ctrl = self.controller
-        plant = self.plant.robot
+        cfg, ctrl, plant, dt = self.config, self.controller, self.plant, self.config.dt
+        plant_model = plant.robot
         ctrl.state = start.controller.copy()
         q, v = start.q.copy(), start.v.copy()
         self._collision_time = 0.0
-        Y = reference.y
-        packed = reference.packed()
+        Y, packed = reference.y, reference.packed()
         tip_slice = ctrl.task.slice("tip_position")
         n_steps = Y.shape[0] - 1
-        every = cfg.check_every
-        n_records = n_steps // every + 2
-        rec_t = np.zeros(n_records)
-        rec_q = np.zeros((n_records, plant.nq))
-        rec_v = np.zeros((n_records, plant.nv))
-        rec_a = np.zeros((n_records, plant.nv))
-        rec_u = np.zeros((n_records, plant.nu))
-        rec_ur = np.zeros((n_records, plant.nu))
-        rec_tip = np.zeros((n_records, 3))
-        rec_tipd = np.zeros((n_records, 3))
-        rec_err = np.zeros((n_records, ctrl.task.dim))
-        rec_ctrl = np.zeros((n_records, ctrl.state.vector.shape[0]))
+        columns = compiled_loop.record_layout(plant_model.nq, plant_model.nv, plant_model.nu, ctrl.task.dim)
+        rec = np.zeros((n_steps // cfg.check_every + 2, columns["controller"].stop))
         n_rec = 0
         violation: Violation | None = None
-        bounds = self.plant.bounds
-        codes, m = ctrl._codes, ctrl._m
-        model, data, wrench = plant.model, self.plant.data, self.plant.wrench
-        G_inv, G, u_min, u_max = ctrl.robot.G_inv, plant.G, plant.u_min, plant.u_max
-        tol = SATURATION_TOLERANCE
-        euler = cfg.integrator == "euler"
-        t0 = start.t
-        a = np.zeros(plant.nv)
-        u = u_applied = np.zeros(plant.nu)
+        a = np.zeros(plant_model.nv)
+        u = u_applied = np.zeros(plant_model.nu)
         k = 0
         for k in range(n_steps + 1):
-            t = t0 + k * dt
+            t = start.t + k * dt
             last = k == n_steps
-            record = last or k % every == 0
+            record = last or k % cfg.check_every == 0
             if record:
-                rec_ctrl[n_rec] = ctrl.state.vector   # before the step: the state at time t
+                rec[n_rec, columns["controller"]] = ctrl.state.vector   # before the step: the state at time t
             if not last:
-                tau = ctrl.generalized_force(q, v, packed[k], dt)
-                u, worst, u_applied, tau_plant = K.actuate(G_inv, tau, G, u_min, u_max, q, wrench, tol)
-                if worst >= 0 and violation is None:
-                    violation = saturation_violation(plant, u, worst, t)
-                a = pin.aba(model, data, q, v, tau_plant)
+                u, u_applied, a, found = self._reference_step(q, v, packed[k], t)
+                violation = violation or found
             if record:
                 tip, H, found = self._check(q, Y[k, tip_slice], t)
-                if found is not None and violation is None:
-                    violation = found
-                rec_t[n_rec] = t
-                rec_q[n_rec] = q
-                rec_v[n_rec] = v
-                rec_a[n_rec] = a
-                rec_u[n_rec] = u_applied
-                rec_ur[n_rec] = u
-                rec_tip[n_rec] = tip
-                rec_tipd[n_rec] = Y[k, tip_slice]
-                rec_err[n_rec] = Y[k] - K.main_task_values(codes, m, tip, H[:3, :3].copy(), q)
+                violation = violation or found
+                _write_record(rec[n_rec], columns, t, q, v, a, u_applied, u, tip, Y[k, tip_slice],
+                              Y[k] - compiled_loop.main_task_values(ctrl.codes, ctrl.task.dim, tip,
+                                                                    H[:3, :3].copy(), q))
                 n_rec += 1
             if last or (violation is not None and cfg.stop_at_violation):
                 break
-            if euler:
-                q, v, code, index, value = K.advance_and_check(q, v, a, dt, bounds)
-            else:
-                q, v = self.plant.rk4(q, v, a, u, dt)
-                code, index, value = K.check_state_bounds(q, v, bounds)
-            if code != K.OK and violation is None:
-                violation = bounds_violation(plant, code, index, value, t + dt)
-        err = rec_err[:n_rec]
-        _wrap_angular(ctrl, err)
-        final = ClosedLoopState(t0 + k * dt, q, v, ctrl.state.copy())
-        return SimulationResult(
-            t=rec_t[:n_rec], q=rec_q[:n_rec], v=rec_v[:n_rec], v_dot=rec_a[:n_rec], u=rec_u[:n_rec],
-            u_required=rec_ur[:n_rec], tip=rec_tip[:n_rec], tip_desired=rec_tipd[:n_rec], task_error=err,
-            controller=rec_ctrl[:n_rec],
-            violation=violation, final=final, steps=k, dt=dt, timing={"collision": self._collision_time},
-        )
+            q, v, found = self._reference_advance(q, v, a, u, t)
+            violation = violation or found
+        final = ClosedLoopState(start.t + k * dt, q, v, ctrl.state.copy())
+        return _result(ctrl, rec[:n_rec], columns, violation, final, k, dt, self._collision_time)
+
+    def _reference_step(self, q, v, reference_row, t):
+        """Controller, allocation with its saturation verdict, plant dynamics: (u, u applied, v_dot, violation)."""
+        ctrl, plant = self.controller, self.plant
+        plant_model = plant.robot
+        tau = ctrl.generalized_force(q, v, reference_row, self.config.dt)
+        u, worst, u_applied, tau_plant = compiled_loop.actuate(ctrl.robot.G_inv, tau, plant_model.G,
+                                                               plant_model.u_min, plant_model.u_max, q,
+                                                               plant.wrench, SATURATION_TOLERANCE)
+        violation = saturation_violation(plant_model, u, worst, t) if worst >= 0 else None
+        a = pin.aba(plant_model.model, plant.data, q, v, tau_plant)
+        return u, u_applied, a, violation
+
+    def _reference_advance(self, q, v, a, u, t):
+        """The plant's integrator over one step, and the state bounds at t + dt: (q+, v+, violation)."""
+        dt, plant = self.config.dt, self.plant
+        if self.config.integrator == "euler":
+            q, v, code, index, value = compiled_loop.advance_and_check(q, v, a, dt, plant.bounds)
+        else:
+            q, v = plant.rk4(q, v, a, u, dt)
+            code, index, value = compiled_loop.check_state_bounds(q, v, plant.bounds)
+        violation = bounds_violation(plant.robot, code, index, value, t + dt) if code != compiled_loop.OK else None
+        return q, v, violation
+
+
+def _write_record(row, columns, t, q, v, a, u_applied, u, tip, tip_desired, task_error) -> None:
+    """One row of the recorded time series (the layout of compiled_loop.record_layout)."""
+    for name, value in (("t", t), ("q", q), ("v", v), ("v_dot", a), ("u", u_applied), ("u_required", u),
+                        ("tip", tip), ("tip_desired", tip_desired), ("task_error", task_error)):
+        row[columns[name]] = value
+
+
+def _result(ctrl: TaskController, rec: np.ndarray, columns: dict[str, slice], violation: Violation | None,
+            final: ClosedLoopState, steps: int, dt: float, collision_time: float) -> SimulationResult:
+    """The recorded rows as a SimulationResult (angular task errors wrapped)."""
+    series = {name: np.ascontiguousarray(rec[:, cols]) for name, cols in columns.items()}
+    series["t"] = series["t"][:, 0].copy()
+    _wrap_angular(ctrl, series["task_error"])
+    return SimulationResult(**series, violation=violation, final=final, steps=steps, dt=dt,
+                            timing={"collision": collision_time})
 
 
 def _wrap_angular(ctrl: TaskController, err: np.ndarray) -> None:
@@ -340,11 +368,11 @@ def _wrap_angular(ctrl: TaskController, err: np.ndarray) -> None:
             err[:, col] = (err[:, col] + np.pi) % (2 * np.pi) - np.pi
 
 
-def _tracking_violation(plant: RobotModel, error: float, t: float) -> Violation:
-    limit = plant.limits.tracking_error
+def _tracking_violation(plant_model: RobotModel, error: float, t: float) -> Violation:
+    limit = plant_model.limits.tracking_error
     return Violation("tracking_error", t, error, limit, f"tip error {error * 1000:.1f} mm > {limit * 1000:.1f} mm")
 
 
-def _manipulability_violation(plant: RobotModel, w: float, t: float) -> Violation:
-    limit = plant.limits.manipulability
+def _manipulability_violation(plant_model: RobotModel, w: float, t: float) -> Violation:
+    limit = plant_model.limits.manipulability
     return Violation("manipulability", t, w, limit, f"arm manipulability {w:.4f} < {limit:.4f}")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerial_cap_planner.core.simulation import compiled_loop as K
+from aerial_cap_planner.core.simulation import compiled_loop
 from aerial_cap_planner.core.model.robot import RobotModel
 
 VIOLATION_KINDS = ("collision", "joint_limit", "velocity_limit", "input_saturation", "tracking_error",
@@ -20,6 +20,8 @@ VIOLATION_KINDS = ("collision", "joint_limit", "velocity_limit", "input_saturati
 
 @dataclass(frozen=True)
 class Violation:
+    """The first constraint a simulated motion violates (paper Sec. VI-A step 3): kind, time, measured value,
+    limit and a sentence."""
     kind: str       # one of VIOLATION_KINDS
     time: float     # [s]
     value: float
@@ -35,26 +37,26 @@ class Violation:
 
 
 def state_bounds(robot: RobotModel) -> np.ndarray:
-    """The `bounds` vector of kernels.check_state_bounds for this robot."""
+    """The `bounds` vector of compiled_loop.check_state_bounds for this robot."""
     arm, limits = robot.arm, robot.limits
     return np.concatenate([[limits.joint_limit_margin, limits.base_linear_velocity, limits.base_angular_velocity],
                            arm.lower, arm.upper, arm.velocity])
 
 
 def bounds_violation(robot: RobotModel, code: int, index: int, value: float, t: float) -> Violation:
-    """The Violation for a code returned by kernels.check_state_bounds."""
+    """The Violation for a code returned by compiled_loop.check_state_bounds."""
     arm, limits = robot.arm, robot.limits
-    if code == K.JOINT_LIMIT:
+    if code == compiled_loop.JOINT_LIMIT:
         name = robot.arm_joint_names[index]
         low = arm.lower[index] + limits.joint_limit_margin
         high = arm.upper[index] - limits.joint_limit_margin
         return Violation("joint_limit", t, value, float(low if value < low else high),
                          f"{name} at {value:.3f} rad outside [{low:.3f}, {high:.3f}]")
-    if code == K.JOINT_VELOCITY:
+    if code == compiled_loop.JOINT_VELOCITY:
         name = robot.arm_joint_names[index]
         return Violation("velocity_limit", t, value, float(arm.velocity[index]),
                          f"{name} velocity {value:.2f} beyond {arm.velocity[index]:.2f}")
-    if code == K.BASE_LINEAR_VELOCITY:
+    if code == compiled_loop.BASE_LINEAR_VELOCITY:
         return Violation("velocity_limit", t, value, limits.base_linear_velocity,
                          f"vehicle speed {value:.2f} m/s > {limits.base_linear_velocity:.2f}")
     return Violation("velocity_limit", t, value, limits.base_angular_velocity,

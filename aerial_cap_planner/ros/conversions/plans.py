@@ -82,57 +82,80 @@ def reference_to_msg(reference: TaskReference, task: Task, stamp: float = 0.0, s
         idx = np.append(idx, reference.t.shape[0] - 1)
     t = (reference.t[idx] - reference.t[0]).tolist()
     y, yd, ydd = reference.y[idx], reference.yd[idx], reference.ydd[idx]
+    tip = _tip_columns(task, y, yd, ydd)
+    base = _base_columns(task, y, yd, ydd)
+    xy = np.zeros(2) if position is None else np.asarray(position, dtype=float)[:2]
+    msg = MultiDOFJointTrajectory()
+    _set_time(msg.header.stamp, stamp)
+    msg.header.frame_id = WORLD_FRAME
+    msg.joint_names = [TIP_JOINT] + ([BASE_JOINT] if base else [])
+    points = []
+    for k in range(idx.shape[0]):
+        point = MultiDOFJointTrajectoryPoint()
+        _set_time(point.time_from_start, t[k])
+        transforms, velocities, accelerations = _tip_entry(tip, k)
+        if base:
+            _append_base_entry(base, k, xy, transforms, velocities, accelerations)
+        point.transforms, point.velocities, point.accelerations = transforms, velocities, accelerations
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def _tip_columns(task: Task, y, yd, ydd) -> tuple[list, ...]:
+    """Per sample as lists: tip position, velocity, acceleration, and the orientation, angular velocity and
+    acceleration of the pointing axis (identity and zero without tip_pointing)."""
+    n = y.shape[0]
     tip = task.slice("tip_position")
-    n = idx.shape[0]
     if task.has("tip_pointing"):
         s = task.slice("tip_pointing")
         quat, omega, alpha = angular_from_pointing(y[:, s], yd[:, s], ydd[:, s])
     else:
         quat, omega, alpha = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
-    base = [name for name in ("base_height", "base_yaw") if task.has(name)]
-    msg = MultiDOFJointTrajectory()
-    _set_time(msg.header.stamp, stamp)
-    msg.header.frame_id = WORLD_FRAME
-    msg.joint_names = [TIP_JOINT] + ([BASE_JOINT] if base else [])
-    p, pd, pdd = y[:, tip].tolist(), yd[:, tip].tolist(), ydd[:, tip].tolist()
-    quat, omega, alpha = quat.tolist(), omega.tolist(), alpha.tolist()
-    if base:
-        xy = np.zeros(2) if position is None else np.asarray(position, dtype=float)[:2]
-        zeros = np.zeros(n)
-        columns = {}
-        for name in ("base_height", "base_yaw"):
-            if task.has(name):
-                c = task.slice(name).start
-                columns[name] = (y[:, c], yd[:, c], ydd[:, c])
-            else:
-                columns[name] = (zeros, zeros, zeros)
-        z, zd, zdd = (a.tolist() for a in columns["base_height"])
-        psi, psid, psidd = (a.tolist() for a in columns["base_yaw"])
-    points = []
-    for k in range(n):
-        point = MultiDOFJointTrajectoryPoint()
-        _set_time(point.time_from_start, t[k])
-        transform, velocity, acceleration = Transform(), Twist(), Twist()
-        _set_xyz(transform.translation, p[k])
-        _set_xyzw(transform.rotation, quat[k])
-        _set_xyz(velocity.linear, pd[k])
-        _set_xyz(velocity.angular, omega[k])
-        _set_xyz(acceleration.linear, pdd[k])
-        _set_xyz(acceleration.angular, alpha[k])
-        transforms, velocities, accelerations = [transform], [velocity], [acceleration]
-        if base:
-            bt, bv, ba = Transform(), Twist(), Twist()
-            bt.translation.x, bt.translation.y, bt.translation.z = float(xy[0]), float(xy[1]), z[k]
-            bt.rotation.z, bt.rotation.w = math.sin(0.5 * psi[k]), math.cos(0.5 * psi[k])
-            bv.linear.z, bv.angular.z = zd[k], psid[k]
-            ba.linear.z, ba.angular.z = zdd[k], psidd[k]
-            transforms.append(bt)
-            velocities.append(bv)
-            accelerations.append(ba)
-        point.transforms, point.velocities, point.accelerations = transforms, velocities, accelerations
-        points.append(point)
-    msg.points = points
-    return msg
+    return (y[:, tip].tolist(), yd[:, tip].tolist(), ydd[:, tip].tolist(), quat.tolist(), omega.tolist(),
+            alpha.tolist())
+
+
+def _base_columns(task: Task, y, yd, ydd) -> dict | None:
+    """The base components (height, yaw) with their rates as lists, zeros for the one not in the task; None
+    when the task has neither."""
+    if not any(task.has(name) for name in ("base_height", "base_yaw")):
+        return None
+    zeros = np.zeros(y.shape[0])
+    columns = {}
+    for name in ("base_height", "base_yaw"):
+        if task.has(name):
+            c = task.slice(name).start
+            columns[name] = tuple(a.tolist() for a in (y[:, c], yd[:, c], ydd[:, c]))
+        else:
+            columns[name] = tuple(a.tolist() for a in (zeros, zeros, zeros))
+    return columns
+
+
+def _tip_entry(tip: tuple[list, ...], k: int) -> tuple[list, list, list]:
+    p, pd, pdd, quat, omega, alpha = tip
+    transform, velocity, acceleration = Transform(), Twist(), Twist()
+    _set_xyz(transform.translation, p[k])
+    _set_xyzw(transform.rotation, quat[k])
+    _set_xyz(velocity.linear, pd[k])
+    _set_xyz(velocity.angular, omega[k])
+    _set_xyz(acceleration.linear, pdd[k])
+    _set_xyz(acceleration.angular, alpha[k])
+    return [transform], [velocity], [acceleration]
+
+
+def _append_base_entry(base: dict, k: int, xy: np.ndarray, transforms: list, velocities: list,
+                       accelerations: list) -> None:
+    """The base_link entry of sample k: (x, y) fixed, z and yaw with their rates."""
+    (z, zd, zdd), (psi, psid, psidd) = base["base_height"], base["base_yaw"]
+    bt, bv, ba = Transform(), Twist(), Twist()
+    bt.translation.x, bt.translation.y, bt.translation.z = float(xy[0]), float(xy[1]), z[k]
+    bt.rotation.z, bt.rotation.w = math.sin(0.5 * psi[k]), math.cos(0.5 * psi[k])
+    bv.linear.z, bv.angular.z = zd[k], psid[k]
+    ba.linear.z, ba.angular.z = zdd[k], psidd[k]
+    transforms.append(bt)
+    velocities.append(bv)
+    accelerations.append(ba)
 
 
 def path_arrays(msg: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -177,7 +200,7 @@ def planned_reference(trajectory, motion, space, robot) -> tuple[TaskReference, 
     base_link entry): where a component was not planned (NaN in the trajectory: the controller's null space
     moved it), its value and rate are those of the predicted controller reference state (q^d, v^d of the
     core motion, every 10 ms, linearly interpolated), its acceleration their numerical derivative."""
-    base_dim = 3 + (3 if space.base.pointing else 0)
+    base_dim = space.base.base_dim
     t = trajectory.t
     if not space.names or int(np.max(trajectory.level)) == 0:
         cols = slice(0, base_dim)
