@@ -10,13 +10,14 @@ steady wind and an unmodelled cable.
 
 What "execute a plan" means for each method (the plan itself is never re-planned):
 
-* control-aware planner: its task trajectory through the closed loop (`solution.replay`), as planned;
+* control-aware planner: its task trajectory through the closed loop (`plan.result.replay`), as planned;
 * kinematic baseline: its time-parameterized reference (task reference, or configuration trajectory for the
   joint-space variant) through the same executor as nominally;
 * NSB: the reactive loop itself, from the same start (it has no plan: it reacts to the perturbed motion);
 * kinodynamic baseline: its open-loop control sequence, when one was found.
 
-Each execution is measured by `baselines.common.execution_metrics` (success, max tip error, min obstacle
+Each method implements this as `methods.Method.execute`. Each execution is measured by
+`baselines.execution.execution_metrics` (success, max tip error, min obstacle
 clearance via CollisionChecker.clearance on the recorded q, collisions, bound violations).
 
 Batched dynamics (pin.abaInParallel) were considered and not used: every execution here is a closed loop
@@ -30,15 +31,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.model.robot import ModelError
 from aerial_cap_planner.core.scene.scenario import Scenario
-from aerial_cap_planner.core.planning.search_space import SearchSpace
-from aerial_cap_planner.core.simulation.simulator import SimulationConfig
 
 
 @dataclass(frozen=True)
 class Perturbation:
+    """A reproducible plant perturbation: the model error (mass, inertia, CoM) and a constant world-frame
+    wrench on the vehicle, with the seed that drew them (`perturbation(seed)`)."""
     model_error: ModelError
     disturbance: tuple[float, ...]
     seed: int
@@ -66,36 +66,11 @@ def perturbation(seed: int, mass: float = 0.10, inertia: float = 0.20, com: floa
 NOMINAL = Perturbation(ModelError(), (0.0,) * 6, -1)
 
 
-def execute_control_aware(scenario: Scenario, plan, p: Perturbation = NOMINAL):
-    """(checker, motion): the plan's task trajectory through the (perturbed) closed loop, run to its end."""
-    from aerial_cap_planner.core.plan.result import replay
-    loop = ClosedLoop.build(scenario, plant_error=p.model_error,
-                            config=SimulationConfig(stop_at_violation=False, disturbance=p.disturbance))
-    motion = replay(loop, plan.start, plan.trajectory, SearchSpace.of(scenario))
-    return loop.checker, motion
-
-
 def execute(method: str, scenario: Scenario, plan, p: Perturbation = NOMINAL, goal_tip=None, config=None):
-    """A method's plan executed under a perturbation, as a baselines.common.MethodResult-like dict of metrics.
+    """A method's plan executed under a perturbation: (motion, execution_metrics dict).
 
-    `plan`: control-aware: a solution.Plan; kinematic*: a KinematicPlan; kinodynamic-*: a KinodynamicPlan;
-    nsb: ignored (`config` is its NSBConfig)."""
-    from aerial_cap_planner.core.baselines import kinematic, kinodynamic, nsb
-    from aerial_cap_planner.core.baselines.execution import execution_metrics
-    goal_tip = scenario.goal if goal_tip is None else np.asarray(goal_tip, dtype=float)
-    if method == "control-aware":
-        checker, motion = execute_control_aware(scenario, plan, p)
-        tolerance = config.goal_tolerance if config is not None else 0.02
-        return motion, execution_metrics(scenario, checker, motion, goal_tip, tolerance, tracked=True)
-    if method in kinematic.VARIANTS:
-        result = kinematic.run_kinematic(scenario, goal_tip, config or kinematic.KinematicConfig(), p.model_error,
-                                         p.disturbance, plan=plan, variant=method)
-        return result.motion, result.metrics
-    if method == "nsb":
-        result = nsb.run_nsb(scenario, goal_tip, config or nsb.NSBConfig(), p.model_error, p.disturbance)
-        return result.motion, result.metrics
-    if method.startswith("kinodynamic"):
-        result = kinodynamic.run_kinodynamic(scenario, goal_tip, config or kinodynamic.KinodynamicConfig(),
-                                             plan=plan, plant_error=p.model_error, disturbance=p.disturbance)
-        return result.motion, result.metrics
-    raise ValueError(f"unknown method {method!r}")
+    `plan` is the method's own plan (methods.MethodPlan.plan): control-aware: a plan.result.Plan; kinematic*:
+    a KinematicPlan; kinodynamic-*: a KinodynamicPlan; nsb: ignored. `config` is the method's config
+    (PlannerConfig, KinematicConfig, NSBConfig, KinodynamicConfig; None: its defaults)."""
+    from aerial_cap_planner.core.baselines.methods import spec
+    return spec(method).from_config(config).execute(scenario, plan, p, goal_tip)
