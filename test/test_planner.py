@@ -46,6 +46,32 @@ def test_predicted_motion_is_valid_and_reproduced_by_the_controller(pipe, scenar
     assert from_file["max_tip_deviation_m"] < 1e-3
 
 
+def test_plan_file_gives_back_its_task_trajectory(pipe, scenarios, tmp_path):
+    """write_plan then read_trajectory: the 10 ms samples of the plan, NaN (inactive components) included;
+    anything but a successful plan file is refused with a clear error."""
+    import json
+
+    from aerial_cap_planner.core.plan.file_format import PERIOD, read_trajectory, write_plan
+    loop, planner, plan = pipe
+    path = tmp_path / "plan.json"
+    write_plan(path, plan, scenarios["pipe"], BUDGET)
+    read = read_trajectory(path)
+    written = plan.trajectory.every(PERIOD)
+    assert read.components == written.components
+    assert np.array_equal(read.t, written.t) and np.array_equal(read.level, written.level)
+    for name in ("y", "yd", "ydd"):
+        assert np.array_equal(getattr(read, name), getattr(written, name), equal_nan=True)
+    failed = json.loads(path.read_text())
+    del failed["task_trajectory"]
+    failed.update(success=False, failure_reason="no valid path within the budget")
+    path.write_text(json.dumps(failed))
+    with pytest.raises(ValueError, match="no valid path within the budget"):
+        read_trajectory(path)
+    path.write_text(json.dumps({"format": "something else"}))
+    with pytest.raises(ValueError, match="not a plan file"):
+        read_trajectory(path)
+
+
 def test_identical_seed_gives_an_identical_plan(pipe, scenarios, start_states):
     loop, planner, plan = pipe
     again = ControlAwarePlanner(ClosedLoop.build(scenarios["pipe"]), BUDGET).solve(start_states["pipe"],

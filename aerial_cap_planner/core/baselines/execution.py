@@ -80,55 +80,86 @@ class ClearanceMeter:
         return float(distances[k]), f"{self.pairs[k][0]}-{self.pairs[k][1]}"
 
 
+@dataclass
+class _RecordScan:
+    """What the records of a motion show: first collision and its pairs, first bound violation and its kinds,
+    smallest clearance."""
+    collision_time: float | None = None
+    collision_pairs: list = field(default_factory=list)
+    bound_time: float | None = None
+    bound_kinds: list = field(default_factory=list)
+    min_clearance: float = math.inf
+    clearance_pair: str = ""
+
+    def add_first_violation(self, first: Violation | None) -> None:
+        """The simulator's own first violation (checked every step, not only at records) counts too."""
+        if first is None:
+            return
+        if first.kind in ("joint_limit", "velocity_limit") and first.kind not in self.bound_kinds:
+            self.bound_kinds.append(first.kind)
+            self.bound_time = first.time if self.bound_time is None else min(self.bound_time, first.time)
+        if first.kind == "collision" and self.collision_time is None:
+            self.collision_time = first.time
+
+
+def _scan_records(scenario: Scenario, checker: CollisionChecker, motion: SimulationResult,
+                  clearance_every: int) -> _RecordScan:
+    """Collisions and state bounds on every record, the clearance every `clearance_every` records and at the end."""
+    robot = checker.robot
+    plant = Plant(robot)
+    meter = ClearanceMeter(robot, scenario)
+    scan = _RecordScan()
+    n = motion.t.shape[0]
+    for k in range(n):
+        q, t = motion.q[k], float(motion.t[k])
+        pair = checker.first_collision(q)
+        if pair is not None:
+            if scan.collision_time is None:
+                scan.collision_time = t
+            name = f"{pair[0]}-{pair[1]}"
+            if name not in scan.collision_pairs:
+                scan.collision_pairs.append(name)
+        violation = plant.bounds_violation(q, motion.v[k], t)
+        if violation is not None:
+            if scan.bound_time is None:
+                scan.bound_time = t
+            if violation.kind not in scan.bound_kinds:
+                scan.bound_kinds.append(violation.kind)
+        if k % clearance_every == 0 or k == n - 1:
+            d, p = meter(q)
+            if d < scan.min_clearance:
+                scan.min_clearance, scan.clearance_pair = d, p
+    return scan
+
+
+def _saturation(robot, motion: SimulationResult) -> tuple[np.ndarray, float | None]:
+    """Records whose required input is outside the bounds, and the first instant of saturation."""
+    tol = 1e-9
+    below = motion.u_required < robot.u_min - tol
+    above = motion.u_required > robot.u_max + tol
+    rows = np.flatnonzero(np.any(below | above, axis=1))
+    when = float(motion.t[rows[0]]) if rows.size else None
+    first = motion.violation
+    if first is not None and first.kind == "input_saturation":
+        when = first.time if when is None else min(when, first.time)
+    return rows, when
+
+
 def execution_metrics(scenario: Scenario, checker: CollisionChecker, motion: SimulationResult,
                       goal_tip: np.ndarray, goal_tolerance: float, tracked: bool = True,
                       clearance_every: int = 1) -> dict:
     """The figures of one executed motion (see the module docstring); plain Python values only."""
-    robot = checker.robot
-    plant = Plant(robot)
     goal = goal_on_surface(scenario, goal_tip)
     n = motion.t.shape[0]
-    collision_time, collision_pairs = None, []
-    bound_time, bound_kinds = None, []
-    meter = ClearanceMeter(robot, scenario)
-    min_clear, clear_pair = math.inf, ""
-    for k in range(n):
-        q = motion.q[k]
-        pair = checker.first_collision(q)
-        if pair is not None:
-            if collision_time is None:
-                collision_time = float(motion.t[k])
-            name = f"{pair[0]}-{pair[1]}"
-            if name not in collision_pairs:
-                collision_pairs.append(name)
-        violation = plant.bounds_violation(q, motion.v[k], float(motion.t[k]))
-        if violation is not None:
-            if bound_time is None:
-                bound_time = float(motion.t[k])
-            if violation.kind not in bound_kinds:
-                bound_kinds.append(violation.kind)
-        if k % clearance_every == 0 or k == n - 1:
-            d, p = meter(q)
-            if d < min_clear:
-                min_clear, clear_pair = d, p
     first = motion.violation
-    if first is not None and first.kind in ("joint_limit", "velocity_limit") and first.kind not in bound_kinds:
-        bound_kinds.append(first.kind)
-        bound_time = first.time if bound_time is None else min(bound_time, first.time)
-    if first is not None and first.kind == "collision" and collision_time is None:
-        collision_time = first.time
-    tol = 1e-9
-    below = motion.u_required < robot.u_min - tol
-    above = motion.u_required > robot.u_max + tol
-    saturated_rows = np.flatnonzero(np.any(below | above, axis=1))
-    saturation_time = float(motion.t[saturated_rows[0]]) if saturated_rows.size else None
-    if first is not None and first.kind == "input_saturation":
-        saturation_time = first.time if saturation_time is None else min(saturation_time, first.time)
+    scan = _scan_records(scenario, checker, motion, clearance_every)
+    scan.add_first_violation(first)
+    saturated_rows, saturation_time = _saturation(checker.robot, motion)
     contact = np.abs(scenario.tip_surface.signed_distance(motion.tip))
     final_distance = float(np.linalg.norm(motion.tip[-1] - goal))
     reached = final_distance <= goal_tolerance
     tip_error = motion.tip_error if tracked else None
-    valid = first is None and collision_time is None and saturation_time is None and bound_time is None
+    valid = first is None and scan.collision_time is None and saturation_time is None and scan.bound_time is None
     return {
         "success": bool(valid and reached),
         "valid": bool(valid),
@@ -139,16 +170,16 @@ def execution_metrics(scenario: Scenario, checker: CollisionChecker, motion: Sim
         "closest_tip_distance_m": float(np.linalg.norm(motion.tip - goal, axis=1).min()),
         "max_tip_error_m": float(tip_error.max()) if tip_error is not None and tip_error.size else None,
         "max_contact_error_m": float(contact.max()) if contact.size else None,
-        "collision": collision_time is not None,
-        "collision_time_s": collision_time,
-        "collision_pairs": collision_pairs,
+        "collision": scan.collision_time is not None,
+        "collision_time_s": scan.collision_time,
+        "collision_pairs": scan.collision_pairs,
         "input_saturation": saturation_time is not None,
         "input_saturation_time_s": saturation_time,
         "saturated_fraction": float(saturated_rows.size / max(n, 1)),
-        "bound_violation": bound_time is not None,
-        "bound_violation_kinds": bound_kinds,
-        "min_clearance_m": float(min_clear),
-        "min_clearance_pair": clear_pair,
+        "bound_violation": scan.bound_time is not None,
+        "bound_violation_kinds": scan.bound_kinds,
+        "min_clearance_m": float(scan.min_clearance),
+        "min_clearance_pair": scan.clearance_pair,
         "duration_s": float(motion.t[-1] - motion.t[0]) if n else 0.0,
         "path_length_m": float(np.linalg.norm(np.diff(motion.tip, axis=0), axis=1).sum()) if n > 1 else 0.0,
     }

@@ -73,6 +73,8 @@ from aerial_cap_planner.core.baselines.execution import (
 
 @dataclass(frozen=True)
 class KinematicConfig:
+    """Budgets and margins of the kinematic baseline: OMPL constrained RRTConnect on the tip surface
+    (ProjectedStateSpace / AtlasStateSpace), simplification and the time parameterization of its path."""
     time_limit: float = 30.0         # s: RRTConnect budget
     simplify_time: float = 5.0       # s: PathSimplifier budget
     seed: int = 0
@@ -254,9 +256,8 @@ class KinematicPlanner:
         return True
 
     def plan(self, start_q: np.ndarray, goal_q: np.ndarray) -> dict:
-        """{'solved', 'exact', 'path' (dense x samples), 'waypoints' (indices), 'planning_time_s', ...}."""
-        from ompl import base as ob
-        from ompl import geometric as og
+        """{'solved', 'exact', 'path' (dense x samples), 'waypoints' (indices), 'planning_time_s', ...}: set up
+        the constrained space, project and check the ends, search (RRTConnect), simplify and densify."""
         from ompl import util as ou
         cfg = self.config
         try:
@@ -264,36 +265,70 @@ class KinematicPlanner:
         except Exception:   # noqa: BLE001 - older bindings: global seed only
             pass
         began = time.perf_counter()
-        ambient = ob.RealVectorStateSpace(self.model.dim)
-        bounds = ob.RealVectorBounds(self.model.dim)
-        for i in range(self.model.dim):
+        problem = self._constrained_problem()    # holds every OMPL object until the query ends
+        ends = self._projected_ends(problem, start_q, goal_q)
+        if isinstance(ends, str):
+            return {"solved": False, "reason": ends, "planning_time_s": time.perf_counter() - began}
+        xs, xg = ends
+        status = self._search(problem, xs, xg)
+        setup = problem["setup"]
+        exact = bool(setup.haveExactSolutionPath())
+        result = {"solved": exact, "status": str(status), "search_time_s": time.perf_counter() - began,
+                  "space": problem["kind"], "validity_calls": self.validity_calls, "start_x": xs, "goal_x": xg}
+        if not exact:
+            result.update(reason=f"RRTConnect found no exact solution within {cfg.time_limit:g} s",
+                          planning_time_s=time.perf_counter() - began)
+            return result
+        path = setup.getSolutionPath()
+        result["raw_waypoints"] = path.getStateCount()
+        dense, marks, n_waypoints = self._simplified_dense_path(problem["csi"], path)
+        result.update(path=np.array(dense), waypoints=marks, simplified_waypoints=n_waypoints,
+                      planning_time_s=time.perf_counter() - began,
+                      all_valid=bool(all(self.valid(x) for x in dense)))
+        return result
+
+    def _constrained_problem(self) -> dict:
+        """The constrained state space (projected, or atlas for a pointing task) on the box of x, with its
+        SimpleSetup and validity checker; the dict keeps the Python objects the C++ side points to."""
+        from ompl import base as ob
+        from ompl import geometric as og
+        cfg, dim = self.config, self.model.dim
+        ambient = ob.RealVectorStateSpace(dim)
+        bounds = ob.RealVectorBounds(dim)
+        for i in range(dim):
             bounds.setLow(i, float(self.lower[i]))
             bounds.setHigh(i, float(self.upper[i]))
         ambient.setBounds(bounds)
         constraint = _make_constraint(self.model, cfg.tolerance)
-        space = cfg.space if cfg.space != "auto" else ("atlas" if self.scenario.pointing else "projected")
-        self.space_kind = space
-        if space == "atlas":
-            css = ob.AtlasStateSpace(ambient, constraint)
-        else:
-            css = ob.ProjectedStateSpace(ambient, constraint)
+        kind = cfg.space if cfg.space != "auto" else ("atlas" if self.scenario.pointing else "projected")
+        self.space_kind = kind
+        css = ob.AtlasStateSpace(ambient, constraint) if kind == "atlas" else ob.ProjectedStateSpace(ambient,
+                                                                                                     constraint)
         css.setDelta(cfg.delta)
         csi = ob.ConstrainedSpaceInformation(css)
         setup = og.SimpleSetup(csi)
-        setup.setStateValidityChecker(lambda state: self.valid(np.array([state[i] for i in range(self.model.dim)])))
+        setup.setStateValidityChecker(lambda state: self.valid(np.array([state[i] for i in range(dim)])))
         csi.setStateValidityCheckingResolution(cfg.resolution)
-        xs, xg = [], []
-        for q, out in ((start_q, xs), (goal_q, xg)):
+        return {"ambient": ambient, "bounds": bounds, "constraint": constraint, "kind": kind, "css": css,
+                "csi": csi, "setup": setup}
+
+    def _projected_ends(self, problem: dict, start_q: np.ndarray, goal_q: np.ndarray):
+        """(x_start, x_goal) projected onto the constraint and valid, or the reason they are not."""
+        ends = []
+        for q in (start_q, goal_q):
             x = self.model.x_of(q)
-            if not constraint.project(x):
-                return {"solved": False, "reason": "could not project a start/goal onto the constraint",
-                        "planning_time_s": time.perf_counter() - began}
-            out.append(x)
-        xs, xg = xs[0], xg[0]
-        for name, x in (("start", xs), ("goal", xg)):
+            if not problem["constraint"].project(x):
+                return "could not project a start/goal onto the constraint"
+            ends.append(x)
+        for name, x in zip(("start", "goal"), ends):
             if not self.valid(x):
-                return {"solved": False, "reason": f"the {name} configuration is invalid",
-                        "planning_time_s": time.perf_counter() - began}
+                return f"the {name} configuration is invalid"
+        return ends[0], ends[1]
+
+    def _search(self, problem: dict, xs: np.ndarray, xg: np.ndarray):
+        """RRTConnect between the two ends within the time budget; OMPL's status."""
+        from ompl import geometric as og
+        cfg, csi, setup = self.config, problem["csi"], problem["setup"]
         start, goal = csi.allocState(), csi.allocState()
         start.copy(xs.tolist())
         goal.copy(xg.tolist())
@@ -302,25 +337,19 @@ class KinematicPlanner:
         if cfg.range > 0:
             planner.setRange(cfg.range)
         setup.setPlanner(planner)
-        if space == "atlas":
-            css.anchorChart(start)
-            css.anchorChart(goal)
-        status = setup.solve(cfg.time_limit)
-        search_time = time.perf_counter() - began
-        exact = bool(setup.haveExactSolutionPath())
-        result = {"solved": exact, "status": str(status), "search_time_s": search_time, "space": space,
-                  "validity_calls": self.validity_calls, "start_x": xs, "goal_x": xg}
-        if not exact:
-            result.update(reason=f"RRTConnect found no exact solution within {cfg.time_limit:g} s",
-                          planning_time_s=time.perf_counter() - began)
-            return result
-        path = setup.getSolutionPath()
-        result["raw_waypoints"] = path.getStateCount()
-        simplifier = og.PathSimplifier(csi)
-        simplifier.simplify(path, cfg.simplify_time)
-        waypoints = [np.array([path.getState(k)[i] for i in range(self.model.dim)])
-                     for k in range(path.getStateCount())]
-        # Dense geodesic samples of each segment (the constrained space's own interpolation).
+        if problem["kind"] == "atlas":
+            problem["css"].anchorChart(start)
+            problem["css"].anchorChart(goal)
+        problem.update(start=start, goal=goal, planner=planner)
+        return setup.solve(cfg.time_limit)
+
+    def _simplified_dense_path(self, csi, path) -> tuple[list[np.ndarray], list[int], int]:
+        """The path simplified, then densely sampled along each segment with the constrained space's own
+        (geodesic) interpolation: (samples, indices of the waypoints among them, number of waypoints)."""
+        from ompl import geometric as og
+        cfg, dim = self.config, self.model.dim
+        og.PathSimplifier(csi).simplify(path, cfg.simplify_time)
+        waypoints = [np.array([path.getState(k)[i] for i in range(dim)]) for k in range(path.getStateCount())]
         dense, marks = [waypoints[0]], [0]
         for k in range(len(waypoints) - 1):
             segment = og.PathGeometric(csi)
@@ -331,14 +360,10 @@ class KinematicPlanner:
             segment.append(b)
             extent = float(np.linalg.norm(waypoints[k + 1] - waypoints[k]))
             segment.interpolate(max(2, int(math.ceil(extent / (cfg.delta / 2))) + 1))
-            points = [np.array([segment.getState(j)[i] for i in range(self.model.dim)])
-                      for j in range(segment.getStateCount())]
+            points = [np.array([segment.getState(j)[i] for i in range(dim)]) for j in range(segment.getStateCount())]
             dense.extend(points[1:])
             marks.append(len(dense) - 1)
-        result.update(path=np.array(dense), waypoints=marks, simplified_waypoints=len(waypoints),
-                      planning_time_s=time.perf_counter() - began,
-                      all_valid=bool(all(self.valid(x) for x in dense)))
-        return result
+        return dense, marks, len(waypoints)
 
 
 # ---------------------------------------------------------------------------------------- parameterization
@@ -411,59 +436,25 @@ def parameterize(X: np.ndarray, marks: list[int], v_max: np.ndarray, a_max: np.n
     from scipy.interpolate import CubicSpline
     times, xs, xds, xdds, carried = [], [], [], [], []
     t0 = 0.0
+    scale = spacing / float(v_max.max())
     for k in range(len(marks) - 1):
-        seg = X[marks[k]:marks[k + 1] + 1]
-        # path parameter: time at the velocity limits (max-norm of the scaled increments)
-        steps = np.max(np.abs(np.diff(seg, axis=0)) / v_max, axis=1)
-        keep = np.concatenate([[True], steps > 1e-12])
-        seg, lam = seg[keep], np.concatenate([[0.0], np.cumsum(steps[steps > 1e-12])])
-        carry_seg = carry[marks[k]:marks[k + 1] + 1][keep] if carry is not None else None
-        if carry_seg is not None:
-            carry_samples = np.column_stack([np.interp(np.linspace(0.0, lam[-1], max(2, int(math.ceil(
-                lam[-1] / (spacing / float(v_max.max())))) + 1)), lam, carry_seg[:, i])
-                for i in range(carry_seg.shape[1])])
+        seg, lam, keep = _path_parameter(X[marks[k]:marks[k + 1] + 1], v_max)
         if lam[-1] <= 1e-9:
             continue
         # resample at about `spacing` (in the same scaled units) to keep the spline smooth
-        n = max(2, int(math.ceil(lam[-1] / (spacing / float(v_max.max())))) + 1)
-        grid = np.linspace(0.0, lam[-1], n)
-        samples = np.column_stack([np.interp(grid, lam, seg[:, i]) for i in range(seg.shape[1])])
-        spline = CubicSpline(grid, samples, axis=0, bc_type="natural") if n > 2 else None
-        fine = np.linspace(0.0, lam[-1], max(200, 4 * n))
-        if spline is None:
-            d1 = np.tile((samples[-1] - samples[0]) / lam[-1], (fine.shape[0], 1))
-            d2 = np.zeros_like(d1)
-        else:
-            d1, d2 = spline(fine, 1), spline(fine, 2)
-        d1max = np.abs(d1).max(axis=0)
-        d2max = np.abs(d2).max(axis=0)
-        V = min(1.0 / max(float(np.max(d1max / v_max)), 1e-9),
-                math.sqrt(float(np.min(0.5 * a_max / np.maximum(d2max, 1e-9)))))
-        A = float(np.min(0.5 * a_max / np.maximum(d1max, 1e-9)))
-        T = trapezoid_duration(lam[-1], V, A)
-        n_t = max(1, int(math.ceil(T / dt)))
+        grid = np.linspace(0.0, lam[-1], max(2, int(math.ceil(lam[-1] / scale)) + 1))
+        samples = _resample(grid, lam, seg)
+        spline = CubicSpline(grid, samples, axis=0, bc_type="natural") if grid.shape[0] > 2 else None
+        V, A = _speed_limits(spline, samples, lam[-1], grid.shape[0], v_max, a_max)
+        n_t = max(1, int(math.ceil(trapezoid_duration(lam[-1], V, A) / dt)))
         t_local = np.arange(n_t + 1) * dt
-        lam_t, lam_d, lam_dd = _trapezoid(lam[-1], V, A, t_local)
-        if spline is None:
-            x = samples[0] + np.outer(lam_t, d1[0])
-            xd = np.outer(lam_d, d1[0])
-            xdd = np.outer(lam_dd, d1[0])
-        else:
-            x = spline(lam_t)
-            xd = spline(lam_t, 1) * lam_d[:, None]
-            xdd = spline(lam_t, 1) * lam_dd[:, None] + spline(lam_t, 2) * (lam_d ** 2)[:, None]
+        profile = _trapezoid(lam[-1], V, A, t_local)
+        x, xd, xdd = _along(spline, samples, lam[-1], *profile)
         rows = slice(0 if not times else 1, None)
-        if carry_seg is not None:
-            if spline is None:
-                slope = (carry_samples[-1] - carry_samples[0]) / lam[-1]
-                c = carry_samples[0] + np.outer(lam_t, slope)
-                cd, cdd = np.outer(lam_d, slope), np.outer(lam_dd, slope)
-            else:
-                cs = CubicSpline(grid, carry_samples, axis=0, bc_type="natural")
-                c = cs(lam_t)
-                cd = cs(lam_t, 1) * lam_d[:, None]
-                cdd = cs(lam_t, 1) * lam_dd[:, None] + cs(lam_t, 2) * (lam_d ** 2)[:, None]
-            carried.append(np.hstack([c, cd, cdd])[rows])
+        if carry is not None:
+            carry_samples = _resample(grid, lam, carry[marks[k]:marks[k + 1] + 1][keep])
+            carry_spline = CubicSpline(grid, carry_samples, axis=0, bc_type="natural") if spline is not None else None
+            carried.append(np.hstack(_along(carry_spline, carry_samples, lam[-1], *profile))[rows])
         times.append(t0 + t_local[rows])
         xs.append(x[rows])
         xds.append(xd[rows])
@@ -474,6 +465,47 @@ def parameterize(X: np.ndarray, marks: list[int], v_max: np.ndarray, a_max: np.n
                 None if carry is None else np.hstack([carry[:1], np.zeros_like(carry[:1]), np.zeros_like(carry[:1])]))
     return (np.concatenate(times), np.vstack(xs), np.vstack(xds), np.vstack(xdds),
             np.vstack(carried) if carry is not None else None)
+
+
+def _path_parameter(seg: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The segment without repeated samples, its path parameter (time at the velocity limits: max-norm of the
+    scaled increments, cumulated) and the mask of the samples kept."""
+    steps = np.max(np.abs(np.diff(seg, axis=0)) / v_max, axis=1)
+    keep = np.concatenate([[True], steps > 1e-12])
+    return seg[keep], np.concatenate([[0.0], np.cumsum(steps[steps > 1e-12])]), keep
+
+
+def _resample(grid: np.ndarray, lam: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """values (one row per path parameter in lam) linearly interpolated at grid."""
+    return np.column_stack([np.interp(grid, lam, values[:, i]) for i in range(values.shape[1])])
+
+
+def _speed_limits(spline, samples: np.ndarray, length: float, n: int, v_max: np.ndarray,
+                  a_max: np.ndarray) -> tuple[float, float]:
+    """The path speed V and acceleration A of the trapezoid that keep every axis within its limits, from the
+    spline's first and second derivatives along the path (half the acceleration budget for each term)."""
+    fine = np.linspace(0.0, length, max(200, 4 * n))
+    if spline is None:
+        d1 = np.tile((samples[-1] - samples[0]) / length, (fine.shape[0], 1))
+        d2 = np.zeros_like(d1)
+    else:
+        d1, d2 = spline(fine, 1), spline(fine, 2)
+    d1max = np.abs(d1).max(axis=0)
+    d2max = np.abs(d2).max(axis=0)
+    V = min(1.0 / max(float(np.max(d1max / v_max)), 1e-9),
+            math.sqrt(float(np.min(0.5 * a_max / np.maximum(d2max, 1e-9)))))
+    A = float(np.min(0.5 * a_max / np.maximum(d1max, 1e-9)))
+    return V, A
+
+
+def _along(spline, samples: np.ndarray, length: float, lam_t, lam_d, lam_dd):
+    """(x, x_dot, x_ddot) at path parameters lam_t moving at lam_d, lam_dd: along the spline (chain rule), or
+    along the straight line between the end samples when there is no spline."""
+    if spline is None:
+        slope = (samples[-1] - samples[0]) / length
+        return samples[0] + np.outer(lam_t, slope), np.outer(lam_d, slope), np.outer(lam_dd, slope)
+    return (spline(lam_t), spline(lam_t, 1) * lam_d[:, None],
+            spline(lam_t, 1) * lam_dd[:, None] + spline(lam_t, 2) * (lam_d ** 2)[:, None])
 
 
 def kinematic_reference(scenario: Scenario, task_space: TaskSpace, X, Xd, Xdd, t, hold: float, dt: float,
@@ -497,6 +529,8 @@ space plan, tracking.DynamicTracker), parameterized like the first."""
 
 @dataclass
 class KinematicReference:
+    """One variant's time-parameterized kinematic plan: the controller reference (task space) or the planned
+    configurations (joint space), its duration and the speed and acceleration figures of the parameterization."""
     task_space: TaskSpace
     reference: TaskReference
     trajectory_time_s: float           # until the end of the motion (the hold at the goal follows)

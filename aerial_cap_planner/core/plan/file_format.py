@@ -1,4 +1,8 @@
-"""plan.json: the planner's result as a file (format documented in the README, "Plan file format")."""
+"""plan.json: the planner's result as a file (format: docs/file_formats.md, "Plan file format").
+
+`write_plan` writes it; `read_trajectory` reads the task trajectory back (what a user needs to execute the plan
+again, as `verification.replay_from_file_samples` does).
+"""
 from __future__ import annotations
 
 import json
@@ -83,12 +87,7 @@ def plan_to_dict(plan: Plan, scenario: Scenario, config: PlannerConfig) -> dict:
         "scenario": scenario_to_dict(scenario),
     }
     if plan.success:
-        traj = plan.trajectory.every(PERIOD)
-        data["task_trajectory"] = {
-            "components": list(traj.components), "period_s": PERIOD, "arrival_time_s": plan.arrival_time,
-            "t": traj.t.tolist(), "level": traj.level.tolist(),
-            "y": _list(traj.y), "yd": _list(traj.yd), "ydd": _list(traj.ydd),
-        }
+        data["task_trajectory"] = trajectory_to_dict(plan.trajectory.every(PERIOD), plan.arrival_time)
         motion = plan.motion
         data["robot_trajectory"] = {
             "t": motion.t.tolist(), "q": motion.q.tolist(), "v": motion.v.tolist(), "u": motion.u.tolist(),
@@ -107,11 +106,29 @@ def write_plan(path: Path, plan: Plan, scenario: Scenario, config: PlannerConfig
     path.write_text(json.dumps(plan_to_dict(plan, scenario, config), allow_nan=False))
 
 
-def trajectory_from_dict(data: dict) -> PlannedTrajectory:
-    """The task trajectory of a plan.json (every PERIOD s; null entries back to NaN)."""
-    task = data["task_trajectory"]
+def trajectory_to_dict(trajectory: PlannedTrajectory, arrival_time: float | None = None,
+                       period: float = PERIOD) -> dict:
+    """The `task_trajectory` entry of plan.json (NaN, an inactive component, written as null)."""
+    return {
+        "components": list(trajectory.components), "period_s": period, "arrival_time_s": arrival_time,
+        "t": trajectory.t.tolist(), "level": trajectory.level.tolist(),
+        "y": _list(trajectory.y), "yd": _list(trajectory.yd), "ydd": _list(trajectory.ydd),
+    }
 
+
+def trajectory_from_dict(task: dict) -> PlannedTrajectory:
+    """The inverse of `trajectory_to_dict`: null entries back to NaN."""
     def array(key):
         return np.array([[np.nan if v is None else v for v in row] for row in task[key]], dtype=float)
     return PlannedTrajectory(np.asarray(task["t"], dtype=float), np.asarray(task["level"], dtype=np.int64),
                              tuple(task["components"]), array("y"), array("yd"), array("ydd"))
+
+
+def read_trajectory(path: Path) -> PlannedTrajectory:
+    """The task trajectory of a plan.json written by `write_plan`; ValueError for another file or a failed plan."""
+    data = json.loads(Path(path).read_text())
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a plan file (expected format {FORMAT!r})")
+    if "task_trajectory" not in data:
+        raise ValueError(f"{path}: the plan failed ({data.get('failure_reason')}), it has no task trajectory")
+    return trajectory_from_dict(data["task_trajectory"])

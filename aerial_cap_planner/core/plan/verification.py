@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from aerial_cap_planner.core.plan.file_format import PERIOD
+from aerial_cap_planner.core.plan.file_format import PERIOD, trajectory_from_dict, trajectory_to_dict
 from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.plan.result import Plan, PlannedTrajectory, replay
 from aerial_cap_planner.core.control.tasks import TaskReference
+from aerial_cap_planner.core.planning.task_space import base_task_dim
 
 
 def upsample(trajectory: PlannedTrajectory, base_dim: int, dt: float) -> PlannedTrajectory:
@@ -35,8 +36,8 @@ def max_deviation(a_t, a, b_t, b) -> float:
 def replay_from_file_samples(loop, plan: Plan, period: float = PERIOD) -> dict:
     """Re-execute a plan from its task trajectory sampled every `period`; compare with the prediction."""
     space = SearchSpace.of(loop.scenario)
-    base_dim = 3 + (3 if loop.scenario.pointing else 0)
-    coarse = plan.trajectory.every(period)
+    base_dim = base_task_dim(loop.scenario.pointing)
+    coarse = trajectory_from_dict(trajectory_to_dict(plan.trajectory.every(period), period=period))
     fine = upsample(coarse, base_dim, loop.simulator.config.dt)
     motion = replay(loop, plan.start, fine, space)
     return {

@@ -72,7 +72,6 @@ from aerial_cap_planner.ros.conversions.status import (  # noqa: F401
     vector3_stamped_msg,
     LEVELS,
     diagnostic_status,
-    status_values,
 )
 from aerial_cap_planner.ros.conversions.plans import (  # noqa: F401
     pose_position,

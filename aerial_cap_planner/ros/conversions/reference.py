@@ -79,39 +79,10 @@ def reference_from_msg(msg: MultiDOFJointTrajectory, task: Task, base_components
     `base_components` the scenario's flexible components (base_height, base_yaw), appended to the task when
     the message carries a base_link entry and ignored otherwise.
     """
-    frame = msg.header.frame_id
-    if frame != WORLD_FRAME:
-        raise ReferenceRejected(f"header.frame_id is {frame!r}, expected {WORLD_FRAME!r}")
-    names = list(msg.joint_names)
-    if not names or names[0] != TIP_JOINT:
-        raise ReferenceRejected(f"joint_names must start with {TIP_JOINT!r}, got {names}")
-    unknown = [n for n in names[1:] if n != BASE_JOINT]
-    if unknown or len(set(names)) != len(names):
-        raise ReferenceRejected(f"joint_names may only be {TIP_JOINT!r} and optionally {BASE_JOINT!r}, got {names}")
+    names = _checked_joint_names(msg)
     points = msg.points
-    if len(points) == 0:
-        raise ReferenceRejected("no points")
-    n_joints = len(names)
-    for i, p in enumerate(points):
-        if len(p.transforms) != n_joints:
-            raise ReferenceRejected(f"points[{i}] has {len(p.transforms)} transforms for {n_joints} joint names")
-        for field in ("velocities", "accelerations"):
-            count = len(getattr(p, field))
-            if count not in (0, n_joints):
-                raise ReferenceRejected(f"points[{i}].{field} has {count} entries for {n_joints} joint names")
-    t = np.array([seconds(p.time_from_start) for p in points])
-    if t[0] < 0:
-        raise ReferenceRejected(f"points[0].time_from_start is negative ({t[0]:.6f} s)")
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        i = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise ReferenceRejected(f"time_from_start not strictly increasing at points[{i}] "
-                                f"({t[i - 1]:.6f} s then {t[i]:.6f} s)")
-    T, V, A = _point_arrays(points, 0)
-    for arrays, what in ((T, "transforms"), (V, "velocities"), (A, "accelerations")):
-        if not np.all(np.isfinite(arrays)):
-            i = int(np.flatnonzero(~np.all(np.isfinite(arrays), axis=1))[0])
-            raise ReferenceRejected(f"NaN or inf in points[{i}].{what}[0]")
+    t = _sample_times(points)
+    T, V, A = _finite_point_arrays(points, 0)
     y, yd, ydd = [T[:, :3]], [V[:, :3]], [A[:, :3]]
     if task.has("tip_pointing"):
         quat = _unit_quaternions(T[:, 3:7], 0)
@@ -121,26 +92,74 @@ def reference_from_msg(msg: MultiDOFJointTrajectory, task: Task, base_components
         ydd.append(a_ddot)
     has_base = BASE_JOINT in names
     if has_base and base_components:
-        j = names.index(BASE_JOINT)
-        Tb, Vb, Ab = _point_arrays(points, j)
-        for arrays, what in ((Tb, "transforms"), (Vb, "velocities"), (Ab, "accelerations")):
-            if not np.all(np.isfinite(arrays)):
-                i = int(np.flatnonzero(~np.all(np.isfinite(arrays), axis=1))[0])
-                raise ReferenceRejected(f"NaN or inf in points[{i}].{what}[{j}]")
-        for name in base_components:
-            if name == "base_height":
-                y.append(Tb[:, 2:3])
-                yd.append(Vb[:, 2:3])
-                ydd.append(Ab[:, 2:3])
-            elif name == "base_yaw":
-                y.append(np.unwrap(_yaw(_unit_quaternions(Tb[:, 3:7], j)))[:, None])
-                yd.append(Vb[:, 5:6])
-                ydd.append(Ab[:, 5:6])
-            else:
-                raise ReferenceRejected(f"unsupported flexible component {name!r}")
+        for values, rates, accelerations in _base_columns(points, names.index(BASE_JOINT), base_components):
+            y.append(values)
+            yd.append(rates)
+            ydd.append(accelerations)
         task = Task(task.components + tuple(Task.of(*base_components).components))
     reference = TaskReference(t, np.hstack(y), np.hstack(yd), np.hstack(ydd))
     return ParsedReference(reference, task, seconds(msg.header.stamp), has_base)
+
+
+def _checked_joint_names(msg: MultiDOFJointTrajectory) -> list[str]:
+    """The joint names, after checking the frame, the names and every point's number of entries."""
+    frame = msg.header.frame_id
+    if frame != WORLD_FRAME:
+        raise ReferenceRejected(f"header.frame_id is {frame!r}, expected {WORLD_FRAME!r}")
+    names = list(msg.joint_names)
+    if not names or names[0] != TIP_JOINT:
+        raise ReferenceRejected(f"joint_names must start with {TIP_JOINT!r}, got {names}")
+    unknown = [n for n in names[1:] if n != BASE_JOINT]
+    if unknown or len(set(names)) != len(names):
+        raise ReferenceRejected(f"joint_names may only be {TIP_JOINT!r} and optionally {BASE_JOINT!r}, got {names}")
+    if len(msg.points) == 0:
+        raise ReferenceRejected("no points")
+    n_joints = len(names)
+    for i, p in enumerate(msg.points):
+        if len(p.transforms) != n_joints:
+            raise ReferenceRejected(f"points[{i}] has {len(p.transforms)} transforms for {n_joints} joint names")
+        for field in ("velocities", "accelerations"):
+            count = len(getattr(p, field))
+            if count not in (0, n_joints):
+                raise ReferenceRejected(f"points[{i}].{field} has {count} entries for {n_joints} joint names")
+    return names
+
+
+def _sample_times(points) -> np.ndarray:
+    """time_from_start of every point: non-negative and strictly increasing."""
+    t = np.array([seconds(p.time_from_start) for p in points])
+    if t[0] < 0:
+        raise ReferenceRejected(f"points[0].time_from_start is negative ({t[0]:.6f} s)")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise ReferenceRejected(f"time_from_start not strictly increasing at points[{i}] "
+                                f"({t[i - 1]:.6f} s then {t[i]:.6f} s)")
+    return t
+
+
+def _finite_point_arrays(points, j: int):
+    """_point_arrays of joint entry j, refused at the first NaN or inf."""
+    arrays = _point_arrays(points, j)
+    for values, what in zip(arrays, ("transforms", "velocities", "accelerations")):
+        if not np.all(np.isfinite(values)):
+            i = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
+            raise ReferenceRejected(f"NaN or inf in points[{i}].{what}[{j}]")
+    return arrays
+
+
+def _base_columns(points, j: int, base_components: tuple[str, ...]) -> list[tuple[np.ndarray, ...]]:
+    """(values, rates, accelerations) of each flexible component from the base_link entry j: z, yaw."""
+    Tb, Vb, Ab = _finite_point_arrays(points, j)
+    columns = []
+    for name in base_components:
+        if name == "base_height":
+            columns.append((Tb[:, 2:3], Vb[:, 2:3], Ab[:, 2:3]))
+        elif name == "base_yaw":
+            columns.append((np.unwrap(_yaw(_unit_quaternions(Tb[:, 3:7], j)))[:, None], Vb[:, 5:6], Ab[:, 5:6]))
+        else:
+            raise ReferenceRejected(f"unsupported flexible component {name!r}")
+    return columns
 
 
 def _unit_quaternions(quat: np.ndarray, j: int) -> np.ndarray:

@@ -29,7 +29,3 @@ def diagnostic_status(name: str, message: str, values: dict, level: str = "ok", 
         return str(value)
     return DiagnosticStatus(level=LEVELS[level], name=name, message=message, hardware_id=hardware_id,
                             values=[KeyValue(key=k, value=text(v)) for k, v in values.items()])
-
-
-def status_values(msg: DiagnosticStatus) -> dict[str, str]:
-    return {kv.key: kv.value for kv in msg.values}
