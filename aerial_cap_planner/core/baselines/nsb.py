@@ -83,6 +83,9 @@ from aerial_cap_planner.core.baselines.tracking import DynamicTracker
 
 @dataclass(frozen=True)
 class NSBConfig:
+    """Gains, distances and composition of the null-space-based behavioural controller (the reactive baseline
+    of paper Sec. VII): obstacle avoidance, goal attraction, contact, pointing, attitude, posture, joint limits
+    and manipulability tasks, run as a kinematic layer on Gamma_DY."""
     influence_distance: float = 0.35     # m: d_inf, obstacle rows considered below it
     safety_distance: float = 0.1         # m: d_s, no approach closer; pushed away below it
     obstacle_gain: float = 4.0           # 1/s: d_dot >= k_o (d_s - d) below d_s

@@ -18,6 +18,9 @@ from aerial_cap_planner.core.planning.trajectory import AxisLimits
 
 @dataclass(frozen=True)
 class SearchSpace:
+    """X_y, the space the RRT searches (paper Sec. IV, VI): the surface coordinates, then the flexible
+    components in enlargement order, with their sampling bounds and trajectory limits; level L uses the
+    first L flexible components."""
     base: TaskSpace                    # surface coordinates only
     names: tuple[str, ...]             # flexible component names, in enlargement order
     lower: np.ndarray                  # sampling bounds of every coordinate (2 + len(names))

@@ -21,6 +21,8 @@ from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInf
 
 @dataclass(frozen=True)
 class ShortcutConfig:
+    """Attempts and wall-clock budget of the control-aware shortcut (a found plan shortened, every shortcut
+    re-simulated through the closed loop and kept only if valid)."""
     attempts: int = 30
     time_budget: float = 3.0     # s of wall clock
     seed: int = 0

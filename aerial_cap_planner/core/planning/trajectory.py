@@ -1,82 +1,15 @@
 """Snap-limited, near-minimum-time local trajectories in the task space (paper Sec. VI-A, step 1).
 
 The steering method of the planner first computes a desired task trajectory x_y^d(t) between two task
-states with "the minimum-time trajectory generator presented in [17]" (Boeuf, Cortes, Alami, Simeon,
-"Enhancing sampling-based kinodynamic motion planning for quadrotors", IROS 2015), which "ensures the
-generation of a continuous and derivable trajectory (up to the 4th order)" within the task-space bounds.
-As in [17], every task axis is a 4th-order spline whose snap is bang-zero-bang, so jerk is continuous,
-acceleration is C1, and velocity, acceleration and jerk stay within their bounds; the axes are planned
-independently and then synchronized on the duration of the slowest one. The construction and its case
-analysis below are this module's own (the text of [17] was not at hand).
+states with the minimum-time trajectory generator of [17] (Boeuf, Cortes, Alami, Simeon, IROS 2015),
+continuous and derivable up to the 4th order within the task-space bounds. Every task axis is a 4th-order
+spline whose snap is bang-zero-bang (jerk continuous; velocity, acceleration and jerk within bounds); the axes
+are planned independently (`min_time_profile`, `profile_with_duration`) and synchronized on the slowest
+one (`plan_task_trajectory`). A task state is x = (y, yd, ydd); the jerk is zero at both ends. Inadmissible
+start or end states raise `TrajectoryInfeasible`.
 
-A task state is x = (y, yd, ydd) in R^m x R^m x R^m; the jerk is zero at both ends.
-
-One axis, limits (V, A, J, S) = (v_max, a_max, j_max, s_max), ramp acceleration C = J^2 / S
-------------------------------------------------------------------------------------------------
-The profile is built from three nested kinds of phase (the 4th-order analogue of the classic
-jerk-limited 7-segment "double S" profile):
-
-* acceleration change a -> b (jerk 0 at both ends): snap +S, 0, -S, i.e. a trapezoidal jerk pulse of
-  peak min(J, sqrt(S |b - a|)); it lasts |b - a|/J + J/S if |b - a| >= C, else 2 sqrt(|b - a|/S).
-  Its jerk pulse is symmetric, so the velocity gained is (a + b)/2 times its duration.
-* velocity change (v, a) -> (v', a'): acceleration change a -> a_p, hold a_p, acceleration change
-  a_p -> a'. The peak a_p (|a_p| <= A, hold only when |a_p| = A) is the one that produces the velocity
-  change v' - v; it lies above max(a, a') if v' - v exceeds the change of the direct a -> a' transition,
-  below min(a, a') otherwise. In this generator one end acceleration is always 0, which makes the velocity
-  change an increasing convex function of sqrt(a_p - max(a, a')): it is inverted in closed form when both
-  jerk pulses saturate (a quadratic), when only the far one does and the near end is 0 (a perfect
-  square) or when both end accelerations are 0, and by Newton's method from the right otherwise.
-* position change: velocity change (v0, a0) -> (v_p, 0), cruise at v_p for t_c, velocity change
-  (v_p, 0) -> (v1, a1): the up-to-15-segment profile.
-
-Minimum time. t_c > 0 only at |v_p| = V. Otherwise v_p solves D(v_p) = p1 - p0, where D is the distance of
-the two velocity changes. Their duration T(v_p) has cusps (local minima) at the two "direct" velocities
-c0 = v0 + a0 t(a0 -> 0)/2 and c1 = v1 - a1 t(0 -> a1)/2, grows away from them on the outer pieces and is
-nearly concave between them. Near a cusp D moves by (cusp velocity) x (extra time) on both sides, so the
-fastest root lies on the side of a cusp where D moves towards the target in the long run: the candidates
-are the root on [-V, min c], the root on [max c, V], the root between the cusps and cruising at +-V;
-each root is bracketed by sign and found with Brent's method in z, v_p = c +- L z^3 (the cube undoes the
-cusp, making the function nearly linear in z there). The fastest candidate is kept; on random cases it
-is the fastest member of the family found by a dense scan of v_p.
-
-Fixed duration T (synchronization). With t_c = (D* - D(v_p)) / v_p the family is one-dimensional again.
-Its total time grows as v_p moves from the minimum-time v_p towards 0 (exactly so for a double integrator,
-where d(total)/d(v_p) = -t_c / v_p) and tends to infinity at 0, unless t_c turns negative first, at another
-root of D = D*: there that branch ends. A branch is searched by Brent's method on T / (total time) - 1 (set
-to -1 where t_c < 0, so a branch end shows up as a jump). If the branch of the minimum-time solution ends
-before T, the next one is the branch that touches v_p = 0 on the side where a small cruise velocity closes
-the distance; it reaches every duration from the time at its other end, T_next, on. Durations in between
-are infeasible for this family, and often for any trajectory (v0 = v1 = V over a short distance: a
-slightly longer duration needs a deeper velocity dip than the snap limit allows in the time available,
-and a much longer one needs to reverse). `plan_task_trajectory` then raises the common duration to the largest such
-T_next and re-plans every axis. (Isolated feasible windows inside such a gap are not searched.)
-
-Start and end states. A state (v, a) is admissible iff |v| <= V, |a| <= A and bringing a to 0 as fast as
-possible (which is also the way that gains the least velocity) keeps |v| <= V: |v + a t(a -> 0)/2| <= V
-(for an end state, |v - a t(0 -> a)/2| <= V); `admissible_velocity_range` gives the admissible velocities
-for an acceleration. The end of any feasible profile is admissible. Inadmissible states make a limit
-violation unavoidable and raise `TrajectoryInfeasible` (a ValueError); violations within a relative 1e-9
-(round-off of a previous trajectory) are clamped. Equal start and end states give a zero-duration
-trajectory.
-
-Every profile in the family stays within the limits when its ends are admissible (velocity extremes occur
-where the acceleration crosses 0 and are bounded by the direct transitions above), so no check is needed
-after the fact; the tests verify it on dense samplings of thousands of random cases, with the end state
-hit to ~1e-12.
-
-Optimality. The family has two restrictions: the acceleration passes through 0 with zero jerk at the
-velocity peak v_p, and each velocity change has a single acceleration peak. Against a numerical optimum
-(snap piecewise constant on 300 equal steps, feasibility by linear programming, bisection on T; itself up
-to ~3 % above the true optimum on long durations) on 98 random single-axis cases (random limits, states,
-positions in +-3 m) the ratio duration / optimum had median 1.00, 90th percentile 1.035, 95th 1.08 and
-maximum 1.54. The large ratios occur with a dominant snap limit (J^2/S > A) when the optimum crosses a = 0
-with non-zero jerk (accelerations a0 -> a_p -> a_p' -> a1 without stopping at 0), which this family cannot
-represent. The tests assert NEAR_OPTIMAL_FACTOR against the same kind of optimum on a seeded sample, and
-that durations never fall below the rigorous bounds |dp|/V, |dv|/A, |da|/J.
-
-Cost. Pure Python per axis: each family evaluation is two closed-form (or few-step Newton) velocity-change
-inversions, about 10 per minimum-time or fixed-duration solve: ~0.5 ms for a 3-axis plan, plus ~0.1 ms to
-sample 2 s at 1 ms (`TaskTrajectory` evaluates all axes and samples in one vectorized pass).
+The construction (phases, the minimum-time and fixed-duration searches, admissibility, the measured
+optimality that NEAR_OPTIMAL_FACTOR bounds, the cost) is derived in docs/trajectory_generator.md.
 """
 from __future__ import annotations
 
@@ -90,7 +23,7 @@ _EPS = np.finfo(float).eps
 _ADMISSIBLE_RTOL = 1e-9      # relative round-off accepted (and clamped) on start/end states
 _DURATION_RTOL = 1e-12       # durations this close are equal
 
-NEAR_OPTIMAL_FACTOR = 1.6    # bound on duration / numerical optimum (module docstring), asserted by the tests
+NEAR_OPTIMAL_FACTOR = 1.6    # bound on duration / numerical optimum (docs/trajectory_generator.md), asserted by tests
 
 
 class TrajectoryInfeasible(ValueError):

@@ -46,6 +46,9 @@ class FlexibleComponent:
 
 @dataclass(frozen=True)
 class Scenario:
+    """One inspection problem (paper Sec. VII): the robot, the obstacles with the inspection surface the tip
+    stays on, whether the last link must point at it, the task limits, the start, the default goal and the
+    flexible components."""
     name: str
     description: str
     source: Path | None
