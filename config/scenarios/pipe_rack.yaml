@@ -30,4 +30,4 @@ task:
 initial_state:
   tip: [-1.4, 0.0, 1.7]          # on top of the pipe, west of both clamps
   base_yaw: 1.5707963267948966
-goal: [1.4, -0.08, 1.68]         # east of both clamps, 0.55 rad from the top
+goal: [1.4, -0.086, 1.641]        # east of both clamps, 0.55 rad from the top

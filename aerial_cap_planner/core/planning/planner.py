@@ -140,14 +140,19 @@ class ControlAwarePlanner:
         # controller to enlarged ones (flexible task).
         with self.loop.switching_task_space(self.space.task_space(0)):
             try:
-                goal_s = self.goal_point(goal_tip)
-                self._check_goal_rest(goal_s)
+                goal_s = self.check_goal(goal_tip)
             except GoalError as exc:
                 stats.planning_time_s = time.perf_counter() - began
                 return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
             plan = _Search(self, start, goal_s, stats, should_stop).run(began)
         plan.goal = np.asarray(goal_tip, dtype=float)
         return plan
+
+    def check_goal(self, goal_tip: np.ndarray) -> np.ndarray:
+        """Search coordinates of a tip goal the robot can reach and rest at; GoalError says why not."""
+        goal_s = self.goal_point(goal_tip)
+        self._check_goal_rest(goal_s)
+        return goal_s
 
     def _check_goal_rest(self, goal_s: np.ndarray) -> None:
         """The robot must be able to rest at the goal: its rest configuration valid (not in collision)."""
