@@ -13,9 +13,9 @@ The same seed always gives the same file (numpy's PCG64 generator). Only numpy a
   0.72 m across; the start and goal areas are kept free.
 * `large_plant`: a 40 m x 12 m process hall whose floor is inspected. A central aisle and five cross aisles
   separate bays of process skids (each skid carries valves and instruments on top); structural columns stand
-  on both sides of the aisle, a pump or two stands in the aisle, and an overhead pipe rack, cable trays and
-  lights on a 2 m x 1 m grid (far above the low-flying robot) make up most of the 500+ obstacles, as in a CAD export of a real
-  plant. Start in the south-west bay, goal in the north-east bay: over 36 m apart.
+  on both sides of the aisle, pumps stand in the aisle, and an overhead pipe rack, cable trays and lights on a
+  2 m x 1 m grid (far above the low-flying robot) make up most of the 500+ obstacles, as in a CAD export of a
+  real plant. Start in the south-west bay, goal in the north-east bay: over 36 m apart.
 """
 from __future__ import annotations
 
