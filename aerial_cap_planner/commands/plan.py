@@ -15,6 +15,9 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-iterations", type=int, default=20000)
     parser.add_argument("--flexible", choices=("off", "local", "global"), default="global",
                         help="enlarge the search space with the scenario's flexible components when stalled")
+    parser.add_argument("--guide", choices=("off", "lead"), default="lead",
+                        help="lead: bias part of the samples along a geometric lead through the free task region; "
+                             "off: the paper's uniform sampling")
     parser.add_argument("--shortcut", type=int, default=30, metavar="N",
                         help="control-aware shortcut attempts after a success (0: none)")
 
@@ -24,7 +27,7 @@ def planner_config_from_args(args):
     if args.time_limit <= 0 or args.max_iterations <= 0:
         fail("--time-limit and --max-iterations must be > 0")
     return PlannerConfig(time_limit=args.time_limit, max_iterations=args.max_iterations, seed=args.seed,
-                         flexible=args.flexible)
+                         flexible=args.flexible, guide=args.guide)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -98,7 +98,8 @@ class PlanStats:
     trajectory_time_s: float = 0.0                      # until the tip rests at the goal
     path_length_m: float = 0.0                          # of the desired tip path
     time_s: dict = field(default_factory=lambda: {"steering": 0.0, "collision": 0.0, "neighbor": 0.0,
-                                                  "path": 0.0})
+                                                  "path": 0.0, "guide": 0.0})
+    guide: dict | None = None                           # the geometric lead, when the search used one
     enlargements: list = field(default_factory=list)
     closest_goal_distance_m: float = math.inf
     shortcut: dict | None = None
@@ -117,7 +118,7 @@ class PlanStats:
             "enlargements": list(self.enlargements),
             "closest_goal_distance_m": None if math.isinf(self.closest_goal_distance_m)
             else self.closest_goal_distance_m,
-            "shortcut": self.shortcut,
+            "shortcut": self.shortcut, "guide": self.guide,
         }
 
 

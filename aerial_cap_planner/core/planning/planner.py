@@ -27,6 +27,8 @@ import numpy as np
 
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.planning.metric import LimitsArray, quasi_metric_many
+from aerial_cap_planner.core.planning.guide import GuideConfig, Lead, compute_lead
+from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
 from aerial_cap_planner.core.plan.result import (
@@ -59,10 +61,16 @@ class PlannerConfig:
     flexible_radius: float = 0.8         # m: "local": extent of an enlargement around the stalled tip
     shrink_distance: float = 1.5         # m: "global": shrink back once this much closer to the goal
     record_tree: bool = True
+    guide: str = "lead"                  # "off": the paper's uniform sampling | "lead": part of the samples
+    guide_bias: float = 0.5              # along a geometric lead (core/planning/guide.py)
 
     def __post_init__(self):
         if self.flexible not in ("off", "local", "global"):
             raise ValueError(f"flexible must be off, local or global, got {self.flexible!r}")
+        if self.guide not in ("off", "lead"):
+            raise ValueError(f"guide must be off or lead, got {self.guide!r}")
+        if not 0.0 <= self.guide_bias <= 1.0:
+            raise ValueError("guide_bias must be within [0, 1]")
         if self.time_limit <= 0 or self.max_iterations <= 0:
             raise ValueError("time_limit and max_iterations must be > 0")
         if not 0.0 <= self.goal_bias <= 1.0:
@@ -196,6 +204,7 @@ class _Search:
         self.stats = stats
         self.should_stop = should_stop
         self.rng = np.random.default_rng(self.cfg.seed)
+        self.guide_config = GuideConfig(bias=self.cfg.guide_bias)
         self.goal_s = goal_s
         self.goal_tip = self.loop.scenario.tip_surface.point(goal_s)
         D = self.space.dim
@@ -216,6 +225,7 @@ class _Search:
         self.metric_args = [(self.space.columns(lvl).astype(np.int64), LimitsArray.of(self.space.axis_limits(lvl)),
                              self.space.axis_wrap(lvl)) for lvl in range(self.space.levels)]
         self._add_root(start)
+        self.lead = self._compute_lead(start) if self.cfg.guide == "lead" else None
 
     # ------------------------------------------------------------------ tree
     def _grow(self):
@@ -264,6 +274,17 @@ class _Search:
         self._add_vertex(self._lifted_state(x, 0, start), 0, start.copy(), -1, None, tip)
         self._update_progress(0)
 
+    def _compute_lead(self, start: ClosedLoopState) -> Lead | None:
+        """The geometric lead from the root's tip to the goal (its cost is part of the planning time)."""
+        t0 = time.perf_counter()
+        lead = compute_lead(self.loop, start.q, self.X[0, :2].copy(), self.goal_s, self.space.lower[:2],
+                            self.space.upper[:2], self.guide_config)
+        self.stats.time_s["guide"] = time.perf_counter() - t0
+        self.stats.guide = ({"lead": False} if lead is None else
+                            {"lead": True, "length_m": lead.length_m, "points": len(lead.points),
+                             "free_cells": lead.free_cells, "checked_cells": lead.checked_cells})
+        return lead
+
     # ------------------------------------------------------------------ Algorithm 1
     def run(self, began: float) -> Plan:
         cfg, stats = self.cfg, self.stats
@@ -285,6 +306,8 @@ class _Search:
             if new is None:
                 continue
             self._update_progress(new)
+            if self.lead is not None:
+                self.lead.update(self.tip[new], self.guide_config.reach)
             if self._at_goal(new):
                 hold = self._hold_at_goal(new)
                 if hold is not None:
@@ -311,10 +334,20 @@ class _Search:
             x[:2] = self.goal_s
             return x, self._level_at(self.goal_tip, goal=True), True
         y = self.rng.uniform(space.lower, space.upper)
+        if self.lead is not None and self.rng.random() < self.guide_config.bias:
+            y[:2] = self._sample_along_lead()
         v_max = np.array([lim.v_max for lim in space.limits])
         yd = self.rng.uniform(-1.0, 1.0, D) * cfg.velocity_fraction * v_max
         x = np.concatenate([y, yd, np.zeros(D)])
         return x, self._level_at(space.base.surface.point(y[:2])), False
+
+    def _sample_along_lead(self) -> np.ndarray:
+        """Surface coordinates near the lead, a little ahead of the tree's progress along it."""
+        surface = self.loop.scenario.tip_surface
+        metric = np.array([1.0, surface.radius if isinstance(surface, CylinderSurface) else 1.0])
+        s, _ = self.lead.sample(self.rng, self.guide_config, self.guide_config.cell_size)
+        s = s + self.rng.normal(0.0, self.guide_config.spread, 2) / metric
+        return np.clip(s, self.space.lower[:2], self.space.upper[:2])
 
     def _level_at(self, tip: np.ndarray, goal: bool = False) -> int:
         """Search level of a sample at this tip position (flexible task, Sec. IV)."""

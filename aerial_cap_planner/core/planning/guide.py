@@ -1,0 +1,177 @@
+"""A geometric lead for the control-aware search: where in the task region the robot fits, and a path through it.
+
+The paper's RRT samples the task region uniformly (Sec. VI), which makes narrow passages (a door, a slot, the
+gaps of a maze) expensive: the tree fills the first room before a sample falls in the door. Like OMPL's Syclop
+(Plaku, Kavraki and Vardi 2010), which layers a discrete lead over a low-level tree, the search here first
+computes a cheap geometric lead and then biases part of its samples along it. Vertices are still only ever
+created by the closed-loop steering and validated on the simulated motion: the lead changes which samples are
+drawn, never what is accepted.
+
+The lead is a shortest path (A*, 8-connected) over a grid of the inspection surface's two coordinates. A cell is
+free when the robot at rest with its tip at the cell's centre is valid (collision-free, joint limits,
+manipulability): the rest configuration of the start, moved rigidly with the surface's symmetry (a plane: the
+translation between the two tip points; a cylinder: the axial translation, with one rest configuration solved
+per angle bin), so that most cells cost one collision check instead of an inverse-kinematics solve. The
+footprint is that of the robot at its nominal posture: a passage the robot passes only by changing posture
+(the flexible task, Sec. IV) has no lead, and the search then samples uniformly.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aerial_cap_planner.core.scene.surfaces import CylinderSurface, PlaneSurface
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+
+
+@dataclass(frozen=True)
+class GuideConfig:
+    """How the lead is computed and used."""
+
+    cell_size: float = 0.2         # m along the surface (a cylinder's angle cells: cell_size / radius)
+    bias: float = 0.5              # fraction of the non-goal samples drawn along the lead
+    lookahead: float = 1.2         # m: samples fall this far ahead of the tree's progress along the lead, at most
+    spread: float = 0.25           # m: standard deviation of a sample around its lead point
+    reach: float = 0.4             # m: a lead point is reached once a vertex's tip is this close to it
+    max_cells: int = 40000         # a finer grid than this is coarsened
+
+
+@dataclass
+class Lead:
+    """The lead path: surface coordinates of its points, from the start to the goal, and the search progress."""
+
+    points: np.ndarray             # (k, 2) surface coordinates
+    tips: np.ndarray               # (k, 3) tip positions on the surface
+    length_m: float
+    free_cells: int
+    checked_cells: int
+    progress: int = 0              # index of the farthest lead point the tree has reached
+    reached: list[int] = field(default_factory=list)
+
+    def update(self, tip: np.ndarray, reach: float) -> None:
+        """Advance the progress when a new vertex's tip reaches lead points beyond it."""
+        ahead = self.tips[self.progress:]
+        close = np.flatnonzero(np.linalg.norm(ahead - tip, axis=1) <= reach)
+        if close.size:
+            self.progress += int(close[-1])
+
+    def sample(self, rng: np.random.Generator, config: GuideConfig, cell_m: float) -> np.ndarray:
+        """Surface coordinates of a sample a little ahead of the progress along the lead."""
+        steps = max(1, int(round(config.lookahead / cell_m)))
+        j = min(len(self.points) - 1, self.progress + int(rng.integers(0, steps + 1)))
+        return self.points[j].copy(), j
+
+
+class _Footprint:
+    """Validity of the robot at rest with its tip at surface coordinates s, from rigidly moved rest states."""
+
+    def __init__(self, loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, angle_bin: float):
+        self.loop = loop
+        self.surface = loop.scenario.tip_surface
+        self.start_q = start_q
+        self.start_s = start_s
+        self.angle_bin = angle_bin
+        self._templates: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
+
+    def _template(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """A rest configuration and its surface coordinates, valid to move rigidly to s."""
+        if isinstance(self.surface, PlaneSurface):
+            return self.start_q, self.start_s
+        key = int(round((s[1] - self.start_s[1]) / self.angle_bin))
+        if key not in self._templates:
+            s_ref = np.array([self.start_s[0], self.start_s[1] + key * self.angle_bin])
+            try:
+                q = self.loop.rest_state(self.surface.point(s_ref)).q if key else self.start_q
+                self._templates[key] = (q, s_ref)
+            except StartStateError:
+                self._templates[key] = None
+        return self._templates[key]
+
+    def free(self, s: np.ndarray) -> bool:
+        template = self._template(s)
+        if template is None:
+            return False
+        q_ref, s_ref = template
+        q = q_ref.copy()
+        if isinstance(self.surface, CylinderSurface):
+            q[:3] += (s[0] - s_ref[0]) * self.surface.axis
+        else:
+            q[:3] += self.surface.point(s) - self.surface.point(s_ref)
+        return self.loop.state_problem(q) is None
+
+
+def _grid_step(surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Cell size per surface coordinate, coarsened so that the grid has at most max_cells cells."""
+    step = np.full(2, config.cell_size)
+    if isinstance(surface, CylinderSurface):
+        step[1] = config.cell_size / surface.radius
+    cells = np.prod(np.ceil((upper - lower) / step))
+    if cells > config.max_cells:
+        step *= math.sqrt(cells / config.max_cells)
+    return step
+
+
+def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goal_s: np.ndarray,
+                 lower: np.ndarray, upper: np.ndarray, config: GuideConfig = GuideConfig()) -> Lead | None:
+    """A* from the start's cell to the goal's over the free cells of the task region; None if there is none."""
+    surface = loop.scenario.tip_surface
+    step = _grid_step(surface, config, lower, upper)
+    shape = np.maximum(1, np.ceil((upper - lower) / step).astype(int))
+    footprint = _Footprint(loop, start_q, start_s, step[1])
+    metric = np.array([1.0, surface.radius if isinstance(surface, CylinderSurface) else 1.0])
+
+    def cell_of(s):
+        return tuple(int(v) for v in np.clip(np.floor((np.asarray(s) - lower) / step), 0, shape - 1))
+
+    def centre(c):
+        return lower + (np.asarray(c) + 0.5) * step
+
+    free: dict[tuple[int, int], bool] = {}
+
+    def is_free(c) -> bool:
+        if c not in free:
+            free[c] = footprint.free(centre(c))
+        return free[c]
+
+    start_c, goal_c = cell_of(start_s), cell_of(goal_s)
+    free[start_c] = free[goal_c] = True        # start and goal states are validated elsewhere
+
+    def h(c):
+        return float(np.linalg.norm((np.asarray(c) - goal_c) * step * metric))
+
+    moves = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
+    cost = {start_c: 0.0}
+    parent: dict[tuple[int, int], tuple[int, int] | None] = {start_c: None}
+    heap = [(h(start_c), start_c)]
+    closed: set[tuple[int, int]] = set()
+    while heap:
+        _, c = heapq.heappop(heap)
+        if c in closed:
+            continue
+        if c == goal_c:
+            break
+        closed.add(c)
+        for di, dj in moves:
+            n = (c[0] + di, c[1] + dj)
+            if not (0 <= n[0] < shape[0] and 0 <= n[1] < shape[1]) or n in closed or not is_free(n):
+                continue
+            g = cost[c] + float(np.hypot(di * step[0] * metric[0], dj * step[1] * metric[1]))
+            if g < cost.get(n, math.inf):
+                cost[n] = g
+                parent[n] = c
+                heapq.heappush(heap, (g + h(n), n))
+    if goal_c not in parent:
+        return None
+    cells = []
+    c = goal_c
+    while c is not None:
+        cells.append(c)
+        c = parent[c]
+    points = np.array([centre(c) for c in reversed(cells)])
+    points[0], points[-1] = start_s, goal_s
+    tips = surface.point(points)
+    return Lead(points=points, tips=tips, length_m=float(np.sum(np.linalg.norm(np.diff(tips, axis=0), axis=1))),
+                free_cells=sum(free.values()), checked_cells=len(free))
