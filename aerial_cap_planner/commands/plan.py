@@ -18,6 +18,9 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--guide", choices=("off", "lead"), default="lead",
                         help="lead: bias part of the samples along a geometric lead through the free task region; "
                              "off: the paper's uniform sampling")
+    parser.add_argument("--partial-edges", choices=("on", "off"), default="on",
+                        help="on: an invalid extension keeps its valid part (RRT 'extend'); off: the paper's rule, "
+                             "a vertex only when the whole extension is valid")
     parser.add_argument("--shortcut", type=int, default=30, metavar="N",
                         help="control-aware shortcut attempts after a success (0: none)")
 
@@ -27,7 +30,8 @@ def planner_config_from_args(args):
     if args.time_limit <= 0 or args.max_iterations <= 0:
         fail("--time-limit and --max-iterations must be > 0")
     return PlannerConfig(time_limit=args.time_limit, max_iterations=args.max_iterations, seed=args.seed,
-                         flexible=args.flexible, guide=args.guide)
+                         flexible=args.flexible, guide=args.guide,
+                         keep_valid_prefix=args.partial_edges == "on")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +38,9 @@ class GuideConfig:
     spread: float = 0.25           # m: standard deviation of a sample around its lead point
     reach: float = 0.4             # m: a lead point is reached once a vertex's tip is this close to it
     max_cells: int = 40000         # a finer grid than this is coarsened
+    min_cells_per_axis: int = 16
+    wall_penalty: float = 3.0      # cost factor of moves out of a cell next to a blocked one
+    budget_fraction: float = 0.2   # of the search's time limit, at most, for the lead
 
 
 @dataclass
@@ -108,6 +112,8 @@ def _grid_step(surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarra
     step = np.full(2, config.cell_size)
     if isinstance(surface, CylinderSurface):
         step[1] = config.cell_size / surface.radius
+    # A small region (a pipe's angle range) still gets enough cells to show its passages.
+    step = np.minimum(step, (upper - lower) / config.min_cells_per_axis)
     cells = np.prod(np.ceil((upper - lower) / step))
     if cells > config.max_cells:
         step *= math.sqrt(cells / config.max_cells)
@@ -115,8 +121,14 @@ def _grid_step(surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarra
 
 
 def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goal_s: np.ndarray,
-                 lower: np.ndarray, upper: np.ndarray, config: GuideConfig = GuideConfig()) -> Lead | None:
-    """A* from the start's cell to the goal's over the free cells of the task region; None if there is none."""
+                 lower: np.ndarray, upper: np.ndarray, config: GuideConfig = GuideConfig(),
+                 budget: float = math.inf) -> Lead | None:
+    """A* from the start's cell to the goal's over the free cells of the task region; None if there is none, or
+    if it takes longer than `budget` seconds (the search then samples uniformly).
+
+    A move out of a cell next to a blocked one costs `wall_penalty` times more, so that the lead keeps off the
+    walls where there is room: the closed loop tracks a lead through the middle of a corridor more easily."""
+    deadline = time.perf_counter() + budget
     surface = loop.scenario.tip_surface
     step = _grid_step(surface, config, lower, upper)
     shape = np.maximum(1, np.ceil((upper - lower) / step).astype(int))
@@ -153,12 +165,18 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
             continue
         if c == goal_c:
             break
+        if time.perf_counter() > deadline:
+            return None
         closed.add(c)
-        for di, dj in moves:
-            n = (c[0] + di, c[1] + dj)
-            if not (0 <= n[0] < shape[0] and 0 <= n[1] < shape[1]) or n in closed or not is_free(n):
+        neighbours = [(c[0] + di, c[1] + dj, di, dj) for di, dj in moves]
+        inside = [(i, j, di, dj) for i, j, di, dj in neighbours if 0 <= i < shape[0] and 0 <= j < shape[1]]
+        walled = any(not is_free((i, j)) for i, j, _, _ in inside)
+        factor = config.wall_penalty if walled else 1.0
+        for i, j, di, dj in inside:
+            n = (i, j)
+            if n in closed or not is_free(n):
                 continue
-            g = cost[c] + float(np.hypot(di * step[0] * metric[0], dj * step[1] * metric[1]))
+            g = cost[c] + factor * float(np.hypot(di * step[0] * metric[0], dj * step[1] * metric[1]))
             if g < cost.get(n, math.inf):
                 cost[n] = g
                 parent[n] = c

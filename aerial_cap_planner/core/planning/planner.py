@@ -277,12 +277,16 @@ class _Search:
     def _compute_lead(self, start: ClosedLoopState) -> Lead | None:
         """The geometric lead from the root's tip to the goal (its cost is part of the planning time)."""
         t0 = time.perf_counter()
+        budget = self.guide_config.budget_fraction * self.cfg.time_limit
         lead = compute_lead(self.loop, start.q, self.X[0, :2].copy(), self.goal_s, self.space.lower[:2],
-                            self.space.upper[:2], self.guide_config)
+                            self.space.upper[:2], self.guide_config, budget)
         self.stats.time_s["guide"] = time.perf_counter() - t0
-        self.stats.guide = ({"lead": False} if lead is None else
-                            {"lead": True, "length_m": lead.length_m, "points": len(lead.points),
-                             "free_cells": lead.free_cells, "checked_cells": lead.checked_cells})
+        if lead is None:
+            self.stats.guide = {"lead": False, "time_s": self.stats.time_s["guide"], "budget_s": budget}
+        else:
+            self.stats.guide = {"lead": True, "time_s": self.stats.time_s["guide"], "length_m": lead.length_m,
+                                "points": len(lead.points), "free_cells": lead.free_cells,
+                                "checked_cells": lead.checked_cells}
         return lead
 
     # ------------------------------------------------------------------ Algorithm 1
