@@ -8,38 +8,27 @@ from __future__ import annotations
 import multiprocessing
 import os
 import sys
-import time
 from typing import Callable, Iterable
 
 
 class Progress:
-    """A one-line progress bar on stderr (a line per update when stderr is not a terminal)."""
+    """A progress bar on stderr (tqdm), with the last run's result as a note after it."""
 
     def __init__(self, total: int, label: str, stream=sys.stderr):
-        self.total, self.label, self.stream = total, label, stream
-        self.done = 0
-        self.began = time.perf_counter()
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
-        self._draw()
+        from tqdm import tqdm
+        self._bar = tqdm(total=total, desc=label, file=stream, dynamic_ncols=True, smoothing=0.0,
+                         bar_format="{desc} {bar} {n_fmt}/{total_fmt} [{elapsed}<{remaining}] {postfix}")
+
+    @property
+    def done(self) -> int:
+        return self._bar.n
 
     def advance(self, note: str = "") -> None:
-        self.done += 1
-        self._draw(note)
-
-    def _draw(self, note: str = "") -> None:
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        elapsed = time.perf_counter() - self.began
-        eta = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
-        line = (f"{self.label} [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
-                f"{elapsed:5.1f} s elapsed" + (f", ~{eta:.0f} s left" if self.done else "") + (f"  {note}" if note else ""))
-        if self.tty:
-            self.stream.write("\r" + line.ljust(100))
-            if self.done == self.total:
-                self.stream.write("\n")
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
+        if note:
+            self._bar.set_postfix_str(note, refresh=False)
+        self._bar.update(1)
+        if self._bar.n == self._bar.total:
+            self._bar.close()
 
 
 def workers(n_jobs: int) -> int:
@@ -76,6 +65,7 @@ def summarize(values: Iterable[float]) -> dict:
     import numpy as np
     array = np.asarray(list(values), dtype=float)
     if array.size == 0:
-        return {"mean": None, "std": None, "median": None, "n": 0}
+        return {"mean": None, "std": None, "median": None, "p90": None, "max": None, "n": 0}
     return {"mean": float(array.mean()), "std": float(array.std(ddof=1)) if array.size > 1 else 0.0,
-            "median": float(np.median(array)), "n": int(array.size)}
+            "median": float(np.median(array)), "p90": float(np.percentile(array, 90)), "max": float(array.max()),
+            "n": int(array.size)}

@@ -56,7 +56,7 @@ def test_plan_writes_the_documented_plan_file(tmp_path):
     stats = plan["stats"]
     for key in ("planning_time_s", "accepted_nodes", "rejected_nodes", "trajectory_time_s", "path_length_m"):
         assert stats[key] > 0, key
-    assert set(stats["time_share"]) == {"steering", "collision", "neighbor", "path"}
+    assert set(stats["time_share"]) == {"steering", "collision", "neighbor", "path", "guide"}
     assert sum(stats["time_share"].values()) == pytest.approx(1.0)
     task, robot = plan["task_trajectory"], plan["robot_trajectory"]
     assert max(b - a for a, b in zip(task["t"], task["t"][1:])) <= 0.010 + 1e-9
@@ -93,3 +93,21 @@ def test_benchmark_writes_table_i_and_figures(tmp_path):
 @pytest.mark.parametrize("argv", [["--help"], ["simulate", "--help"]])
 def test_help(argv):
     assert "usage" in aerial_cap(*argv).stdout
+
+
+def test_benchmark_suite_writes_one_table_of_every_scenario(tmp_path):
+    result = aerial_cap("benchmark", "--suite", "shipped", "--runs", "1", "--time-limit", "300", "--shortcut", "0",
+                        "--processes", "1", "--out", str(tmp_path))
+    table = (tmp_path / "benchmark_suite_shipped.md").read_text()
+    for name in ("cluttered", "pipe", "low_passage", "u_trap"):
+        assert f"| `{name}` | 1/1 |" in table
+        assert (tmp_path / f"benchmark_{name}.md").is_file()
+    summaries = json.loads((tmp_path / "benchmark_suite_shipped.json").read_text())["summaries"]
+    assert set(summaries) == {"cluttered", "pipe", "low_passage", "u_trap"}
+    assert all(s["planning_time_s"]["p90"] <= s["planning_time_s"]["max"] for s in summaries.values())
+    assert result.returncode == 0
+
+
+def test_benchmark_unknown_suite_names_the_shipped_ones(tmp_path):
+    result = aerial_cap("benchmark", "--suite", "nope", "--runs", "1", "--out", str(tmp_path), check=False)
+    assert result.returncode == 2 and "unknown suite 'nope'" in result.stderr and "hard" in result.stderr

@@ -17,15 +17,17 @@ from aerial_cap_planner.commands.options import (
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    suite_scenarios,
     write_json,
 )
 from aerial_cap_planner.commands.plan import add_planner_arguments, planner_config_from_args
+from aerial_cap_planner.core.plan.result import TIME_PARTS
 
 _WORKER: dict = {}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_scenario_arguments(parser, default=None)
+    add_scenario_arguments(parser, default=None, suites=True)
     add_planner_arguments(parser)
     parser.add_argument("--runs", type=int, default=20)
     parser.add_argument("--processes", type=int, default=None, help="worker processes (default: one per core)")
@@ -76,21 +78,54 @@ def _work(seed: int) -> dict:
 
 
 def run(args) -> int:
+    if args.runs <= 0:
+        fail("--runs must be > 0")
+    config = planner_config_from_args(args)
+    if args.suite:
+        return _run_suite(args, config)
+    scenario = load_scenario_from_args(args)
+    ref = (None, str(args.scenario_file)) if args.scenario_file else (args.scenario or args.default_scenario, None)
+    table = benchmark_scenario(scenario, ref, config, args)
+    return 0 if table["successes"] == table["runs"] else 1
+
+
+def _run_suite(args, config) -> int:
+    """Every scenario of the suite in turn (each over all cores), then one table of all of them."""
+    from aerial_cap_planner.core.scene.scenario import load_scenario
+    names = suite_scenarios(args.suite)
+    if args.goal is not None:
+        fail("--goal does not apply to a suite (each scenario has its own goal)")
+    tables = {}
+    for name in names:
+        tables[name] = benchmark_scenario(load_scenario(name), (name, None), config, args)
+    text = suite_markdown(args.suite, config, args.runs, tables)
+    out = args.out / f"benchmark_suite_{args.suite}{_variant(config)}.md"
+    out.write_text(text)
+    write_json(out.with_suffix(".json"), {"suite": args.suite, "config": asdict(config), "summaries": tables})
+    print(text)
+    print(f"wrote {out} and .json")
+    return 0 if all(t["successes"] == t["runs"] for t in tables.values()) else 1
+
+
+def _variant(config) -> str:
+    """File-name suffix of a non-default configuration (the ablations)."""
+    parts = [f"_flexible_{config.flexible}" if config.flexible != "global" else "",
+             f"_guide_{config.guide}" if config.guide != "lead" else "",
+             "_partial_edges_off" if not config.keep_valid_prefix else ""]
+    return "".join(parts)
+
+
+def benchmark_scenario(scenario, ref: tuple[str | None, str | None], config, args) -> dict:
+    """N runs on one scenario: Table I as Markdown, CSV and JSON, and figures of the median run."""
     import numpy as np
 
     from aerial_cap_planner.plots import plan_figure, tracking_figure
     from aerial_cap_planner.runs import run_parallel
-    if args.runs <= 0:
-        fail("--runs must be > 0")
-    scenario = load_scenario_from_args(args)
-    config = planner_config_from_args(args)
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
     seeds = list(range(args.seed, args.seed + args.runs))
-    init_args = (args.scenario or args.default_scenario if not args.scenario_file else None,
-                 str(args.scenario_file) if args.scenario_file else None, config, list(map(float, goal)),
-                 args.shortcut)
+    init_args = (*ref, config, list(map(float, goal)), args.shortcut)
     records = run_parallel(seeds, _init, init_args, _work, f"benchmark {scenario.name}",
                            note=lambda r: f"seed {r['seed']}: {'ok' if r['success'] else 'failed'} "
                                           f"{r['stats']['planning_time_s']:.2f} s",
@@ -98,7 +133,7 @@ def run(args) -> int:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     table = table_one(records)
-    name = scenario.name + ("" if config.flexible == "global" else f"_flexible_{config.flexible}")
+    name = scenario.name + _variant(config)
     (out / f"benchmark_{name}.md").write_text(markdown(scenario.name, config, args.runs, table))
     write_csv(out / f"benchmark_{name}.csv", records)
     write_json(out / f"benchmark_{name}.json", {"scenario": scenario.name, "config": asdict(config), "summary": table,
@@ -117,7 +152,23 @@ def run(args) -> int:
                                                         f"(seed {median_run['seed']})")
     print((out / f"benchmark_{name}.md").read_text())
     print(f"wrote {out}/benchmark_{name}.md, .csv, .json" + (" and figures" if successes else ""))
-    return 0 if len(successes) == len(records) else 1
+    return table
+
+
+def suite_markdown(suite: str, config, runs: int, tables: dict[str, dict]) -> str:
+    """One row per scenario: successes, planning time mean ± σ beside median, p90 and max (failures count their
+    whole budget), the time split."""
+    lines = [f"### Suite `{suite}`: {runs} runs per scenario (time limit {config.time_limit:g} s, "
+             f"flexible {config.flexible}, guide {config.guide}, "
+             f"partial edges {'on' if config.keep_valid_prefix else 'off'}, seeds {config.seed}..)", "",
+             "| scenario | successes | planning time mean ± σ [s] | median | p90 | max | steering / collision / "
+             "neighbour / path / lead [%] |", "|---|---|---|---|---|---|---|"]
+    for name, t in tables.items():
+        p = t["planning_time_s"]
+        share = " / ".join(_fmt(100 * t["time_share"][k], 1) for k in TIME_PARTS)
+        lines.append(f"| `{name}` | {t['successes']}/{t['runs']} | {_fmt(p['mean'])} ± {_fmt(p['std'])} | "
+                     f"{_fmt(p['median'])} | {_fmt(p['p90'])} | {_fmt(p['max'])} | {share} |")
+    return "\n".join(lines) + "\n"
 
 
 def table_one(records: list[dict]) -> dict:
@@ -132,8 +183,7 @@ def table_one(records: list[dict]) -> dict:
         "accepted_nodes": summarize(r["stats"]["accepted_nodes"] for r in ok),
         "trajectory_time_s": summarize(r["stats"]["trajectory_time_s"] for r in ok),
         "path_length_m": summarize(r["stats"]["path_length_m"] for r in ok),
-        "time_share": {k: summarize(s["time_share"][k] for s in stats)["mean"]
-                       for k in ("steering", "collision", "neighbor", "path")},
+        "time_share": {k: summarize(s["time_share"][k] for s in stats)["mean"] for k in TIME_PARTS},
     }
     if ok and "search" in ok[0]:
         table["trajectory_time_before_shortcut_s"] = summarize(r["search"]["trajectory_time_s"] for r in ok)
@@ -159,15 +209,16 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
             ("Accepted nodes #", "accepted_nodes", 1), ("Trajectory time [s]", "trajectory_time_s", 2),
             ("Path length [m]", "path_length_m", 2)]
     lines = [f"### `{name}`: {t['successes']}/{t['runs']} runs succeeded "
-             f"(time limit {config.time_limit:g} s, flexible {config.flexible}, seeds {config.seed}..)",
+             f"(time limit {config.time_limit:g} s, flexible {config.flexible}, guide {config.guide}, "
+             f"partial edges {'on' if config.keep_valid_prefix else 'off'}, seeds {config.seed}..)",
              "", "| | " + " | ".join(c[0] for c in cols) + " |", "|---|" + "---|" * len(cols)]
-    for row, key in (("mean", "mean"), ("σ", "std"), ("median", "median")):
+    for row, key in (("mean", "mean"), ("σ", "std"), ("median", "median"), ("p90", "p90"), ("max", "max")):
         lines.append(f"| {row} | " + " | ".join(_fmt(t[c[1]][key], c[2]) for c in cols) + " |")
     share = t["time_share"]
-    lines += ["", "| | Steering method | Collision checking | Neighbor search | Selection of the best path |",
-              "|---|---|---|---|---|",
+    lines += ["", "| | Steering method | Collision checking | Neighbor search | Selection of the best path "
+              "| Geometric lead |", "|---|---|---|---|---|---|",
               "| % of total time | " + " | ".join(_fmt(100 * share[k] if share[k] is not None else None, 1)
-                                                for k in ("steering", "collision", "neighbor", "path")) + " |"]
+                                                for k in TIME_PARTS) + " |"]
     lines.append("")
     lines.append(f"Median planning time over all runs (failures count their full budget): "
                  f"{_fmt(t['planning_time_s']['median'])} s.")
@@ -186,8 +237,8 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
 
 def write_csv(path: Path, records: list[dict]) -> None:
     fields = ["seed", "success", "planning_time_s", "iterations", "accepted_nodes", "rejected_nodes",
-              "partial_extensions", "trajectory_time_s", "path_length_m", "share_steering", "share_collision",
-              "share_neighbor", "share_path", "replay_max_tip_deviation_m", "replay_valid", "failure_reason"]
+              "partial_extensions", "trajectory_time_s", "path_length_m", *(f"share_{k}" for k in TIME_PARTS),
+              "replay_max_tip_deviation_m", "replay_valid", "failure_reason"]
     with path.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=fields)
         writer.writeheader()

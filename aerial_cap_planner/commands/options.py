@@ -7,12 +7,40 @@ import sys
 from pathlib import Path
 
 
-def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None = "pipe") -> None:
+def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None = "pipe",
+                           suites: bool = False) -> None:
     group = parser.add_mutually_exclusive_group(required=default is None)
+    default_note = f"; default {default}" if default else ""
     group.add_argument("--scenario", default=None, metavar="NAME",
-                       help=f"a shipped scenario (config/scenarios/NAME.yaml){f'; default {default}' if default else ''}")
+                       help=f"a shipped scenario (config/scenarios/NAME.yaml){default_note}")
     group.add_argument("--scenario-file", type=Path, metavar="PATH", help="any scenario YAML file")
-    parser.set_defaults(default_scenario=default)
+    if suites:
+        group.add_argument("--suite", default=None, metavar="NAME",
+                           help="every scenario of a suite (config/suites/NAME.yaml: hard, shipped)")
+    parser.set_defaults(default_scenario=default, suite=None)
+
+
+def suite_scenarios(name: str) -> list[str]:
+    """The scenario names of a shipped suite; exits with status 2 naming the known suites otherwise."""
+    from aerial_cap_planner.core.config import ConfigError, Section, load_yaml, package_config_dir
+    folder = package_config_dir() / "suites"
+    path = folder / f"{name}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in folder.glob("*.yaml")))
+        fail(f"unknown suite {name!r}; shipped: {known}")
+    from aerial_cap_planner.core.scene.scenario import scenario_path
+    try:
+        root = Section(load_yaml(path), "")
+        root.string("description", "")
+        scenarios = root.raw("scenarios")
+        if not isinstance(scenarios, list) or not scenarios or not all(isinstance(x, str) for x in scenarios):
+            raise ConfigError("scenarios", f"expected a non-empty list of scenario names, got {scenarios!r}")
+        root.close()
+        for scenario in scenarios:
+            scenario_path(scenario)
+    except ConfigError as exc:
+        fail(f"invalid suite {path}: {exc}")
+    return scenarios
 
 
 def load_scenario_from_args(args):

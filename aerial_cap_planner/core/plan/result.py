@@ -87,6 +87,11 @@ class PlannedTrajectory:
                                  self.ydd[idx])
 
 
+# Where a search spends its time: steering (trajectory generation and closed-loop simulation), collision checking,
+# nearest-vertex search, extracting the best path, computing the geometric lead.
+TIME_PARTS = ("steering", "collision", "neighbor", "path", "guide")
+
+
 @dataclass
 class PlanStats:
     planning_time_s: float = 0.0
@@ -97,8 +102,7 @@ class PlanStats:
     rejections: dict = field(default_factory=dict)      # violation or reason -> count (partial ones included)
     trajectory_time_s: float = 0.0                      # until the tip rests at the goal
     path_length_m: float = 0.0                          # of the desired tip path
-    time_s: dict = field(default_factory=lambda: {"steering": 0.0, "collision": 0.0, "neighbor": 0.0,
-                                                  "path": 0.0, "guide": 0.0})
+    time_s: dict = field(default_factory=lambda: dict.fromkeys(TIME_PARTS, 0.0))
     guide: dict | None = None                           # the geometric lead, when the search used one
     enlargements: list = field(default_factory=list)
     closest_goal_distance_m: float = math.inf
