@@ -67,6 +67,7 @@ def test_no_lead_where_the_nominal_posture_does_not_pass():
     assert _lead(loop, loop.start_state(), scenario.goal) is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("guide", ["lead", "off"])
 def test_guided_and_uniform_search_both_find_valid_plans(door, guide):
     scenario, loop, start = door
