@@ -94,6 +94,20 @@ def _clipped(line, view):
     return [seg for a, b in zip(line[:-1], line[1:]) if (seg := _clip_segment(a, b, lo, hi)) is not None]
 
 
+def _draw_triangle_edges(ax, obstacle, color, view) -> None:
+    """A wireframe of the obstacle's triangles (every edge once), cut to the view box, as one collection."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+    vertices, triangles = obstacle.surface_triangles()
+    world = vertices @ obstacle.placement.rotation.T + obstacle.placement.translation
+    edges = np.unique(np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]),
+                              axis=1), axis=0)
+    segments = []
+    for a, b in edges:
+        segments += _clipped(world[[a, b]], view)
+    if segments:
+        ax.add_collection3d(Line3DCollection(segments, colors=color, linewidths=0.4))
+
+
 def draw_scene(ax, scenario, extent=None, view=None) -> None:
     """Obstacles as wireframes on a 3D axis (the inspection surface in green, planes as their extent), cut to
     the view box (lo, hi) when given."""
@@ -103,6 +117,9 @@ def draw_scene(ax, scenario, extent=None, view=None) -> None:
             lines = _box_edges(obstacle.placement.translation, obstacle.placement.rotation, obstacle.size)
         elif obstacle.kind == "cylinder":
             lines = _cylinder_lines(obstacle.placement.translation, obstacle.placement.rotation, *obstacle.size)
+        elif obstacle.kind in ("sphere", "capsule", "mesh"):
+            _draw_triangle_edges(ax, obstacle, color, view)
+            continue
         else:
             if extent is None:
                 continue

@@ -76,6 +76,7 @@ def summarize(values: Iterable[float]) -> dict:
     import numpy as np
     array = np.asarray(list(values), dtype=float)
     if array.size == 0:
-        return {"mean": None, "std": None, "median": None, "n": 0}
+        return {"mean": None, "std": None, "median": None, "min": None, "p90": None, "max": None, "n": 0}
     return {"mean": float(array.mean()), "std": float(array.std(ddof=1)) if array.size > 1 else 0.0,
-            "median": float(np.median(array)), "n": int(array.size)}
+            "median": float(np.median(array)), "min": float(array.min()), "p90": float(np.percentile(array, 90)),
+            "max": float(array.max()), "n": int(array.size)}

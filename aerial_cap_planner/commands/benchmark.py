@@ -19,7 +19,7 @@ from aerial_cap_planner.commands.options import (
     load_scenario_from_args,
     write_json,
 )
-from aerial_cap_planner.commands.plan import add_planner_arguments, planner_config_from_args
+from aerial_cap_planner.commands.plan import add_planner_arguments, apply_clearance, planner_config_from_args
 
 _WORKER: dict = {}
 
@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output directory")
 
 
-def _init(scenario_name, scenario_file, config, goal, shortcut_attempts):
+def _init(scenario_name, scenario_file, config, goal, shortcut_attempts, clearance):
     from ompl import util as ou
 
     from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
@@ -42,6 +42,7 @@ def _init(scenario_name, scenario_file, config, goal, shortcut_attempts):
     # path simplifier, which we do not use, needs that) would drown the progress bar.
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
     scenario = load_scenario(path=scenario_file) if scenario_file else load_scenario(scenario_name)
+    scenario = apply_clearance(scenario, clearance)
     loop = ClosedLoop.build(scenario)
     start = loop.start_state()
     ControlAwarePlanner(loop, config).warm_up(start)      # no compilation inside the first run's planning time
@@ -82,7 +83,7 @@ def run(args) -> int:
     from aerial_cap_planner.runs import run_parallel
     if args.runs <= 0:
         fail("--runs must be > 0")
-    scenario = load_scenario_from_args(args)
+    scenario = apply_clearance(load_scenario_from_args(args), args.clearance)
     config = planner_config_from_args(args)
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:
@@ -90,7 +91,7 @@ def run(args) -> int:
     seeds = list(range(args.seed, args.seed + args.runs))
     init_args = (args.scenario or args.default_scenario if not args.scenario_file else None,
                  str(args.scenario_file) if args.scenario_file else None, config, list(map(float, goal)),
-                 args.shortcut)
+                 args.shortcut, scenario.clearance)
     records = run_parallel(seeds, _init, init_args, _work, f"benchmark {scenario.name}",
                            note=lambda r: f"seed {r['seed']}: {'ok' if r['success'] else 'failed'} "
                                           f"{r['stats']['planning_time_s']:.2f} s",
@@ -132,6 +133,8 @@ def table_one(records: list[dict]) -> dict:
         "accepted_nodes": summarize(r["stats"]["accepted_nodes"] for r in ok),
         "trajectory_time_s": summarize(r["stats"]["trajectory_time_s"] for r in ok),
         "path_length_m": summarize(r["stats"]["path_length_m"] for r in ok),
+        "min_clearance_m": summarize(r["stats"]["min_clearance_m"] for r in ok),
+        "clearance_m": stats[0]["clearance_m"] if stats else None,
         "time_share": {k: summarize(s["time_share"][k] for s in stats)["mean"]
                        for k in ("steering", "collision", "neighbor", "path")},
     }
@@ -169,6 +172,13 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
               "| % of total time | " + " | ".join(_fmt(100 * share[k] if share[k] is not None else None, 1)
                                                 for k in ("steering", "collision", "neighbor", "path")) + " |"]
     lines.append("")
+    if t["min_clearance_m"]["min"] is not None:
+        lines.append(f"Safety margin {t['clearance_m']:g} m; minimum clearance of the plans (robot shapes to "
+                     f"obstacles along the motion): smallest {t['min_clearance_m']['min']:.3f} m, median "
+                     f"{t['min_clearance_m']['median']:.3f} m.")
+    planning = t["planning_time_success_s"]
+    if planning["n"]:
+        lines.append(f"Planning time of the successes: p90 {planning['p90']:.2f} s, max {planning['max']:.2f} s.")
     lines.append(f"Median planning time over all runs (failures count their full budget): "
                  f"{_fmt(t['planning_time_s']['median'])} s.")
     if "trajectory_time_before_shortcut_s" in t:

@@ -369,6 +369,8 @@ def _footprints(scenario):
         if o.kind == "box":
             half = np.asarray(o.size) / 2
             pts = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+        elif o.kind in ("sphere", "capsule", "mesh"):
+            pts = o.surface_triangles()[0]
         else:
             r, L = o.size
             a = np.linspace(0, 2 * np.pi, 33)[:-1]

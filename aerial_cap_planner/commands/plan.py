@@ -17,6 +17,19 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
                         help="enlarge the search space with the scenario's flexible components when stalled")
     parser.add_argument("--shortcut", type=int, default=30, metavar="N",
                         help="control-aware shortcut attempts after a success (0: none)")
+    parser.add_argument("--clearance", type=float, default=None, metavar="M",
+                        help="safety margin every robot shape keeps from the obstacles [m]; "
+                             "default: the scenario's task.clearance (0.05 when it gives none)")
+
+
+def apply_clearance(scenario, clearance: float | None):
+    """The scenario with `--clearance` in force (unchanged when the option is not given)."""
+    from dataclasses import replace
+    if clearance is None:
+        return scenario
+    if not clearance >= 0:
+        fail(f"--clearance must be >= 0, got {clearance}")
+    return replace(scenario, clearance=float(clearance))
 
 
 def planner_config_from_args(args):
@@ -40,7 +53,7 @@ def run(args) -> int:
     from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
     from aerial_cap_planner.plots import plan_figure, tracking_figure
 
-    scenario = load_scenario_from_args(args)
+    scenario = apply_clearance(load_scenario_from_args(args), args.clearance)
     config = planner_config_from_args(args)
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:

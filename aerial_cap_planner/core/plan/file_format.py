@@ -34,14 +34,24 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         entry = {"name": o.name, "type": o.kind, "inspection": o.inspection}
         if o.kind == "plane":
             entry.update(normal=np.asarray(o.normal).tolist(), offset=o.offset)
+            if o.axes is not None:
+                entry.update(axes=np.asarray(o.axes).tolist())
         else:
             entry.update(position=o.placement.translation.tolist(), rotation=o.placement.rotation.tolist())
-            entry.update({"size": list(o.size)} if o.kind == "box" else {"radius": o.size[0], "length": o.size[1]})
+            if o.kind == "box":
+                entry.update(size=list(o.size))
+            elif o.kind == "sphere":
+                entry.update(radius=o.size[0])
+            elif o.kind == "mesh":
+                entry.update(file=str(o.mesh.source), scale=list(o.mesh.scale), triangles=len(o.mesh.triangles))
+            else:
+                entry.update(radius=o.size[0], length=o.size[1])
         obstacles.append(entry)
     surface = scenario.surface
     surface_entry = {"type": surface.kind, "obstacle": scenario.inspection.name, "tip_radius": scenario.tip_radius}
     if surface.kind == "plane":
-        surface_entry.update(normal=surface.normal.tolist(), offset=float(surface.offset))
+        surface_entry.update(normal=surface.normal.tolist(), offset=float(surface.offset),
+                             axes=[np.asarray(e).tolist() for e in surface.basis])
     else:
         surface_entry.update(center=surface.center.tolist(), axis=surface.axis.tolist(), radius=float(surface.radius))
     lim = scenario.limits
@@ -62,6 +72,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "surface": surface_entry,
         "task": {
             "pointing": scenario.pointing,
+            "clearance": scenario.clearance,
             "region": {"min": lim.region_min.tolist(), "max": lim.region_max.tolist()},
             "workspace": {"min": lim.workspace_min.tolist(), "max": lim.workspace_max.tolist()},
             "limits": {"velocity": lim.velocity.tolist(), "acceleration": lim.acceleration.tolist(),

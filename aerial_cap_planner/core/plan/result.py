@@ -102,6 +102,9 @@ class PlanStats:
     enlargements: list = field(default_factory=list)
     closest_goal_distance_m: float = math.inf
     shortcut: dict | None = None
+    min_clearance_m: float | None = None                # smallest obstacle distance along the planned motion
+    min_clearance_pair: str | None = None               # "shape-obstacle" attaining it
+    clearance_m: float = 0.0                            # the safety margin the plan was planned with
 
     @property
     def time_share(self) -> dict:
@@ -118,6 +121,8 @@ class PlanStats:
             "closest_goal_distance_m": None if math.isinf(self.closest_goal_distance_m)
             else self.closest_goal_distance_m,
             "shortcut": self.shortcut,
+            "clearance_m": self.clearance_m,
+            "min_clearance_m": self.min_clearance_m, "min_clearance_pair": self.min_clearance_pair,
         }
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aerial_cap_planner.core.scene.collision import CollisionChecker
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.planning.metric import LimitsArray, quasi_metric_many
 from aerial_cap_planner.core.planning.search_space import SearchSpace
@@ -147,6 +148,7 @@ class ControlAwarePlanner:
                 return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
             plan = _Search(self, start, goal_s, stats, should_stop).run(began)
         plan.goal = np.asarray(goal_tip, dtype=float)
+        record_min_clearance(self.loop.checker, plan)
         return plan
 
     def _check_goal_rest(self, goal_s: np.ndarray) -> None:
@@ -486,6 +488,22 @@ class _Search:
         self.stats.trajectory_time_s = plan.arrival_time - float(plan.trajectory.t[0])
         self.stats.path_length_m = path_length(plan.trajectory.tip)
         return plan
+
+
+def record_min_clearance(checker: CollisionChecker, plan: Plan) -> None:
+    """The plan's smallest distance between a robot shape and an obstacle over its recorded motion (the pairs the
+    safety margin applies to, CollisionChecker.clearance_at), into its stats; measured after the search, outside
+    the planning time."""
+    plan.stats.clearance_m = checker.margin
+    if not plan.success or plan.motion is None:
+        return
+    best, pair = math.inf, ("", "")
+    for q in plan.motion.q:
+        distance, where = checker.clearance_at(q)
+        if distance < best:
+            best, pair = distance, where
+    plan.stats.min_clearance_m = float(best)
+    plan.stats.min_clearance_pair = f"{pair[0]}-{pair[1]}"
 
 
 def stitch(edges: list[Edge], space: SearchSpace) -> tuple[PlannedTrajectory, SimulationResult]:

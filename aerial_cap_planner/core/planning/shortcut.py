@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, Edge, stitch
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, Edge, record_min_clearance, stitch
 from aerial_cap_planner.core.plan.result import Plan, path_length
 from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInfeasible, plan_task_trajectory
@@ -65,9 +65,11 @@ def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig) 
     }
     stats.trajectory_time_s = after_time
     stats.path_length_m = path_length(trajectory.tip)
-    return Plan(True, None, plan.goal, stats, start=plan.start, trajectory=trajectory, motion=motion,
-                arrival_time=_arrival(edges), path_states=states, edges=edges, tree_vertices=plan.tree_vertices,
-                tree_parents=plan.tree_parents, tree_edges=plan.tree_edges)
+    shortened = Plan(True, None, plan.goal, stats, start=plan.start, trajectory=trajectory, motion=motion,
+                     arrival_time=_arrival(edges), path_states=states, edges=edges, tree_vertices=plan.tree_vertices,
+                     tree_parents=plan.tree_parents, tree_edges=plan.tree_edges)
+    record_min_clearance(planner.loop.checker, shortened)
+    return shortened
 
 
 def _arrival(edges: list[Edge]) -> float:

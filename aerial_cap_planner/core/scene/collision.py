@@ -1,14 +1,31 @@
 """Collision checking of the robot against the scene with coal through Pinocchio's GeometryModel.
 
-Robot shapes (vehicle body, link capsules, tip sphere) come from the robot YAML; obstacles (boxes,
-cylinders, half-spaces) from the scenario. Every robot-obstacle pair is checked, except the tool tip against
-the inspection surface: that contact is the task (its distance is the task error, checked separately),
-every other contact is a collision. `enable_contact` is set on every request: with coal's default a pose
-20 mm in penetration was reported free (toolchain notes).
+Robot shapes (vehicle body, link capsules, tip sphere) come from the robot YAML; obstacles (boxes, cylinders,
+spheres, capsules, triangle meshes, half-spaces) from the scenario. Every robot-obstacle pair is checked,
+except the tool tip against the inspection surface: that contact is the task (its distance is the task error,
+checked separately), every other contact is a collision. `enable_contact` is set on every request: with
+coal's default a pose 20 mm in penetration was reported free (toolchain notes).
+
+Safety margin (issue 9): with `clearance` c > 0 every robot shape must also stay c away from every obstacle,
+except the shapes of the tool's link against the inspection surface (the tip touches it by the task and link 2
+ends 20-30 mm above it): a pair closer than c but not touching is a `clearance` violation. The margin is
+coal's `security_margin` on the request of each such pair.
+
+Broad phase: only the obstacles near the robot are checked. Bounded obstacles are binned in a uniform grid of
+their world AABBs (spatial hashing); a check gathers the obstacles whose AABB lies within
+`reach + clearance + cache_radius` of the point where the last gathering happened (reach bounds the distance
+of every robot shape from the vehicle origin), and keeps that set while the vehicle stays within
+`cache_radius` of it. The narrow phase is Pinocchio's computeCollisions on a geometry model of the robot, the
+unbounded obstacles, the inspection surface and that set (models are cached per set), so an obstacle far
+from the robot costs nothing. The pairs keep the order of the full model (robot shape, then obstacle, then
+the self-collision pairs) and the first touching pair is reported, so the verdicts are the pairwise check's.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import coal
 import numpy as np
@@ -16,25 +33,97 @@ import pinocchio as pin
 
 from aerial_cap_planner.core.model.robot import CollisionShapeSpec, RobotModel
 
+OBSTACLE_KINDS = ("box", "cylinder", "sphere", "capsule", "mesh", "plane")
+
+
+@dataclass(frozen=True)
+class TriangleMesh:
+    """A triangle mesh in its own frame, already scaled: vertices (n, 3) [m], triangles (m, 3) indices."""
+    source: Path
+    scale: tuple[float, float, float]
+    vertices: np.ndarray = field(repr=False)
+    triangles: np.ndarray = field(repr=False)
+
+    @staticmethod
+    def load(path: Path, scale=(1.0, 1.0, 1.0)) -> "TriangleMesh":
+        """Read STL, OBJ or DAE with coal's MeshLoader (assimp)."""
+        model = coal.MeshLoader().load(str(path), np.asarray(scale, dtype=float))
+        vertices = np.array([model.vertex(i) for i in range(model.num_vertices)], dtype=float)
+        triangles = np.array([[model.tri_indices(i)[k] for k in range(3)] for i in range(model.num_tris)],
+                             dtype=np.int64)
+        return TriangleMesh(Path(path), tuple(float(s) for s in scale), vertices, triangles)
+
+    def geometry(self) -> coal.BVHModelOBBRSS:
+        model = coal.BVHModelOBBRSS()
+        model.beginModel(len(self.triangles), len(self.vertices))
+        model.addVertices(self.vertices)
+        model.addTriangles(self.triangles)
+        model.endModel()
+        return model
+
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A static obstacle in the world frame. Boxes have `size`; cylinders `radius` and `length` along their
-    local z; planes are the solid half-space {p | normal . p <= offset}."""
+    """A static obstacle in the world frame. Boxes have `size` (x, y, z); cylinders and capsules (radius, length)
+    along their local z; spheres (radius,); meshes a `mesh`; planes are the solid half-space
+    {p | normal . p <= offset}, optionally with two in-plane `axes` for the surface coordinates."""
     name: str
-    kind: str                       # box | cylinder | plane
-    placement: pin.SE3              # world pose of the shape centre (identity for planes)
-    size: tuple[float, ...] = ()    # box: (x, y, z); cylinder: (radius, length)
+    kind: str                       # one of OBSTACLE_KINDS
+    placement: pin.SE3              # world pose of the shape's frame (identity for planes)
+    size: tuple[float, ...] = ()
     normal: np.ndarray | None = None
     offset: float = 0.0
     inspection: bool = False
+    mesh: TriangleMesh | None = None
+    axes: np.ndarray | None = None  # planes: (2, 3) unit in-plane axes (e1, e2), or None for the default rule
 
     def geometry(self) -> coal.CollisionGeometry:
         if self.kind == "box":
             return coal.Box(*self.size)
         if self.kind == "cylinder":
             return coal.Cylinder(*self.size)
+        if self.kind == "sphere":
+            return coal.Sphere(self.size[0])
+        if self.kind == "capsule":
+            return coal.Capsule(*self.size)
+        if self.kind == "mesh":
+            return self.mesh.geometry()
         return coal.Halfspace(np.asarray(self.normal, dtype=float), float(self.offset))
+
+    @property
+    def bounded(self) -> bool:
+        return self.kind != "plane"
+
+    def surface_triangles(self, segments: int = 16) -> tuple[np.ndarray, np.ndarray]:
+        """The surface of a sphere, capsule or mesh as triangles in the obstacle's frame: (vertices (n, 3),
+        triangles (m, 3)); for drawing (figures, markers), the collision model uses the exact shape."""
+        if self.kind == "mesh":
+            return self.mesh.vertices, self.mesh.triangles
+        if self.kind == "sphere":
+            return _capsule_triangles(self.size[0], 0.0, segments)
+        if self.kind == "capsule":
+            return _capsule_triangles(self.size[0], self.size[1], segments)
+        raise ValueError(f"no triangle surface for a {self.kind}")
+
+
+def _capsule_triangles(radius: float, length: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """A capsule along z (a sphere when length is 0) as a latitude-longitude triangle grid."""
+    rings = segments // 2 + 1                      # latitudes per hemisphere, pole to equator
+    latitudes = np.linspace(0.0, np.pi / 2, rings)
+    rows = []
+    for sign in (1.0, -1.0):                       # top hemisphere down to its equator, then the bottom one
+        for lat in (latitudes if sign > 0 else latitudes[::-1]):
+            z = sign * (radius * np.cos(lat) + length / 2)
+            rows.append((radius * np.sin(lat), z))
+    angles = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    vertices = np.array([[r * np.cos(a), r * np.sin(a), z] for r, z in rows for a in angles])
+    triangles = []
+    for i in range(len(rows) - 1):
+        for j in range(segments):
+            a, b = i * segments + j, i * segments + (j + 1) % segments
+            c, d = a + segments, b + segments
+            triangles += [(a, c, b), (b, c, d)]
+    return vertices, np.array(triangles, dtype=np.int64)
 
 
 def robot_geometry(spec: CollisionShapeSpec) -> coal.CollisionGeometry:
@@ -47,55 +136,268 @@ def robot_geometry(spec: CollisionShapeSpec) -> coal.CollisionGeometry:
     return coal.Cylinder(*spec.dims)
 
 
-class CollisionChecker:
-    """Constant geometry (like pin.GeometryModel) plus its own workspace; one checker per thread."""
+@dataclass(frozen=True)
+class Contact:
+    """A violated pair at one configuration: `collision` (touching) or `clearance` (closer than the margin)."""
+    kind: str
+    pair: tuple[str, str]
+    distance: float        # signed distance of the pair [m] (0 reported for touching pairs)
+    clearance: float       # the margin in force [m]
 
-    def __init__(self, robot: RobotModel, obstacles: tuple[Obstacle, ...]):
+    def __str__(self) -> str:
+        if self.kind == "collision":
+            return f"{self.pair[0]} touches {self.pair[1]}"
+        return f"{self.pair[0]} within {self.distance:.3f} m of {self.pair[1]} (clearance {self.clearance:.3f} m)"
+
+
+class ObstacleGrid:
+    """Spatial hashing of axis-aligned boxes: cell -> indices of the boxes overlapping it. `near` costs the cells
+    it visits and the boxes found there, whatever the number of boxes elsewhere."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, cell: float):
+        self.lower, self.upper, self.cell = np.asarray(lower), np.asarray(upper), float(cell)
+        self.cells: dict[tuple[int, int, int], list[int]] = {}
+        for i, (lo, hi) in enumerate(zip(self._index(self.lower), self._index(self.upper))):
+            for key in _cell_range(lo, hi):
+                self.cells.setdefault(key, []).append(i)
+
+    def _index(self, points: np.ndarray) -> np.ndarray:
+        return np.floor(np.asarray(points) / self.cell).astype(np.int64)
+
+    def near(self, point: np.ndarray, radius: float) -> tuple[int, ...]:
+        """Indices (sorted) of the boxes within `radius` of `point`."""
+        found: set[int] = set()
+        for key in _cell_range(self._index(point - radius), self._index(point + radius)):
+            found.update(self.cells.get(key, ()))
+        if not found:
+            return ()
+        index = np.fromiter(found, dtype=np.int64, count=len(found))
+        gap = np.maximum(np.maximum(self.lower[index] - point, point - self.upper[index]), 0.0)
+        return tuple(sorted(index[np.einsum("ij,ij->i", gap, gap) <= radius * radius].tolist()))
+
+
+def _cell_range(lo, hi):
+    for i in range(int(lo[0]), int(hi[0]) + 1):
+        for j in range(int(lo[1]), int(hi[1]) + 1):
+            for k in range(int(lo[2]), int(hi[2]) + 1):
+                yield i, j, k
+
+
+@dataclass
+class _LocalModel:
+    """The geometry model of the robot and some of the obstacles, its pairs in the full model's order."""
+    model: pin.GeometryModel
+    margin_data: pin.GeometryData      # requests with the pairs' security margins
+    contact_data: pin.GeometryData     # the same pairs, margin 0
+    pairs: list[tuple[str, str]]
+    margined: np.ndarray               # indices of the pairs the clearance applies to
+
+
+class CollisionChecker:
+    """Constant geometry (like pin.GeometryModel) plus its own workspace; one checker per thread.
+
+    `clearance` [m] is the safety margin (0: contact only); `broad_phase=False` checks every pair at every
+    call (the reference the broad phase is tested against)."""
+
+    MAX_CACHED_MODELS = 256
+    MAX_GRID_CELLS = 4096      # an obstacle spanning more cells is checked at every call
+
+    def __init__(self, robot: RobotModel, obstacles: tuple[Obstacle, ...], clearance: float = 0.0,
+                 broad_phase: bool = True, cache_radius: float = 0.25):
+        if clearance < 0:
+            raise ValueError(f"clearance must be >= 0, got {clearance}")
         self.robot = robot
-        self.obstacles = obstacles
+        self.obstacles = tuple(obstacles)
+        self.margin = float(clearance)
+        self.cache_radius = float(cache_radius)
+        self._data = robot.create_data()
+        self._robot_objects = []
         model = robot.model
-        gm = pin.GeometryModel()
-        robot_ids: dict[str, int] = {}
         for spec in robot.collision_shapes:
             frame = model.frames[model.getFrameId(spec.link)]
-            placement = frame.placement * spec.placement
-            obj = pin.GeometryObject(spec.name, frame.parentJoint, model.getFrameId(spec.link), placement,
-                                     robot_geometry(spec))
-            robot_ids[spec.name] = gm.addGeometryObject(obj)
-        obstacle_ids: dict[str, int] = {}
-        for obstacle in obstacles:
-            obj = pin.GeometryObject(obstacle.name, 0, 0, obstacle.placement, obstacle.geometry())
-            obstacle_ids[obstacle.name] = gm.addGeometryObject(obj)
-        self.pair_names: list[tuple[str, str]] = []
-        for spec in robot.collision_shapes:
-            for obstacle in obstacles:
+            self._robot_objects.append(pin.GeometryObject(spec.name, frame.parentJoint, model.getFrameId(spec.link),
+                                                          frame.placement * spec.placement, robot_geometry(spec)))
+        tip_joint = {obj.parentJoint for obj, spec in zip(self._robot_objects, robot.collision_shapes)
+                     if spec.tool_tip}
+        # shapes of the tool's link touch or nearly touch the inspection surface by the task: contact only
+        self._tool_shape = [obj.parentJoint in tip_joint for obj in self._robot_objects]
+        self._obstacle_objects = [pin.GeometryObject(o.name, 0, 0, o.placement, o.geometry()) for o in self.obstacles]
+        self.reach = _reach(robot, self._robot_objects)
+        always, lower, upper, gridded = [], [], [], []
+        for i, (obstacle, obj) in enumerate(zip(self.obstacles, self._obstacle_objects)):
+            box = _world_aabb(obj) if obstacle.bounded and not obstacle.inspection else None
+            if box is None or not broad_phase or not math.isfinite(self.reach):
+                always.append(i)
+            else:
+                gridded.append(i)
+                lower.append(box[0])
+                upper.append(box[1])
+        radius = self.reach + self.margin + self.cache_radius
+        self._gridded = np.array(gridded, dtype=np.int64)
+        self._grid = None
+        if gridded:
+            grid = ObstacleGrid(np.array(lower), np.array(upper), cell=max(radius, 0.5))
+            spans = np.prod(grid._index(grid.upper) - grid._index(grid.lower) + 1, axis=1)
+            if np.any(spans > self.MAX_GRID_CELLS):
+                keep = spans <= self.MAX_GRID_CELLS
+                always.extend(self._gridded[~keep].tolist())
+                self._gridded = self._gridded[keep]
+                grid = ObstacleGrid(grid.lower[keep], grid.upper[keep], grid.cell)
+            self._grid = grid if len(self._gridded) else None
+        self._always = tuple(sorted(always))
+        self._query_radius = radius
+        self._models: OrderedDict[tuple[int, ...], _LocalModel] = OrderedDict()
+        self._center: np.ndarray | None = None
+        self._local: _LocalModel = self._model(self._always)
+        full = self._model(tuple(range(len(self.obstacles))))
+        self.geometry_model = full.model       # every obstacle: drawing, replay tools, the pairwise reference
+        self.pair_names = full.pairs
+
+    # ------------------------------------------------------------------ local models
+    def _candidates(self, position: np.ndarray, radius: float) -> tuple[int, ...]:
+        if self._grid is None:
+            return self._always
+        near = self._gridded[list(self._grid.near(position, radius))]
+        return tuple(sorted(self._always + tuple(near.tolist())))
+
+    def _model(self, selected: tuple[int, ...]) -> _LocalModel:
+        cached = self._models.get(selected)
+        if cached is not None:
+            self._models.move_to_end(selected)
+            return cached
+        gm = pin.GeometryModel()
+        ids = [gm.addGeometryObject(obj) for obj in self._robot_objects]
+        obstacle_ids = {i: gm.addGeometryObject(self._obstacle_objects[i]) for i in selected}
+        pairs, margins = [], []
+        for r, spec in enumerate(self.robot.collision_shapes):
+            for i in selected:
+                obstacle = self.obstacles[i]
                 if spec.tool_tip and obstacle.inspection:
                     continue
-                gm.addCollisionPair(pin.CollisionPair(robot_ids[spec.name], obstacle_ids[obstacle.name]))
-                self.pair_names.append((spec.name, obstacle.name))
-        for a, b in robot.self_collision:
-            gm.addCollisionPair(pin.CollisionPair(robot_ids[a], robot_ids[b]))
-            self.pair_names.append((a, b))
-        self.geometry_model = gm
-        self.geometry_data = pin.GeometryData(gm)
-        for request in self.geometry_data.collisionRequests:
-            request.enable_contact = True
-        self._data = robot.create_data()
+                gm.addCollisionPair(pin.CollisionPair(ids[r], obstacle_ids[i]))
+                pairs.append((spec.name, obstacle.name))
+                margins.append(None if obstacle.inspection and self._tool_shape[r] else self.margin)
+        names = [spec.name for spec in self.robot.collision_shapes]
+        for a, b in self.robot.self_collision:
+            gm.addCollisionPair(pin.CollisionPair(ids[names.index(a)], ids[names.index(b)]))
+            pairs.append((a, b))
+            margins.append(None)
+        margin_data, contact_data = pin.GeometryData(gm), pin.GeometryData(gm)
+        for k, margin in enumerate(margins):
+            for data in (margin_data, contact_data):
+                data.collisionRequests[k].enable_contact = True
+            margin_data.collisionRequests[k].security_margin = margin or 0.0
+        for data in (margin_data, contact_data):
+            for request in data.distanceRequests:
+                request.enable_signed_distance = True
+        local = _LocalModel(gm, margin_data, contact_data, pairs,
+                            np.array([k for k, m in enumerate(margins) if m is not None], dtype=np.int64))
+        self._models[selected] = local
+        if len(self._models) > self.MAX_CACHED_MODELS:
+            self._models.popitem(last=False)
+        return local
+
+    def _local_model(self, q: np.ndarray) -> _LocalModel:
+        center = self._center
+        if self._grid is None:
+            return self._local
+        if center is None or math.dist(q[:3], center) > self.cache_radius:
+            self._center = center = np.array(q[:3], dtype=float)
+            self._local = self._model(self._candidates(center, self._query_radius))
+        return self._local
+
+    # ------------------------------------------------------------------ queries
+    def check(self, q: np.ndarray) -> Contact | None:
+        """The first violated pair at q: touching (`collision`) or, with a clearance, closer than it
+        (`clearance`); None when q keeps every pair free (and clear)."""
+        local = self._local_model(q)
+        model, data = self.robot.model, self._data
+        if not pin.computeCollisions(model, data, local.model, local.margin_data, q, True):
+            return None
+        if self.margin > 0.0:
+            if pin.computeCollisions(model, data, local.model, local.contact_data, q, True):
+                return Contact("collision", _first_hit(local, local.contact_data), 0.0, self.margin)
+            k = _first_index(local.margin_data)
+            result = pin.computeDistance(local.model, local.margin_data, k)
+            return Contact("clearance", local.pairs[k], float(result.min_distance), self.margin)
+        return Contact("collision", _first_hit(local, local.margin_data), 0.0, 0.0)
 
     def first_collision(self, q: np.ndarray) -> tuple[str, str] | None:
-        """The first colliding pair at configuration q, or None when q is collision-free."""
-        gd = self.geometry_data
-        if not pin.computeCollisions(self.robot.model, self._data, self.geometry_model, gd, q, True):
+        """The first touching pair at configuration q (the margin ignored), or None when q is collision-free."""
+        local = self._local_model(q)
+        if not pin.computeCollisions(self.robot.model, self._data, local.model, local.contact_data, q, True):
             return None
-        for k, result in enumerate(gd.collisionResults):
-            if result.isCollision():
-                return self.pair_names[k]
-        return None
+        return _first_hit(local, local.contact_data)
+
+    def clearance_at(self, q: np.ndarray) -> tuple[float, tuple[str, str]]:
+        """The smallest distance over the pairs the margin applies to (every robot shape against every obstacle,
+        the tip and the tool's link against the inspection surface excepted; negative in penetration), exact
+        whatever the distance, and the pair attaining it."""
+        local = self._local_model(q)
+        distance, pair = self._min_distance(local, q)
+        if self._grid is not None:
+            wider = self._model(self._candidates(np.asarray(q[:3], dtype=float), self.reach + max(distance, 0.0)))
+            if wider is not local:
+                distance, pair = self._min_distance(wider, q)
+        return distance, pair
+
+    def _min_distance(self, local: _LocalModel, q: np.ndarray) -> tuple[float, tuple[str, str]]:
+        pin.updateGeometryPlacements(self.robot.model, self._data, local.model, local.contact_data, q)
+        best, best_k = math.inf, -1
+        for k in local.margined:
+            d = pin.computeDistance(local.model, local.contact_data, int(k)).min_distance
+            if d < best:
+                best, best_k = d, int(k)
+        return float(best), local.pairs[best_k] if best_k >= 0 else ("", "")
 
     def clearance(self, q: np.ndarray) -> tuple[float, tuple[str, str]]:
         """Minimum distance over all checked pairs (negative in penetration) and the pair that attains it."""
-        pin.updateGeometryPlacements(self.robot.model, self._data, self.geometry_model, self.geometry_data, q)
-        pin.computeDistances(self.geometry_model, self.geometry_data)
-        distances = np.array([r.min_distance for r in self.geometry_data.distanceResults])
+        full = self._model(tuple(range(len(self.obstacles))))
+        pin.updateGeometryPlacements(self.robot.model, self._data, full.model, full.contact_data, q)
+        pin.computeDistances(full.model, full.contact_data)
+        distances = np.array([r.min_distance for r in full.contact_data.distanceResults])
         k = int(np.argmin(distances))
-        return float(distances[k]), self.pair_names[k]
+        return float(distances[k]), full.pairs[k]
+
+
+def _first_index(data: pin.GeometryData) -> int:
+    for k, result in enumerate(data.collisionResults):
+        if result.isCollision():
+            return k
+    raise RuntimeError("computeCollisions reported a collision but no pair holds one")
+
+
+def _first_hit(local: _LocalModel, data: pin.GeometryData) -> tuple[str, str]:
+    return local.pairs[_first_index(data)]
+
+
+def _world_aabb(obj: pin.GeometryObject) -> tuple[np.ndarray, np.ndarray] | None:
+    placement = obj.placement
+    collision_object = coal.CollisionObject(obj.geometry, coal.Transform3s(placement.rotation,
+                                                                           placement.translation))
+    collision_object.computeAABB()
+    box = collision_object.getAABB()
+    lower, upper = np.array(box.min_), np.array(box.max_)
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+        return None
+    return lower, upper
+
+
+def _reach(robot: RobotModel, objects: list[pin.GeometryObject]) -> float:
+    """An upper bound on the distance from the vehicle origin (q[:3]) to any point of any robot shape, whatever the
+    joint angles: along the chain of revolute joints, the sum of the joint offsets, plus the shape's own extent."""
+    model = robot.model
+    reach = 0.0
+    for obj in objects:
+        joint = obj.parentJoint
+        chain = 0.0
+        while joint > 1:
+            if not model.joints[joint].shortname().startswith("JointModelR"):
+                return math.inf       # a prismatic joint: no bound; every obstacle is then near
+            chain += float(np.linalg.norm(model.jointPlacements[joint].translation))
+            joint = model.parents[joint]
+        geometry = obj.geometry
+        geometry.computeLocalAABB()
+        extent = float(np.linalg.norm(obj.placement.translation + obj.placement.rotation @ geometry.aabb_center))
+        reach = max(reach, chain + extent + float(geometry.aabb_radius))
+    return reach

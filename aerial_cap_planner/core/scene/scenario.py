@@ -12,11 +12,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from aerial_cap_planner.core.scene.collision import Obstacle
+from aerial_cap_planner.core.scene.collision import OBSTACLE_KINDS, Obstacle, TriangleMesh
 from aerial_cap_planner.core.config import ConfigError, Section, load_yaml, package_config_dir
 from aerial_cap_planner.core.model.robot import RobotModel
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface, PlaneSurface, Surface
 from aerial_cap_planner.core.control.tasks import COMPONENTS
+
+
+DEFAULT_CLEARANCE = 0.05   # m: task.clearance when the scenario does not give it
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,7 @@ class Scenario:
     base_yaw: float                     # nominal yaw of the vehicle (start and null-space objective)
     goal: np.ndarray | None             # default goal of the tip (world)
     flexible: tuple[FlexibleComponent, ...] = field(default=())
+    clearance: float = DEFAULT_CLEARANCE   # safety margin [m] every robot shape keeps from every obstacle
 
     @property
     def surface(self) -> Surface:
@@ -84,7 +88,8 @@ class Scenario:
 def inspection_surface(obstacle: Obstacle) -> Surface:
     if obstacle.kind == "plane":
         n = np.asarray(obstacle.normal, dtype=float)
-        return PlaneSurface(normal=n / np.linalg.norm(n), offset=obstacle.offset / np.linalg.norm(n))
+        axes = None if obstacle.axes is None else (obstacle.axes[0].copy(), obstacle.axes[1].copy())
+        return PlaneSurface(normal=n / np.linalg.norm(n), offset=obstacle.offset / np.linalg.norm(n), axes=axes)
     if obstacle.kind == "cylinder":
         return CylinderSurface(center=obstacle.placement.translation.copy(),
                                axis=obstacle.placement.rotation[:, 2].copy(), radius=obstacle.size[0])
@@ -113,7 +118,7 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     robot_file = root.string("robot", "")
     robot = RobotModel.from_yaml((base / robot_file).resolve() if robot_file else None)
 
-    obstacles = tuple(_obstacle(s) for s in root.sections("obstacles"))
+    obstacles = tuple(_obstacle(s, base) for s in root.sections("obstacles"))
     names = [o.name for o in obstacles]
     duplicate = next((n for n in names if names.count(n) > 1), None)
     if duplicate is not None:
@@ -141,6 +146,7 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
         raise ConfigError("task.workspace", "min must be below max on every axis")
     flexible = tuple(_flexible(s) for s in task.sections("flexible", []))
     pointing = task.boolean("pointing", False)
+    clearance = task.number("clearance", DEFAULT_CLEARANCE, nonnegative=True)
     task.close()
 
     start = root.section("initial_state")
@@ -151,10 +157,26 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     scenario = Scenario(
         name=root.string("name"), description=root.string("description", ""), source=path, robot=robot,
         obstacles=obstacles, inspection=inspections[0], pointing=pointing, limits=limits, start_tip=start_tip,
-        base_yaw=base_yaw, goal=goal, flexible=flexible,
+        base_yaw=base_yaw, goal=goal, flexible=flexible, clearance=clearance,
     )
     root.close()
+    _check_region(scenario)
     return scenario
+
+
+def _check_region(scenario: Scenario) -> None:
+    """The start and the goal must lie in task.region, in the coordinates of the inspection surface's basis
+    (named in the message, so that a user can write the region)."""
+    surface = scenario.tip_surface
+    lim = scenario.limits
+    for what, point in (("initial_state.tip", scenario.start_tip), ("goal", scenario.goal)):
+        if point is None:
+            continue
+        s = surface.coordinates(np.asarray(point, dtype=float))
+        if np.any(s < lim.region_min) or np.any(s > lim.region_max):
+            raise ConfigError("task.region", f"{what} has surface coordinates {np.round(s, 3).tolist()}, outside "
+                              f"[{lim.region_min.tolist()}, {lim.region_max.tolist()}]; the coordinates of "
+                              f"{scenario.inspection.name!r}: {surface.describe_basis()}")
 
 
 def _positive(section: Section, key: str) -> np.ndarray:
@@ -168,26 +190,80 @@ def _placement(section: Section) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(*section.vector("rpy", 3, [0.0, 0.0, 0.0])), section.vector("position", 3))
 
 
-def _obstacle(section: Section) -> Obstacle:
+def _obstacle(section: Section, base: Path) -> Obstacle:
     name = section.string("name")
-    kind = section.string("type", choices=("box", "cylinder", "plane"))
+    kind = section.string("type", choices=OBSTACLE_KINDS)
     inspection = section.boolean("inspection", False)
     if kind == "box":
         size = section.vector("size", 3)
         if np.any(size <= 0):
             raise ConfigError(section.key("size"), "box sides must be > 0")
         obstacle = Obstacle(name, kind, _placement(section), size=tuple(size), inspection=inspection)
-    elif kind == "cylinder":
+    elif kind in ("cylinder", "capsule"):
         size = (section.number("radius", positive=True), section.number("length", positive=True))
         obstacle = Obstacle(name, kind, _placement(section), size=size, inspection=inspection)
+    elif kind == "sphere":
+        obstacle = Obstacle(name, kind, _placement(section), size=(section.number("radius", positive=True),),
+                            inspection=inspection)
+    elif kind == "mesh":
+        obstacle = Obstacle(name, kind, _placement(section), mesh=_mesh(section, base), inspection=inspection)
     else:
         normal = section.vector("normal", 3)
         if np.linalg.norm(normal) < 1e-9:
             raise ConfigError(section.key("normal"), "must be a non-zero vector")
-        obstacle = Obstacle(name, kind, pin.SE3.Identity(), normal=normal / np.linalg.norm(normal),
-                            offset=section.number("offset", 0.0) / np.linalg.norm(normal), inspection=inspection)
+        normal = normal / np.linalg.norm(normal)
+        axes = _plane_axes(section, normal) if section.has("axes") else None
+        obstacle = Obstacle(name, kind, pin.SE3.Identity(), normal=normal,
+                            offset=section.number("offset", 0.0) / np.linalg.norm(section.vector("normal", 3)),
+                            inspection=inspection, axes=axes)
     section.close()
     return obstacle
+
+
+MESH_SUFFIXES = (".stl", ".obj", ".dae")
+
+
+def _mesh(section: Section, base: Path) -> TriangleMesh:
+    """`file` relative to the scenario file, `scale` optional; read by coal's MeshLoader."""
+    file = section.string("file")
+    path = (base / file).resolve()
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise ConfigError(section.key("file"), f"{file!r}: a mesh must be STL, OBJ or DAE ({', '.join(MESH_SUFFIXES)})")
+    if not path.is_file():
+        raise ConfigError(section.key("file"), f"mesh file not found: {path}")
+    scale = section.vector("scale", 3, [1.0, 1.0, 1.0])
+    if np.any(scale <= 0):
+        raise ConfigError(section.key("scale"), "every scale factor must be > 0")
+    try:
+        mesh = TriangleMesh.load(path, tuple(scale))
+    except Exception as exc:          # assimp's reasons are many; the user needs the file and the reason
+        raise ConfigError(section.key("file"), f"cannot read mesh {path}: {exc}") from None
+    if len(mesh.triangles) == 0:
+        raise ConfigError(section.key("file"), f"mesh {path} has no triangles")
+    return mesh
+
+
+def _plane_axes(section: Section, normal: np.ndarray) -> np.ndarray:
+    """Two explicit in-plane axes: unit, orthogonal to the normal and to each other."""
+    raw = section.raw("axes")
+    try:
+        axes = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        axes = None
+    if axes is None or axes.shape != (2, 3) or not np.all(np.isfinite(axes)):
+        raise ConfigError(section.key("axes"), f"expected two 3-vectors [[x, y, z], [x, y, z]], got {raw!r}")
+    tolerance = 1e-6
+    for k, axis in enumerate(axes):
+        if abs(np.linalg.norm(axis) - 1.0) > tolerance:
+            raise ConfigError(f"{section.key('axes')}[{k}]",
+                              f"must be a unit vector, its norm is {np.linalg.norm(axis):.6g}")
+        if abs(axis @ normal) > tolerance:
+            raise ConfigError(f"{section.key('axes')}[{k}]",
+                              f"must lie in the plane: its dot product with the unit normal is {axis @ normal:.6g}")
+    if abs(axes[0] @ axes[1]) > tolerance:
+        raise ConfigError(section.key("axes"),
+                          f"the two axes must be orthogonal: their dot product is {axes[0] @ axes[1]:.6g}")
+    return axes
 
 
 def _flexible(section: Section) -> FlexibleComponent:

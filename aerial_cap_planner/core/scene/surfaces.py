@@ -27,21 +27,35 @@ def _orthonormal_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return b1, b2
 
 
+def _fmt(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{x:.3g}" for x in np.asarray(v, dtype=float) + 0.0) + "]"
+
+
 @dataclass(frozen=True)
 class PlaneSurface:
-    """The plane {p | n . p = offset}; coordinates s = (e1 . p, e2 . p) with (e1, e2, n) right-handed.
+    """The plane {p | n . p = offset}; coordinates s = (e1 . p, e2 . p).
 
-    For the floor (n = +z) the coordinates are the world x and y.
+    `axes` gives (e1, e2) explicitly (unit, orthogonal to n and to each other). Without it, the default rule:
+    e1 is world +z projected on the plane (world +x instead when |n_z| > 0.9, i.e. the plane is within about
+    26 deg of horizontal) and e2 = n x e1, so (e1, e2, n) is right-handed. For the floor (n = +z) the
+    coordinates are the world x and y; for a vertical wall s1 is the height and s2 runs horizontally.
     """
     normal: np.ndarray
     offset: float
+    axes: tuple[np.ndarray, np.ndarray] | None = None
 
     kind = "plane"
     wrap = (False, False)
 
     @property
     def basis(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.axes is not None:
+            return self.axes
         return _orthonormal_basis(self.normal)
+
+    def describe_basis(self) -> str:
+        e1, e2 = self.basis
+        return f"s1 along {_fmt(e1)}, s2 along {_fmt(e2)} [m] (plane normal {_fmt(self.normal)})"
 
     def offset_by(self, distance: float) -> "PlaneSurface":
         return replace(self, offset=self.offset + distance)
@@ -88,6 +102,11 @@ class CylinderSurface:
     @property
     def basis(self) -> tuple[np.ndarray, np.ndarray]:
         return _orthonormal_basis(self.axis)
+
+    def describe_basis(self) -> str:
+        b1, b2 = self.basis
+        return (f"s1 = axial position along {_fmt(self.axis)} from {_fmt(self.center)} [m], s2 = angle [rad] "
+                f"about it from {_fmt(b1)} towards {_fmt(b2)}")
 
     def offset_by(self, distance: float) -> "CylinderSurface":
         return replace(self, radius=self.radius + distance)

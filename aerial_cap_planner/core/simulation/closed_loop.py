@@ -44,7 +44,7 @@ class ClosedLoop:
         plant = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
         task_space = TaskSpace(scenario.tip_surface, scenario.pointing, tuple(extra))
         controller = TaskController(nominal, task_space.controller_task(), yaw_nominal=scenario.base_yaw)
-        checker = CollisionChecker(plant, scenario.obstacles)
+        checker = CollisionChecker(plant, scenario.obstacles, clearance=scenario.clearance)
         return ClosedLoop(scenario, task_space, plant, controller, checker,
                           ClosedLoopSimulator(plant, controller, checker, config))
 
@@ -98,16 +98,16 @@ class ClosedLoop:
         return state
 
     def state_problem(self, q: np.ndarray) -> str | None:
-        """Why configuration q is not a valid rest state, or None."""
+        """Why configuration q is not a valid rest state (limits, collision, clearance, manipulability), or None."""
         arm = self.plant.arm
         qa = q[7:]
         margin = self.plant.limits.joint_limit_margin
         for name, value, low, high in zip(self.plant.arm_joint_names, qa, arm.lower + margin, arm.upper - margin):
             if not low <= value <= high:
                 return f"{name} = {value:.3f} rad outside [{low:.3f}, {high:.3f}]"
-        pair = self.checker.first_collision(q)
-        if pair is not None:
-            return f"{pair[0]} touches {pair[1]}"
+        contact = self.checker.check(q)
+        if contact is not None:
+            return str(contact)
         w = self.plant.arm_manipulability(self.plant.create_data(), q)
         if w < self.plant.limits.manipulability:
             return f"arm manipulability {w:.4f} below {self.plant.limits.manipulability}"

@@ -36,7 +36,12 @@ from aerial_cap_planner.core.simulation.plant import INTEGRATORS, Plant
 from aerial_cap_planner.core.model.rigid_body import same_kinematics
 from aerial_cap_planner.core.model.robot import LWA, RobotModel
 from aerial_cap_planner.core.control.tasks import TaskReference
-from aerial_cap_planner.core.simulation.validity import Violation, bounds_violation, saturation_violation
+from aerial_cap_planner.core.simulation.validity import (
+    Violation,
+    bounds_violation,
+    contact_violation,
+    saturation_violation,
+)
 
 @dataclass(frozen=True)
 class SimulationConfig:
@@ -152,10 +157,10 @@ class ClosedLoopSimulator:
             return tip, H, _manipulability_violation(plant, w, t)
         if self.checker is not None:
             began = time.perf_counter()
-            pair = self.checker.first_collision(q)
+            contact = self.checker.check(q)
             self._collision_time += time.perf_counter() - began
-            if pair is not None:
-                return tip, H, Violation("collision", t, 0.0, 0.0, f"{pair[0]} touches {pair[1]}")
+            if contact is not None:
+                return tip, H, contact_violation(contact, t)
         return tip, H, None
 
     # ------------------------------------------------------------------ main loop
@@ -207,7 +212,7 @@ class ClosedLoopSimulator:
         L["codes"][0, :codes.shape[0]] = codes
         # The loop of the chunks: one compiled call per check period, the coal collision check here.
         simulate, q_check = K.simulate_steps, L["q_check"][0]
-        first_collision = self.checker.first_collision if self.checker is not None else None
+        check = self.checker.check if self.checker is not None else None
         clock, collision_time, collided = time.perf_counter, 0.0, None
         done, last_check = K.EVENT_DONE, K.EVENT_LAST_COLLISION_CHECK
         while True:
@@ -215,7 +220,7 @@ class ClosedLoopSimulator:
             if event == done:
                 break
             began = clock()
-            collided = first_collision(q_check)
+            collided = check(q_check)
             collision_time += clock() - began
             if collided is not None:
                 L["kind"][0] = K.V_COLLISION
@@ -239,7 +244,7 @@ class ClosedLoopSimulator:
         elif kind == K.V_MANIPULABILITY:
             violation = _manipulability_violation(plant, value, when)
         elif kind == K.V_COLLISION:
-            violation = Violation("collision", when, 0.0, 0.0, f"{collided[0]} touches {collided[1]}")
+            violation = contact_violation(collided, when)
         ctrl.state = ControllerState(np.concatenate([x["q_d"], x["v_d"], x["xi"]]), nq)
         ctrl.task_error[:] = x["task_error"][:m]
         series = {name: np.ascontiguousarray(rec[:n_rec, cols]) for name, cols in columns.items()}

@@ -1,9 +1,10 @@
 """Validity of a closed-loop motion (Sec. VI-A step 3): the violations and their messages.
 
 A motion is valid when, at every instant, the robot is collision-free (tip contact with the inspection
-surface excepted), within joint limits and velocity bounds, the inputs the controller requires are within
-their bounds, the tip tracks its reference within the tracking bound and the arm stays away from its
-singularities (manipulability bound). The first violated constraint is reported with its time.
+surface excepted) and keeps the scenario's clearance from the obstacles (`task.clearance`, see
+scene/collision.py for the pairs it applies to), within joint limits and velocity bounds, the inputs the
+controller requires are within their bounds, the tip tracks its reference within the tracking bound and the
+arm stays away from its singularities (manipulability bound). The first violated constraint is reported with its time.
 """
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aerial_cap_planner.core.scene.collision import Contact
 from aerial_cap_planner.core.simulation import compiled_loop as K
 from aerial_cap_planner.core.model.robot import RobotModel
 
-VIOLATION_KINDS = ("collision", "joint_limit", "velocity_limit", "input_saturation", "tracking_error",
+VIOLATION_KINDS = ("collision", "clearance", "joint_limit", "velocity_limit", "input_saturation", "tracking_error",
                    "manipulability")
 
 
@@ -71,3 +73,10 @@ def saturation_violation(robot: RobotModel, u: np.ndarray, index: int, t: float)
                 f"{robot.u_max[index]:.2f}")
     limit = robot.u_min[index] if u[index] < robot.u_min[index] else robot.u_max[index]
     return Violation("input_saturation", t, float(u[index]), float(limit), what)
+
+
+def contact_violation(contact: Contact, t: float) -> Violation:
+    """A `collision` (value 0) or a `clearance` violation (value: the pair's distance, limit: the margin)."""
+    if contact.kind == "collision":
+        return Violation("collision", t, 0.0, 0.0, str(contact))
+    return Violation("clearance", t, contact.distance, contact.clearance, str(contact))

@@ -31,8 +31,9 @@ def _from_z_to(n: np.ndarray) -> Quaternion:
 
 
 def scene_markers(scenario, plane_size: float = 12.0, plane_thickness: float = 0.01) -> MarkerArray:
-    """Obstacles as markers in world: boxes CUBE, cylinders CYLINDER, planes a thin large CUBE whose top face
-    is the plane. The inspection surface is namespace `inspection_surface` and orange, the rest `obstacles`."""
+    """Obstacles as markers in world: boxes CUBE, cylinders CYLINDER, spheres SPHERE, capsules and meshes a
+    TRIANGLE_LIST (in the obstacle's pose), planes a thin large CUBE whose top face is the plane. The
+    inspection surface is namespace `inspection_surface` and orange, the rest `obstacles`."""
     markers = MarkerArray()
     for i, obstacle in enumerate(scenario.obstacles):
         m = Marker()
@@ -55,10 +56,19 @@ def scene_markers(scenario, plane_size: float = 12.0, plane_thickness: float = 0
             if obstacle.kind == "box":
                 m.type = Marker.CUBE
                 m.scale = Vector3(x=float(obstacle.size[0]), y=float(obstacle.size[1]), z=float(obstacle.size[2]))
-            else:
+            elif obstacle.kind == "cylinder":
                 m.type = Marker.CYLINDER
                 r, length = obstacle.size
                 m.scale = Vector3(x=2.0 * r, y=2.0 * r, z=float(length))
+            elif obstacle.kind == "sphere":
+                m.type = Marker.SPHERE
+                d = 2.0 * float(obstacle.size[0])
+                m.scale = Vector3(x=d, y=d, z=d)
+            else:                                  # capsule, mesh: their triangles in the obstacle's frame
+                m.type = Marker.TRIANGLE_LIST
+                m.scale = Vector3(x=1.0, y=1.0, z=1.0)
+                vertices, triangles = obstacle.surface_triangles()
+                m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in vertices[triangles.ravel()]]
         color = INSPECTION_COLOR if obstacle.inspection else OBSTACLE_COLOR
         m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in color)
         markers.markers.append(m)
