@@ -48,8 +48,9 @@ def test_bench_sim_prints_one_json_line():
 
 
 def test_plan_writes_the_documented_plan_file(tmp_path):
+    # no safety margin: the plan of the scene as designed (the margin's own tests: test_scene_geometry.py)
     aerial_cap("plan", "--scenario", "pipe", "--seed", "3", "--max-iterations", "1500", "--time-limit", "300",
-               "--shortcut", "3", "--out", str(tmp_path))
+               "--shortcut", "3", "--clearance", "0", "--out", str(tmp_path))
     plan = json.loads((tmp_path / "plan.json").read_text())
     assert plan["success"] is True and plan["failure_reason"] is None
     assert plan["goal"] == pytest.approx([1.0, -0.11, 1.57])
@@ -58,6 +59,8 @@ def test_plan_writes_the_documented_plan_file(tmp_path):
         assert stats[key] > 0, key
     assert set(stats["time_share"]) == {"steering", "collision", "neighbor", "path"}
     assert sum(stats["time_share"].values()) == pytest.approx(1.0)
+    assert stats["clearance_m"] == 0.0 and plan["scenario"]["task"]["clearance"] == 0.0
+    assert stats["min_clearance_m"] > 0.0 and "-" in stats["min_clearance_pair"]
     task, robot = plan["task_trajectory"], plan["robot_trajectory"]
     assert max(b - a for a, b in zip(task["t"], task["t"][1:])) <= 0.010 + 1e-9
     assert len(task["y"]) == len(task["yd"]) == len(task["ydd"]) == len(task["t"])
@@ -66,6 +69,11 @@ def test_plan_writes_the_documented_plan_file(tmp_path):
     assert {o["name"] for o in plan["scenario"]["obstacles"]} >= {"pipe", "valve"}
     for name in ("plan_tree.png", "plan_tracking.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_plan_rejects_a_negative_clearance(tmp_path):
+    result = aerial_cap("plan", "--scenario", "pipe", "--clearance", "-0.1", "--out", str(tmp_path), check=False)
+    assert result.returncode == 2 and "--clearance" in result.stderr
 
 
 def test_plan_exits_2_with_the_reason_on_a_bad_goal(tmp_path):
@@ -78,10 +86,12 @@ def test_plan_exits_2_with_the_reason_on_a_bad_goal(tmp_path):
 
 def test_benchmark_writes_table_i_and_figures(tmp_path):
     result = aerial_cap("benchmark", "--scenario", "pipe", "--runs", "2", "--max-iterations", "1500",
-                        "--time-limit", "300", "--shortcut", "2", "--processes", "2", "--out", str(tmp_path))
+                        "--time-limit", "300", "--shortcut", "2", "--processes", "2", "--clearance", "0",
+                        "--out", str(tmp_path))
     assert "2/2" in result.stdout + result.stderr
     table = (tmp_path / "benchmark_pipe.md").read_text()
     assert "2/2 runs succeeded" in table and "Neighbor search" in table and "median" in table
+    assert "Safety margin 0 m; minimum clearance of the plans" in table and "p90" in table
     rows = (tmp_path / "benchmark_pipe.csv").read_text().strip().splitlines()
     assert len(rows) >= 2
     for name in ("benchmark_pipe_tree.png", "benchmark_pipe_tracking.png"):

@@ -7,6 +7,7 @@ from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, Planne
 from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
 from aerial_cap_planner.core.plan.result import replay
 from aerial_cap_planner.core.plan.verification import max_deviation, replay_from_file_samples
+from scene_helpers import without_margin
 
 # Budgets are iterations, not seconds, so that a loaded CI machine plans the same thing.
 BUDGET = PlannerConfig(seed=3, time_limit=300.0, max_iterations=1500)
@@ -14,7 +15,7 @@ BUDGET = PlannerConfig(seed=3, time_limit=300.0, max_iterations=1500)
 
 @pytest.fixture(scope="module")
 def pipe(scenarios, start_states):
-    loop = ClosedLoop.build(scenarios["pipe"])
+    loop = ClosedLoop.build(without_margin(scenarios["pipe"]))
     planner = ControlAwarePlanner(loop, BUDGET)
     plan = planner.solve(start_states["pipe"], scenarios["pipe"].goal)
     return loop, planner, plan
@@ -48,8 +49,8 @@ def test_predicted_motion_is_valid_and_reproduced_by_the_controller(pipe, scenar
 
 def test_identical_seed_gives_an_identical_plan(pipe, scenarios, start_states):
     loop, planner, plan = pipe
-    again = ControlAwarePlanner(ClosedLoop.build(scenarios["pipe"]), BUDGET).solve(start_states["pipe"],
-                                                                                   scenarios["pipe"].goal)
+    again = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), BUDGET).solve(
+        start_states["pipe"], scenarios["pipe"].goal)
     assert np.array_equal(plan.trajectory.y, again.trajectory.y, equal_nan=True)
     assert np.array_equal(plan.motion.q, again.motion.q)
     assert plan.stats.accepted_nodes == again.stats.accepted_nodes
@@ -57,7 +58,7 @@ def test_identical_seed_gives_an_identical_plan(pipe, scenarios, start_states):
 
 def test_warm_up_leaves_the_next_plan_unchanged(pipe, scenarios, start_states):
     loop, planner, plan = pipe
-    fresh = ControlAwarePlanner(ClosedLoop.build(scenarios["pipe"]), BUDGET)
+    fresh = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), BUDGET)
     fresh.warm_up(start_states["pipe"])
     again = fresh.solve(start_states["pipe"], scenarios["pipe"].goal)
     assert np.array_equal(plan.motion.q, again.motion.q)
@@ -81,7 +82,7 @@ def test_shortcut_is_no_longer_and_stays_control_aware(pipe):
     ([0.3, 0.0, float("nan")], "finite"),
 ])
 def test_bad_goals_fail_fast_with_a_reason(goal, words, scenarios, start_states):
-    planner = ControlAwarePlanner(ClosedLoop.build(scenarios["pipe"]), BUDGET)
+    planner = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), BUDGET)
     plan = planner.solve(start_states["pipe"], np.array(goal))
     assert not plan.success
     assert words in plan.failure_reason
@@ -89,13 +90,13 @@ def test_bad_goals_fail_fast_with_a_reason(goal, words, scenarios, start_states)
 
 
 def test_floor_goal_outside_the_workspace(scenarios, start_states):
-    planner = ControlAwarePlanner(ClosedLoop.build(scenarios["cluttered"]), BUDGET)
+    planner = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["cluttered"])), BUDGET)
     plan = planner.solve(start_states["cluttered"], np.array([5.0, 0.0, 0.0]))
     assert not plan.success and "outside" in plan.failure_reason
 
 
 def test_unreachable_within_the_budget_reports_the_closest_approach(scenarios, start_states):
-    planner = ControlAwarePlanner(ClosedLoop.build(scenarios["cluttered"]),
+    planner = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["cluttered"])),
                                   PlannerConfig(seed=0, time_limit=300.0, max_iterations=5))
     plan = planner.solve(start_states["cluttered"], scenarios["cluttered"].goal)
     assert not plan.success
@@ -107,7 +108,7 @@ def test_runs_inside_ompl_simple_setup_and_benchmark(scenarios, start_states):
     from ompl import tools as ot
 
     from aerial_cap_planner.core.planning.ompl_planner import simple_setup
-    loop = ClosedLoop.build(scenarios["pipe"])
+    loop = ClosedLoop.build(without_margin(scenarios["pipe"]))
     setup, planner = simple_setup(loop, start_states["pipe"], scenarios["pipe"].goal, BUDGET)
     setup.solve(600.0)
     assert setup.haveExactSolutionPath()
@@ -127,7 +128,7 @@ def test_runs_inside_ompl_simple_setup_and_benchmark(scenarios, start_states):
 @pytest.fixture(scope="module")
 def low_passage():
     from aerial_cap_planner.core.scene.scenario import load_scenario
-    scenario = load_scenario("low_passage")
+    scenario = without_margin(load_scenario("low_passage"))
     loop = ClosedLoop.build(scenario)
     return scenario, loop, loop.start_state()
 

@@ -304,3 +304,48 @@ def test_shipped_scenarios_keep_their_inspection_coordinates():
     for name in ("cluttered", "low_passage", "u_trap"):
         assert np.allclose(load_scenario(name).surface.basis, [[1, 0, 0], [0, 1, 0]])
     assert (package_config_dir() / "meshes" / "valve_actuator.stl").is_file()
+
+
+# ---------------------------------------------------------------------- drawing
+def shapes_scene(tmp_path):
+    write_unit_cube_stl(tmp_path / "cube.stl")
+    return parse_scenario(floor_scene([
+        {"name": "ball", "type": "sphere", "radius": 0.2, "position": [0.5, 0.5, 0.5]},
+        {"name": "rod", "type": "capsule", "radius": 0.05, "length": 0.6, "position": [-0.5, 0.5, 0.5]},
+        {"name": "block", "type": "mesh", "file": "cube.stl", "scale": [0.3, 0.3, 1.0], "position": [0.0, -0.8, 0.5]},
+    ]), tmp_path / "scene.yaml")
+
+
+def test_scene_markers_for_spheres_capsules_and_meshes(tmp_path):
+    from visualization_msgs.msg import Marker
+
+    from aerial_cap_planner.ros.conversions import scene_markers
+    scenario = shapes_scene(tmp_path)
+    markers = {m.text: m for m in scene_markers(scenario).markers}
+    assert markers["ball"].type == Marker.SPHERE and markers["ball"].scale.x == pytest.approx(0.4)
+    for name in ("rod", "block"):
+        assert markers[name].type == Marker.TRIANGLE_LIST
+        vertices, triangles = scenario.obstacle(name).surface_triangles()
+        assert len(markers[name].points) == 3 * len(triangles)
+    block = np.array([[p.x, p.y, p.z] for p in markers["block"].points])
+    assert np.allclose(np.abs(block), [0.15, 0.15, 0.5])           # the scaled cube, in the obstacle's frame
+    rod = np.array([[p.x, p.y, p.z] for p in markers["rod"].points])
+    assert np.abs(rod[:, 2]).max() == pytest.approx(0.35) and np.hypot(rod[:, 0], rod[:, 1]).max() <= 0.05 + 1e-12
+    assert len({m.id for m in markers.values()}) == len(markers)
+
+
+def test_figures_draw_spheres_capsules_and_meshes_cut_to_the_view(tmp_path):
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    from aerial_cap_planner.plots import draw_scene
+    scenario = shapes_scene(tmp_path)
+    fig = plt.figure()
+    ax = fig.add_subplot(111, projection="3d")
+    view = (np.array([-2.0, -2.0, 0.0]), np.array([2.0, 0.0, 2.0]))    # the ball and the rod are cut away
+    draw_scene(ax, scenario, view=view)
+    collections = [c for c in ax.collections if isinstance(c, Line3DCollection)]
+    assert len(collections) == 1
+    points = np.concatenate([np.asarray(s) for s in collections[0]._segments3d])
+    assert points[:, 1].max() <= 0.0 + 1e-12 and points[:, 1].min() == pytest.approx(-0.95)
+    plt.close(fig)

@@ -9,6 +9,7 @@ from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.simulation.plant import Plant
 from aerial_cap_planner.core.model.robot import ArmLimits
 from aerial_cap_planner.core.planning.task_space import hover_then_move
+from scene_helpers import without_margin
 
 G = 9.81
 
@@ -98,7 +99,7 @@ def expect(result, kind):
 
 
 def test_detects_collision(scenarios, start_states):
-    loop = ClosedLoop.build(scenarios["pipe"])
+    loop = ClosedLoop.build(without_margin(scenarios["pipe"]))   # with the margin, `clearance` comes first
     # straight along the top of the pipe into the valve actuator
     violation = expect(loop.simulator.run(start_states["pipe"], manoeuvre(loop, start_states["pipe"], [1.2, 0.0])),
                        "collision")
