@@ -43,8 +43,11 @@ from aerial_cap_planner.core.simulation.validity import (
     saturation_violation,
 )
 
+
 @dataclass(frozen=True)
 class SimulationConfig:
+    """Time step, checks and integrator of a closed-loop simulation."""
+
     dt: float = 1e-3
     check_every: int = 10                 # steps between checks of collision/tracking/manipulability and records
     stop_at_violation: bool = True

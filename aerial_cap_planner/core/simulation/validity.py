@@ -22,6 +22,8 @@ VIOLATION_KINDS = ("collision", "clearance", "joint_limit", "velocity_limit", "i
 
 @dataclass(frozen=True)
 class Violation:
+    """The first violated validity condition of a motion: kind, time, value and bound."""
+
     kind: str       # one of VIOLATION_KINDS
     time: float     # [s]
     value: float
