@@ -13,6 +13,7 @@ from aerial_cap_planner.core.model.robot import ArmLimits, ModelError
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopSimulator, SimulationConfig
 from aerial_cap_planner.core.planning.task_space import hover_then_move
 from aerial_cap_planner.core.control.tasks import TaskReference
+from scene_helpers import without_margin
 
 SERIES = ("t", "q", "v", "v_dot", "u", "u_required", "tip", "tip_desired", "task_error", "controller")
 
@@ -129,7 +130,8 @@ def height_change(loop, start, dz):
 
 
 VIOLATIONS = {
-    "collision": lambda s, st: (loop_with(s["pipe"]), st["pipe"], [1.2, 0.0], 2.0),
+    "collision": lambda s, st: (loop_with(without_margin(s["pipe"])), st["pipe"], [1.2, 0.0], 2.0),
+    "clearance": lambda s, st: (loop_with(s["pipe"]), st["pipe"], [1.2, 0.0], 2.0),     # closer than 5 cm first
     "velocity_limit": lambda s, st: (loop_with(s["cluttered"], limits={"base_linear_velocity": 0.2}),
                                      st["cluttered"], [1.0, 0.0], 2.0),
     "input_saturation": lambda s, st: (loop_with(s["cluttered"]), st["cluttered"], [2.0, 0.0], 0.4),

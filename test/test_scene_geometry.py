@@ -110,6 +110,21 @@ def test_distant_obstacles_are_not_narrow_phase_checked(scenarios, start_states)
     assert crowded._local_model(q).pairs == plain._local_model(q).pairs
 
 
+def test_huge_obstacles_skip_the_grid_and_are_checked_every_time(scenarios, start_states):
+    """A 2 km slab under the floor spans millions of grid cells: it is checked at every call instead."""
+    scenario = scenarios["cluttered"]
+    slab = Obstacle("slab", "box", pin.SE3(np.eye(3), np.array([0.0, 0.0, -1.0])), size=(2000.0, 2000.0, 1.0))
+    checker = CollisionChecker(scenario.robot, scenario.obstacles + (slab,), clearance=0.05)
+    assert len(scenario.obstacles) in checker._always
+    pairwise = CollisionChecker(scenario.robot, scenario.obstacles + (slab,), clearance=0.05, broad_phase=False)
+    q = start_states["cluttered"].q.copy()
+    assert checker.check(q) is None
+    q[2] -= 1.0                                               # the vehicle through the floor into the slab
+    assert checker.first_collision(q) == pairwise.first_collision(q) == ("body", "floor")
+    assert ("body", "slab") in checker._local_model(q).pairs
+    assert checker.clearance_at(q)[0] == pytest.approx(pairwise.clearance_at(q)[0], abs=GJK_TOLERANCE)
+
+
 def move(loop, delta, duration=3.0):
     start = loop.rest_state(loop.scenario.start_tip)
     x0 = loop.search_point(loop.scenario.start_tip)

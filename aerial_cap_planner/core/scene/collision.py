@@ -223,27 +223,21 @@ class CollisionChecker:
         self._tool_shape = [obj.parentJoint in tip_joint for obj in self._robot_objects]
         self._obstacle_objects = [pin.GeometryObject(o.name, 0, 0, o.placement, o.geometry()) for o in self.obstacles]
         self.reach = _reach(robot, self._robot_objects)
+        radius = self.reach + self.margin + self.cache_radius
+        cell = max(radius, 0.5)
         always, lower, upper, gridded = [], [], [], []
         for i, (obstacle, obj) in enumerate(zip(self.obstacles, self._obstacle_objects)):
             box = _world_aabb(obj) if obstacle.bounded and not obstacle.inspection else None
-            if box is None or not broad_phase or not math.isfinite(self.reach):
+            # unbounded, inspected, huge (more than MAX_GRID_CELLS cells) or no broad phase: checked at every call
+            if (box is None or not broad_phase or not math.isfinite(self.reach)
+                    or np.prod(np.floor(box[1] / cell) - np.floor(box[0] / cell) + 1) > self.MAX_GRID_CELLS):
                 always.append(i)
             else:
                 gridded.append(i)
                 lower.append(box[0])
                 upper.append(box[1])
-        radius = self.reach + self.margin + self.cache_radius
         self._gridded = np.array(gridded, dtype=np.int64)
-        self._grid = None
-        if gridded:
-            grid = ObstacleGrid(np.array(lower), np.array(upper), cell=max(radius, 0.5))
-            spans = np.prod(grid._index(grid.upper) - grid._index(grid.lower) + 1, axis=1)
-            if np.any(spans > self.MAX_GRID_CELLS):
-                keep = spans <= self.MAX_GRID_CELLS
-                always.extend(self._gridded[~keep].tolist())
-                self._gridded = self._gridded[keep]
-                grid = ObstacleGrid(grid.lower[keep], grid.upper[keep], grid.cell)
-            self._grid = grid if len(self._gridded) else None
+        self._grid = ObstacleGrid(np.array(lower), np.array(upper), cell) if gridded else None
         self._always = tuple(sorted(always))
         self._query_radius = radius
         self._models: OrderedDict[tuple[int, ...], _LocalModel] = OrderedDict()
