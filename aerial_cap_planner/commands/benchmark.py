@@ -20,7 +20,7 @@ from aerial_cap_planner.commands.options import (
     suite_scenarios,
     write_json,
 )
-from aerial_cap_planner.commands.plan import add_planner_arguments, planner_config_from_args
+from aerial_cap_planner.commands.plan import add_planner_arguments, apply_clearance, planner_config_from_args
 from aerial_cap_planner.core.plan.result import TIME_PARTS
 
 _WORKER: dict = {}
@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output directory")
 
 
-def _init(scenario_name, scenario_file, config, goal, shortcut_attempts):
+def _init(scenario_name, scenario_file, config, goal, shortcut_attempts, clearance):
     from ompl import util as ou
 
     from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
@@ -44,6 +44,7 @@ def _init(scenario_name, scenario_file, config, goal, shortcut_attempts):
     # path simplifier, which we do not use, needs that) would drown the progress bar.
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
     scenario = load_scenario(path=scenario_file) if scenario_file else load_scenario(scenario_name)
+    scenario = apply_clearance(scenario, clearance)
     loop = ClosedLoop.build(scenario)
     start = loop.start_state()
     ControlAwarePlanner(loop, config).warm_up(start)      # no compilation inside the first run's planning time
@@ -83,7 +84,7 @@ def run(args) -> int:
     config = planner_config_from_args(args)
     if args.suite:
         return _run_suite(args, config)
-    scenario = load_scenario_from_args(args)
+    scenario = apply_clearance(load_scenario_from_args(args), args.clearance)
     ref = (None, str(args.scenario_file)) if args.scenario_file else (args.scenario or args.default_scenario, None)
     table = benchmark_scenario(scenario, ref, config, args)
     return 0 if table["successes"] == table["runs"] else 1
@@ -97,7 +98,8 @@ def _run_suite(args, config) -> int:
         fail("--goal does not apply to a suite (each scenario has its own goal)")
     tables = {}
     for name in names:
-        tables[name] = benchmark_scenario(load_scenario(name), (name, None), config, args)
+        tables[name] = benchmark_scenario(apply_clearance(load_scenario(name), args.clearance), (name, None), config,
+                                          args)
     text = suite_markdown(args.suite, config, args.runs, tables)
     out = args.out / f"benchmark_suite_{args.suite}{_variant(config)}.md"
     out.write_text(text)
@@ -125,7 +127,7 @@ def benchmark_scenario(scenario, ref: tuple[str | None, str | None], config, arg
     if goal is None:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
     seeds = list(range(args.seed, args.seed + args.runs))
-    init_args = (*ref, config, list(map(float, goal)), args.shortcut)
+    init_args = (*ref, config, list(map(float, goal)), args.shortcut, scenario.clearance)
     records = run_parallel(seeds, _init, init_args, _work, f"benchmark {scenario.name}",
                            note=lambda r: f"seed {r['seed']}: {'ok' if r['success'] else 'failed'} "
                                           f"{r['stats']['planning_time_s']:.2f} s",
@@ -161,13 +163,14 @@ def suite_markdown(suite: str, config, runs: int, tables: dict[str, dict]) -> st
     lines = [f"### Suite `{suite}`: {runs} runs per scenario (time limit {config.time_limit:g} s, "
              f"flexible {config.flexible}, guide {config.guide}, "
              f"partial edges {'on' if config.keep_valid_prefix else 'off'}, seeds {config.seed}..)", "",
-             "| scenario | successes | planning time mean ± σ [s] | median | p90 | max | steering / collision / "
-             "neighbour / path / lead [%] |", "|---|---|---|---|---|---|---|"]
+             "| scenario | successes | planning time mean ± σ [s] | median | p90 | max | min clearance smallest / "
+             "median [m] | steering / collision / neighbour / path / lead [%] |", "|---|---|---|---|---|---|---|---|"]
     for name, t in tables.items():
-        p = t["planning_time_s"]
+        p, c = t["planning_time_s"], t["min_clearance_m"]
         share = " / ".join(_fmt(100 * t["time_share"][k], 1) for k in TIME_PARTS)
         lines.append(f"| `{name}` | {t['successes']}/{t['runs']} | {_fmt(p['mean'])} ± {_fmt(p['std'])} | "
-                     f"{_fmt(p['median'])} | {_fmt(p['p90'])} | {_fmt(p['max'])} | {share} |")
+                     f"{_fmt(p['median'])} | {_fmt(p['p90'])} | {_fmt(p['max'])} | "
+                     f"{_fmt(c['min'], 3)} / {_fmt(c['median'], 3)} | {share} |")
     return "\n".join(lines) + "\n"
 
 
@@ -183,6 +186,8 @@ def table_one(records: list[dict]) -> dict:
         "accepted_nodes": summarize(r["stats"]["accepted_nodes"] for r in ok),
         "trajectory_time_s": summarize(r["stats"]["trajectory_time_s"] for r in ok),
         "path_length_m": summarize(r["stats"]["path_length_m"] for r in ok),
+        "min_clearance_m": summarize(r["stats"]["min_clearance_m"] for r in ok),
+        "clearance_m": stats[0]["clearance_m"] if stats else None,
         "time_share": {k: summarize(s["time_share"][k] for s in stats)["mean"] for k in TIME_PARTS},
     }
     if ok and "search" in ok[0]:
@@ -220,6 +225,13 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
               "| % of total time | " + " | ".join(
                   _fmt(100 * share[k] if share[k] is not None else None, 1) for k in TIME_PARTS) + " |"]
     lines.append("")
+    if t["min_clearance_m"]["min"] is not None:
+        lines.append(f"Safety margin {t['clearance_m']:g} m; minimum clearance of the plans (robot shapes to "
+                     f"obstacles along the motion): smallest {t['min_clearance_m']['min']:.3f} m, median "
+                     f"{t['min_clearance_m']['median']:.3f} m.")
+    planning = t["planning_time_success_s"]
+    if planning["n"]:
+        lines.append(f"Planning time of the successes: p90 {planning['p90']:.2f} s, max {planning['max']:.2f} s.")
     lines.append(f"Median planning time over all runs (failures count their full budget): "
                  f"{_fmt(t['planning_time_s']['median'])} s.")
     if "trajectory_time_before_shortcut_s" in t:
