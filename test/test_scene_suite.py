@@ -15,11 +15,13 @@ from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 SCENARIOS = package_config_dir() / "scenarios"
 GENERATOR = SCENARIOS / "generators" / "generate_scenes.py"
 SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
-HARD_SUITE = ("two_rooms", "window_slot", "pipe_rack", "trap_start", "vertical_wall", "maze", "forest", "large_plant")
+HARD_SUITE = yaml.safe_load((package_config_dir() / "suites" / "hard.yaml").read_text())["scenarios"]
 
 
 def test_the_hard_suite_is_shipped():
-    assert set(HARD_SUITE) <= set(SHIPPED)
+    """Issue 9's list: a door, a slot, a pipe rack, a trap to start in, a wall, a maze, a forest, a large plant."""
+    assert {"two_rooms", "window_slot", "pipe_rack", "trap_start", "vertical_wall", "maze", "forest",
+            "large_plant"} <= set(HARD_SUITE) <= set(SHIPPED)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
