@@ -14,7 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.mark.linter
 def test_flake8():
     # The venv's own flake8 (pinned in requirements.txt), run from the repository so that setup.cfg applies.
-    result = subprocess.run([sys.executable, "-m", "flake8", "aerial_cap_planner", "test", "setup.py"],
+    result = subprocess.run([sys.executable, "-m", "flake8", "aerial_cap_planner", "test", "setup.py", "config"],
                             cwd=REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, (f"flake8 found {len(result.stdout.splitlines())} problem(s):\n"
                                     f"{result.stdout}{result.stderr}")

@@ -14,6 +14,6 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.mark.linter
 def test_pep257():
     # The venv's own pydocstyle (pinned in requirements.txt), run from the repository so that setup.cfg applies.
-    result = subprocess.run([sys.executable, "-m", "pydocstyle", "aerial_cap_planner", "test", "setup.py"],
+    result = subprocess.run([sys.executable, "-m", "pydocstyle", "aerial_cap_planner", "test", "setup.py", "config"],
                             cwd=REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, f"pydocstyle found problems:\n{result.stdout}{result.stderr}"

@@ -15,8 +15,27 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-iterations", type=int, default=20000)
     parser.add_argument("--flexible", choices=("off", "local", "global"), default="global",
                         help="enlarge the search space with the scenario's flexible components when stalled")
+    parser.add_argument("--guide", choices=("off", "lead"), default="lead",
+                        help="lead: bias part of the samples along a geometric lead through the free task region; "
+                             "off: the paper's uniform sampling")
+    parser.add_argument("--partial-edges", choices=("on", "off"), default="on",
+                        help="on: an invalid extension keeps its valid part (RRT 'extend'); off: the paper's rule, "
+                             "a vertex only when the whole extension is valid")
     parser.add_argument("--shortcut", type=int, default=30, metavar="N",
                         help="control-aware shortcut attempts after a success (0: none)")
+    parser.add_argument("--clearance", type=float, default=None, metavar="M",
+                        help="safety margin every robot shape keeps from the obstacles [m]; "
+                             "default: the scenario's task.clearance (0.05 when it gives none)")
+
+
+def apply_clearance(scenario, clearance: float | None):
+    """The scenario with `--clearance` in force (unchanged when the option is not given)."""
+    from dataclasses import replace
+    if clearance is None:
+        return scenario
+    if not clearance >= 0:
+        fail(f"--clearance must be >= 0, got {clearance}")
+    return replace(scenario, clearance=float(clearance))
 
 
 def planner_config_from_args(args):
@@ -24,7 +43,8 @@ def planner_config_from_args(args):
     if args.time_limit <= 0 or args.max_iterations <= 0:
         fail("--time-limit and --max-iterations must be > 0")
     return PlannerConfig(time_limit=args.time_limit, max_iterations=args.max_iterations, seed=args.seed,
-                         flexible=args.flexible)
+                         flexible=args.flexible, guide=args.guide,
+                         keep_valid_prefix=args.partial_edges == "on")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,7 +60,7 @@ def run(args) -> int:
     from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
     from aerial_cap_planner.plots import plan_figure, tracking_figure
 
-    scenario = load_scenario_from_args(args)
+    scenario = apply_clearance(load_scenario_from_args(args), args.clearance)
     config = planner_config_from_args(args)
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:

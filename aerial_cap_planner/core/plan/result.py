@@ -90,6 +90,11 @@ class PlannedTrajectory:
                                  self.ydd[idx])
 
 
+# Where a search spends its time: steering (trajectory generation and closed-loop simulation), collision checking,
+# nearest-vertex search, extracting the best path, computing the geometric lead.
+TIME_PARTS = ("steering", "collision", "neighbor", "path", "guide")
+
+
 @dataclass
 class PlanStats:
     """Figures of one planning query: budget used, tree growth, rejections by reason, where the time went,
@@ -102,11 +107,14 @@ class PlanStats:
     rejections: dict = field(default_factory=dict)      # violation or reason -> count (partial ones included)
     trajectory_time_s: float = 0.0                      # until the tip rests at the goal
     path_length_m: float = 0.0                          # of the desired tip path
-    time_s: dict = field(default_factory=lambda: {"steering": 0.0, "collision": 0.0, "neighbor": 0.0,
-                                                  "path": 0.0})
+    time_s: dict = field(default_factory=lambda: dict.fromkeys(TIME_PARTS, 0.0))
+    guide: dict | None = None                           # the geometric lead, when the search used one
     enlargements: list = field(default_factory=list)
     closest_goal_distance_m: float = math.inf
     shortcut: dict | None = None
+    min_clearance_m: float | None = None                # smallest obstacle distance along the planned motion
+    min_clearance_pair: str | None = None               # "shape-obstacle" attaining it
+    clearance_m: float = 0.0                            # the safety margin the plan was planned with
 
     @property
     def time_share(self) -> dict:
@@ -123,7 +131,9 @@ class PlanStats:
             "enlargements": list(self.enlargements),
             "closest_goal_distance_m": None if math.isinf(self.closest_goal_distance_m)
             else self.closest_goal_distance_m,
-            "shortcut": self.shortcut,
+            "shortcut": self.shortcut, "guide": self.guide,
+            "clearance_m": self.clearance_m,
+            "min_clearance_m": self.min_clearance_m, "min_clearance_pair": self.min_clearance_pair,
         }
 
 

@@ -25,8 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aerial_cap_planner.core.scene.collision import CollisionChecker
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.planning.metric import LimitsArray, quasi_metric_many
+from aerial_cap_planner.core.planning.guide import GuideConfig, Lead, compute_lead
+from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
 from aerial_cap_planner.core.plan.result import (
@@ -61,10 +64,16 @@ class PlannerConfig:
     flexible_radius: float = 0.8         # m: "local": extent of an enlargement around the stalled tip
     shrink_distance: float = 1.5         # m: "global": shrink back once this much closer to the goal
     record_tree: bool = True
+    guide: str = "lead"                  # "off": the paper's uniform sampling | "lead": part of the samples
+    guide_bias: float = 0.5              # along a geometric lead (core/planning/guide.py)
 
     def __post_init__(self):
         if self.flexible not in ("off", "local", "global"):
             raise ValueError(f"flexible must be off, local or global, got {self.flexible!r}")
+        if self.guide not in ("off", "lead"):
+            raise ValueError(f"guide must be off or lead, got {self.guide!r}")
+        if not 0.0 <= self.guide_bias <= 1.0:
+            raise ValueError("guide_bias must be within [0, 1]")
         if self.time_limit <= 0 or self.max_iterations <= 0:
             raise ValueError("time_limit and max_iterations must be > 0")
         if not 0.0 <= self.goal_bias <= 1.0:
@@ -142,14 +151,20 @@ class ControlAwarePlanner:
         # controller to enlarged ones (flexible task).
         with self.loop.switching_task_space(self.space.task_space(0)):
             try:
-                goal_s = self.goal_point(goal_tip)
-                self._check_goal_rest(goal_s)
+                goal_s = self.check_goal(goal_tip)
             except GoalError as exc:
                 stats.planning_time_s = time.perf_counter() - began
                 return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
             plan = _Search(self, start, goal_s, stats, should_stop).run(began)
         plan.goal = np.asarray(goal_tip, dtype=float)
+        record_min_clearance(self.loop.checker, plan)
         return plan
+
+    def check_goal(self, goal_tip: np.ndarray) -> np.ndarray:
+        """Search coordinates of a tip goal the robot can reach and rest at; GoalError says why not."""
+        goal_s = self.goal_point(goal_tip)
+        self._check_goal_rest(goal_s)
+        return goal_s
 
     def _check_goal_rest(self, goal_s: np.ndarray) -> None:
         """The robot must be able to rest at the goal: its rest configuration valid (not in collision)."""
@@ -193,6 +208,7 @@ class _Search:
         self.stats = stats
         self.should_stop = should_stop
         self.rng = np.random.default_rng(self.cfg.seed)
+        self.guide_config = GuideConfig(bias=self.cfg.guide_bias)
         self.goal_s = goal_s
         self.goal_tip = self.loop.scenario.tip_surface.point(goal_s)
         D = self.space.dim
@@ -213,6 +229,7 @@ class _Search:
         self.metric_args = [(self.space.columns(lvl).astype(np.int64), LimitsArray.of(self.space.axis_limits(lvl)),
                              self.space.axis_wrap(lvl)) for lvl in range(self.space.levels)]
         self._add_root(start)
+        self.lead = self._compute_lead(start) if self.cfg.guide == "lead" else None
 
     # ------------------------------------------------------------------ tree
     def _grow(self):
@@ -261,6 +278,21 @@ class _Search:
         self._add_vertex(self._lifted_state(x, 0, start), 0, start.copy(), -1, None, tip)
         self._update_progress(0)
 
+    def _compute_lead(self, start: ClosedLoopState) -> Lead | None:
+        """The geometric lead from the root's tip to the goal (its cost is part of the planning time)."""
+        t0 = time.perf_counter()
+        budget = self.guide_config.budget_fraction * self.cfg.time_limit
+        lead = compute_lead(self.loop, start.q, self.X[0, :2].copy(), self.goal_s, self.space.lower[:2],
+                            self.space.upper[:2], self.guide_config, budget)
+        self.stats.time_s["guide"] = time.perf_counter() - t0
+        if lead is None:
+            self.stats.guide = {"lead": False, "time_s": self.stats.time_s["guide"], "budget_s": budget}
+        else:
+            self.stats.guide = {"lead": True, "time_s": self.stats.time_s["guide"], "length_m": lead.length_m,
+                                "points": len(lead.points), "free_cells": lead.free_cells,
+                                "checked_cells": lead.checked_cells}
+        return lead
+
     # ------------------------------------------------------------------ Algorithm 1
     def run(self, began: float) -> Plan:
         cfg, stats = self.cfg, self.stats
@@ -282,6 +314,8 @@ class _Search:
             if new is None:
                 continue
             self._update_progress(new)
+            if self.lead is not None:
+                self.lead.update(self.tip[new], self.guide_config.reach)
             if self._at_goal(new):
                 hold = self._hold_at_goal(new)
                 if hold is not None:
@@ -308,10 +342,20 @@ class _Search:
             x[:2] = self.goal_s
             return x, self._level_at(self.goal_tip, goal=True), True
         y = self.rng.uniform(space.lower, space.upper)
+        if self.lead is not None and self.rng.random() < self.guide_config.bias:
+            y[:2] = self._sample_along_lead()
         v_max = np.array([lim.v_max for lim in space.limits])
         yd = self.rng.uniform(-1.0, 1.0, D) * cfg.velocity_fraction * v_max
         x = np.concatenate([y, yd, np.zeros(D)])
         return x, self._level_at(space.base.surface.point(y[:2])), False
+
+    def _sample_along_lead(self) -> np.ndarray:
+        """Surface coordinates near the lead, a little ahead of the tree's progress along it."""
+        surface = self.loop.scenario.tip_surface
+        metric = np.array([1.0, surface.radius if isinstance(surface, CylinderSurface) else 1.0])
+        s, _ = self.lead.sample(self.rng, self.guide_config, self.guide_config.cell_size)
+        s = s + self.rng.normal(0.0, self.guide_config.spread, 2) / metric
+        return np.clip(s, self.space.lower[:2], self.space.upper[:2])
 
     def _level_at(self, tip: np.ndarray, goal: bool = False) -> int:
         """Search level of a sample at this tip position (flexible task, Sec. IV)."""
@@ -511,6 +555,22 @@ class _Search:
         self.stats.trajectory_time_s = plan.arrival_time - float(plan.trajectory.t[0])
         self.stats.path_length_m = path_length(plan.trajectory.tip)
         return plan
+
+
+def record_min_clearance(checker: CollisionChecker, plan: Plan) -> None:
+    """The plan's smallest distance between a robot shape and an obstacle over its recorded motion (the pairs the
+    safety margin applies to, CollisionChecker.clearance_at), into its stats; measured after the search, outside
+    the planning time."""
+    plan.stats.clearance_m = checker.margin
+    if not plan.success or plan.motion is None:
+        return
+    best, pair = math.inf, ("", "")
+    for q in plan.motion.q:
+        distance, where = checker.clearance_at(q)
+        if distance < best:
+            best, pair = distance, where
+    plan.stats.min_clearance_m = float(best)
+    plan.stats.min_clearance_pair = f"{pair[0]}-{pair[1]}"
 
 
 def stitch(edges: list[Edge], space: SearchSpace) -> tuple[PlannedTrajectory, SimulationResult]:

@@ -47,7 +47,7 @@ class ClosedLoop:
         plant_model = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
         task_space = TaskSpace(scenario.tip_surface, scenario.pointing, tuple(extra))
         controller = TaskController(nominal, task_space.controller_task(), yaw_nominal=scenario.base_yaw)
-        checker = CollisionChecker(plant_model, scenario.obstacles)
+        checker = CollisionChecker(plant_model, scenario.obstacles, clearance=scenario.clearance)
         return ClosedLoop(scenario, task_space, plant_model, controller, checker,
                           ClosedLoopSimulator(plant_model, controller, checker, config))
 
@@ -101,7 +101,7 @@ class ClosedLoop:
         return state
 
     def state_problem(self, q: np.ndarray) -> str | None:
-        """Why configuration q is not a valid rest state, or None."""
+        """Why configuration q is not a valid rest state (limits, collision, clearance, manipulability), or None."""
         robot = self.plant_model
         arm = robot.arm
         qa = q[7:]
@@ -109,9 +109,9 @@ class ClosedLoop:
         for name, value, low, high in zip(robot.arm_joint_names, qa, arm.lower + margin, arm.upper - margin):
             if not low <= value <= high:
                 return f"{name} = {value:.3f} rad outside [{low:.3f}, {high:.3f}]"
-        pair = self.checker.first_collision(q)
-        if pair is not None:
-            return f"{pair[0]} touches {pair[1]}"
+        contact = self.checker.check(q)
+        if contact is not None:
+            return str(contact)
         w = robot.arm_manipulability(robot.create_data(), q)
         if w < robot.limits.manipulability:
             return f"arm manipulability {w:.4f} below {robot.limits.manipulability}"

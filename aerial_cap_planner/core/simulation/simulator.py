@@ -37,7 +37,12 @@ from aerial_cap_planner.core.simulation.plant import INTEGRATORS, Plant
 from aerial_cap_planner.core.model.rigid_body import same_kinematics
 from aerial_cap_planner.core.model.robot import LWA, RobotModel
 from aerial_cap_planner.core.control.tasks import TaskReference
-from aerial_cap_planner.core.simulation.validity import Violation, bounds_violation, saturation_violation
+from aerial_cap_planner.core.simulation.validity import (
+    Violation,
+    bounds_violation,
+    contact_violation,
+    saturation_violation,
+)
 
 
 @dataclass(frozen=True)
@@ -173,10 +178,10 @@ class ClosedLoopSimulator:
             return tip, H, _manipulability_violation(plant_model, w, t)
         if self.checker is not None:
             began = time.perf_counter()
-            pair = self.checker.first_collision(q)
+            contact = self.checker.check(q)
             self._collision_time += time.perf_counter() - began
-            if pair is not None:
-                return tip, H, Violation("collision", t, 0.0, 0.0, f"{pair[0]} touches {pair[1]}")
+            if contact is not None:
+                return tip, H, contact_violation(contact, t)
         return tip, H, None
 
     # ------------------------------------------------------------------ main loop
@@ -238,7 +243,7 @@ class ClosedLoopSimulator:
         """One compiled call per check period, the coal collision check here; returns the colliding pair."""
         L, stop_at_violation = self._loop, self.config.stop_at_violation
         simulate, q_check = compiled_loop.simulate_steps, L["q_check"][0]
-        first_collision = self.checker.first_collision if self.checker is not None else None
+        check = self.checker.check if self.checker is not None else None
         clock, collision_time, collided = time.perf_counter, 0.0, None
         done, last_check = compiled_loop.EVENT_DONE, compiled_loop.EVENT_LAST_COLLISION_CHECK
         while True:
@@ -246,7 +251,7 @@ class ClosedLoopSimulator:
             if event == done:
                 break
             began = clock()
-            collided = first_collision(q_check)
+            collided = check(q_check)
             collision_time += clock() - began
             if collided is not None:
                 L["kind"][0] = compiled_loop.V_COLLISION
@@ -272,7 +277,7 @@ class ClosedLoopSimulator:
         if kind == compiled_loop.V_MANIPULABILITY:
             return _manipulability_violation(plant_model, value, when)
         if kind == compiled_loop.V_COLLISION:
-            return Violation("collision", when, 0.0, 0.0, f"{collided[0]} touches {collided[1]}")
+            return contact_violation(collided, when)
         return None
 
     def _compiled_result(self, start: ClosedLoopState, rec: np.ndarray, columns: dict[str, slice],
