@@ -40,7 +40,7 @@ def door():
 
 def _lead(loop, start, goal):
     planner = ControlAwarePlanner(loop)
-    s0 = loop.task_space.coordinates(loop.plant.end_effector(loop.plant.create_data(), start.q).position)
+    s0 = loop.task_space.coordinates(loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position)
     return compute_lead(loop, start.q, s0, planner.goal_point(goal), planner.space.lower[:2],
                         planner.space.upper[:2])
 
@@ -72,6 +72,7 @@ def test_no_lead_where_the_nominal_posture_does_not_pass():
 def test_guided_and_uniform_search_both_find_valid_plans(door, guide):
     scenario, loop, start = door
     planner = ControlAwarePlanner(loop, PlannerConfig(seed=1, time_limit=120.0, guide=guide))
+    planner.warm_up(start)      # numba compiles outside the budget (minutes on a loaded machine)
     plan = planner.solve(start, scenario.goal)
     assert plan.success, plan.failure_reason
     assert (plan.stats.guide is not None) == (guide == "lead")

@@ -114,7 +114,7 @@ class TestLockstep:
                 before = sim_status(recorder)
                 # Every command carries the stamp of a period's state (on the controller's grid), each once,
                 # and every one was the awaited one: none stale or rejected, no step dropped, no timeout.
-                period = round(1e9 / loop.plant.gains.rate)
+                period = round(1e9 / loop.plant_model.gains.rate)
                 commands = [C.stamp_nanoseconds(m.header.stamp)
                             for w, m in recorder.get("actuator_commands_stamped", sent) if w <= finished]
                 assert len(commands) > 100 and all(c % period == 0 for c in commands)
@@ -131,7 +131,7 @@ class TestLockstep:
                 # A command for an old state: rejected and counted, the lockstep goes on.
                 stale = recorder.publisher(JointState, "actuator_commands_stamped")
                 wait_for_subscribers(stale)
-                names = C.input_names(loop.plant)
+                names = C.input_names(loop.plant_model)
                 message = C.actuator_command_stamped_msg(np.zeros(len(names)), names, C.time_msg(0.001))
                 stale.publish(message)
                 # The subscription is best effort: a first message right after matching may be lost; resend.

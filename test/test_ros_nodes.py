@@ -258,7 +258,7 @@ class TestProcesses:
             rtf = (seconds(c1.clock) - seconds(c0.clock)) / (w1 - w0)
             assert 0.7 < rtf < 1.3
             controller_rate = rate_over(recorder.get("actuator_commands", start), 2.5)
-            assert controller_rate >= 0.6 * loop.plant.gains.rate        # the robot's controller.rate
+            assert controller_rate >= 0.6 * loop.plant_model.gains.rate        # the robot's controller.rate
             recorder.record(String, "robot_description", LATCHED)
             description = wait_until(lambda: recorder.last("robot_description"), 30.0, what="robot_description")
             assert "<robot" in description.data

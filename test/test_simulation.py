@@ -170,12 +170,12 @@ def test_the_prediction_is_the_execution_of_a_sampled_controller(scenarios, star
     loop = ClosedLoop.build(scenarios["pipe"])
     start = start_states["pipe"]
     n, dt = loop.simulator.control_every, loop.simulator.config.dt
-    assert n * dt == pytest.approx(1.0 / loop.plant.gains.rate) and n > 1
+    assert n * dt == pytest.approx(1.0 / loop.plant_model.gains.rate) and n > 1
     reference = manoeuvre(loop, start, [0.3, 0.2], duration=1.0)
     predicted = loop.simulator.run(start, reference)
     assert predicted.valid, predicted.violation
     executing = ClosedLoop.build(scenarios["pipe"])
-    ctrl, plant = executing.controller, Plant(executing.plant, (0.0,) * 6, "euler")
+    ctrl, plant = executing.controller, Plant(executing.plant_model, (0.0,) * 6, "euler")
     ctrl.state = start.controller.copy()
     q, v = start.q.copy(), start.v.copy()
     packed = reference.packed()
