@@ -20,20 +20,22 @@ from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
 from aerial_cap_planner.core.baselines.robustness import NOMINAL, execute, perturbation
 from aerial_cap_planner.core.scene.scenario import load_scenario
+from scene_helpers import without_margin
 
 METRIC_KEYS = {"success", "valid", "violation", "reached", "final_tip_distance_m", "max_tip_error_m",
                "max_contact_error_m", "collision", "input_saturation", "bound_violation", "min_clearance_m",
                "path_length_m", "duration_s"}
 
 
+# The baselines' mechanics on the scenes as designed: no safety margin (scene_helpers.without_margin).
 @pytest.fixture(scope="module")
 def u_trap():
-    return load_scenario("u_trap")
+    return without_margin(load_scenario("u_trap"))
 
 
 @pytest.fixture(scope="module")
 def pipe():
-    return load_scenario("pipe")
+    return without_margin(load_scenario("pipe"))
 
 
 def _well_formed(result: MethodResult, scenario):
