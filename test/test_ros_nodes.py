@@ -40,19 +40,6 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 STARTUP = 90.0       # s: a node process imports rclpy, Pinocchio, numba kernels and builds the closed loop
 
 
-@pytest.fixture(scope="module")
-def loop():
-    return ClosedLoop.build(load_scenario("pipe"))
-
-
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def record_all(recorder: Recorder) -> Recorder:
     for msg_type, topic in ((Odometry, "odom"), (JointState, "joint_states"), (PoseStamped, "end_effector_pose"),
                             (Clock, "/clock"), (Vector3Stamped, "tracking_error"),
@@ -271,7 +258,7 @@ class TestProcesses:
             rtf = (seconds(c1.clock) - seconds(c0.clock)) / (w1 - w0)
             assert 0.7 < rtf < 1.3
             controller_rate = rate_over(recorder.get("actuator_commands", start), 2.5)
-            assert controller_rate >= 150.0
+            assert controller_rate >= 0.6 * loop.plant.gains.rate        # the robot's controller.rate
             recorder.record(String, "robot_description", LATCHED)
             description = wait_until(lambda: recorder.last("robot_description"), 30.0, what="robot_description")
             assert "<robot" in description.data
