@@ -46,6 +46,11 @@ def test_demo_runs_to_success_and_writes_its_report(tmp_path):
     report = json.loads((tmp_path / "demo_pipe.json").read_text())
     assert report["success"] is True
     assert report["planning"]["outcome"] == "success" and report["planning"]["accepted_nodes"] >= 1
+    # planned through plan_task_trajectory, executed through execute_task_trajectory, its feedback shown
+    assert report["planning"]["error_code"] == "SUCCESS"
+    assert report["execution"]["result"]["error_code"] == "SUCCESS"
+    assert report["execution"]["feedback"]["messages"] >= 5 and report["execution"]["feedback"]["rate_hz"] >= 5.0
+    assert "executing" in output and "%" in output
     execution = report["execution"]
     print(f"\ndemo: executed vs predicted max {execution['executed_vs_predicted_tip']['max_m'] * 1000:.2f} mm, "
           f"real-time factor {execution['simulator_real_time_factor']['overall']:.3f}, "

@@ -108,7 +108,10 @@ def _demo(args, scenario, goal, env) -> int:
         ready = wait_ready(client, launcher, args.startup_timeout, say)
         say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan services and "
             f"execute_task_trajectory ready")
-        time.sleep(1.0)      # the robot rests at the scenario's start, the controller holding
+        # The robot rests at the scenario's start with the controller holding it: the simulator's fail-safe released
+        # (it flaps while a CPU-starved controller starts) and a few simulated seconds behind it.
+        wait_for(lambda: (client.last_status("simulator_status") or {}).get("failsafe") == "inactive"
+                 and (client.sim_now() or 0.0) > 3.0, 60.0, "the controller holding the robot", launcher)
         tip = client.tip_now()
         say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
         time_limit = args.time_limit if args.time_limit is not None else 30.0
@@ -116,6 +119,7 @@ def _demo(args, scenario, goal, env) -> int:
         response, response_time = request_task_plan(client, launcher, goal, time_limit + 60.0, say)
         plan_status = statistics_values(response.statistics)
         plan_status.update(error_code=error_name(response.error_code.val), message=response.message,
+                           outcome="success" if response.error_code.val == ErrorCode.SUCCESS else "failed",
                            trajectory_points=len(response.trajectory.points))
         report["planning"] = _numbers(plan_status)
         report["planning"]["response_time_s"] = response_time
