@@ -326,8 +326,8 @@ def plain_reference_msg(reference, task, stamp: float = 0.0, stride: int = 1, po
         point.transforms.append(Transform(translation=Vector3(x=float(y[k, tip][0]), y=float(y[k, tip][1]),
                                                               z=float(y[k, tip][2])),
                                           rotation=C.quaternion_msg(quat[k])))
-        point.velocities.append(Twist(linear=C._vector3(yd[k, tip]), angular=C._vector3(omega[k])))
-        point.accelerations.append(Twist(linear=C._vector3(ydd[k, tip]), angular=C._vector3(alpha[k])))
+        point.velocities.append(Twist(linear=C.vector3_msg(yd[k, tip]), angular=C.vector3_msg(omega[k])))
+        point.accelerations.append(Twist(linear=C.vector3_msg(ydd[k, tip]), angular=C.vector3_msg(alpha[k])))
         if base:
             z = zd = zdd = psi = psid = psidd = 0.0
             if task.has("base_height"):
