@@ -21,11 +21,15 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
+    add_parameter_arguments,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    parameter_values,
     write_json,
 )
+from aerial_cap_planner.core.parameters import declared
+from aerial_cap_planner.core.planning.planner import PlannerConfig
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--requests", type=int, default=100, help="consecutive plan requests for overhead and memory")
     parser.add_argument("--warmup", type=int, default=3, help="requests before the first memory reading")
     parser.add_argument("--skip-execution", action="store_true", help="only the request series (part 2)")
-    parser.add_argument("--time-limit", type=float, default=None, help="planner search budget [s]")
+    add_parameter_arguments(parser, declared(PlannerConfig, "time_limit"), defaults={"time_limit": None})
     parser.add_argument("--startup-timeout", type=float, default=120.0)
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
 
@@ -101,7 +105,8 @@ def _bench(args, scenario, goal, env) -> dict:
     result["logs"] = str(log_dir)
     launcher = NodeLauncher(log_dir, node_overrides(args, scenario))
     client = None
-    time_limit = args.time_limit if args.time_limit is not None else 30.0
+    given = parameter_values(args, declared(PlannerConfig, "time_limit"))
+    time_limit = given.get("time_limit", PlannerConfig().time_limit)      # the planner node's own default
     try:
         launcher.start("simulator_node")
         launcher.start("controller_node")

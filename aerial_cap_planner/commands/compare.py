@@ -28,7 +28,7 @@ import platform
 import time
 from pathlib import Path
 
-from aerial_cap_planner.commands.options import fail, write_json
+from aerial_cap_planner.commands.options import add_parameter_arguments, fail, parameter_values, write_json
 
 SCENARIOS = ("u_trap", "cluttered", "pipe")
 METHODS = ("control-aware", "nsb", "kinematic", "kinematic-joint", "kinodynamic-RRT", "kinodynamic-KPIECE1",
@@ -45,6 +45,15 @@ NSB_SWEEP = ({"influence_distance": 0.25, "safety_distance": 0.05},
 _WORKER: dict = {}
 
 
+def _planner_parameters():
+    """The control-aware planner's budgets (as --planner-time-limit, --planner-max-iterations) and --shortcut."""
+    from aerial_cap_planner.core.parameters import declared
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
+    from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+    return (declared(PlannerConfig, "time_limit", "max_iterations")
+            + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=20, help="seeds per method and scenario (default 20)")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
@@ -54,9 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--processes", type=int, default=None, help="worker processes (default: one per core)")
     group = parser.add_argument_group("budgets")
-    group.add_argument("--planner-time-limit", type=float, default=60.0, help="control-aware search [s]")
-    group.add_argument("--planner-max-iterations", type=int, default=20000)
-    group.add_argument("--shortcut", type=int, default=30, help="control-aware shortcut attempts (0: none)")
+    add_parameter_arguments(group, _planner_parameters()[:2], defaults={"time_limit": 60.0}, prefix="planner_")
+    add_parameter_arguments(group, _planner_parameters()[2:])
     group.add_argument("--kinematic-budget", type=float, default=30.0, help="RRTConnect budget [s]")
     group.add_argument("--kinematic-margin", type=float, default=0.02,
                        help="obstacle clearance the kinematic planner keeps [m]")
@@ -718,6 +726,8 @@ def run(args) -> int:
     from aerial_cap_planner.runs import run_parallel
     if args.runs <= 0 or args.kinodynamic_runs < 0:
         fail("--runs must be > 0 and --kinodynamic-runs >= 0")
+    parameter_values(args, _planner_parameters()[:2], prefix="planner_")
+    parameter_values(args, _planner_parameters()[2:])
     args.argv = _command(args)
     scenarios = {}
     for name in args.scenarios:

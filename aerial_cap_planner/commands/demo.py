@@ -9,11 +9,28 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
+    add_parameter_arguments,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    parameter_values,
     write_json,
 )
+from aerial_cap_planner.core.parameters import declared
+from aerial_cap_planner.core.planning.planner import PlannerConfig
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+from aerial_cap_planner.ros.parameters import PLANNER, SIMULATOR_RUN_TIME
+
+
+DEMO_PLANNER = (declared(PlannerConfig, "time_limit", "seed")
+                + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
+DEMO_SIMULATOR = SIMULATOR_RUN_TIME
+
+
+def _node_parameters(args, options, node_parameters) -> dict:
+    """-p overrides of a node: the given options under the node's parameter names (the same declared fields)."""
+    name = {(p.owner, p.field): p.name for p in node_parameters}
+    return {name[p.owner, p.field]: getattr(args, p.name) for p in options if getattr(args, p.name) is not None}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,11 +38,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                         help="tip goal on the inspection surface (world) [m]; default: the scenario's goal")
     parser.add_argument("--out", type=Path, default=Path("out"), help="output directory (default out)")
-    parser.add_argument("--time-limit", type=float, default=60.0,
-                        help="planner search budget [s] (default 60: the demo wants a plan; pipe needs a few s)")
-    parser.add_argument("--seed", type=int, default=None, help="planner seed (planner_node.yaml)")
-    parser.add_argument("--shortcut", type=int, default=None, metavar="N", help="shortcut attempts (planner_node.yaml)")
-    parser.add_argument("--real-time-factor", type=float, default=None, help="simulator real-time factor (1.0)")
+    # The planner node's and simulator's parameters under the CLI's names; None: planner_node.yaml's value. The
+    # demo's search budget is 60 s, not the planner's 30: the demo wants a plan (pipe needs a few s).
+    add_parameter_arguments(parser, DEMO_PLANNER, defaults={"time_limit": 60.0, "seed": None, "shortcut": None})
+    add_parameter_arguments(parser, DEMO_SIMULATOR, defaults={"real_time_factor": None})
     parser.add_argument("--start-delay", type=float, default=0.5,
                         help="the plan starts this long after it is sent [s of simulated time]")
     parser.add_argument("--startup-timeout", type=float, default=120.0, help="s to wait for the nodes")
@@ -48,10 +64,7 @@ def run(args) -> int:
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
-    if args.time_limit is not None and not args.time_limit > 0:
-        fail("--time-limit must be > 0")
-    if args.real_time_factor is not None and not args.real_time_factor > 0:
-        fail("--real-time-factor must be > 0")
+    parameter_values(args, DEMO_PLANNER + DEMO_SIMULATOR)
     env = ros_environment()
     # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out.
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -91,10 +104,8 @@ def _demo(args, scenario, goal, env) -> int:
         say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
             f"discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
             f"node logs in {log_dir}/")
-        planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
-                                                ("shortcut_attempts", args.shortcut)) if v is not None}
-        simulator_parameters = ({"real_time_factor": args.real_time_factor}
-                                if args.real_time_factor is not None else {})
+        planner_parameters = _node_parameters(args, DEMO_PLANNER, PLANNER)
+        simulator_parameters = _node_parameters(args, DEMO_SIMULATOR, SIMULATOR_RUN_TIME)
         for executable, parameters in (("simulator_node", simulator_parameters), ("controller_node", {}),
                                        ("planner_node", planner_parameters)):
             node = launcher.start(executable, parameters)
@@ -105,7 +116,7 @@ def _demo(args, scenario, goal, env) -> int:
         time.sleep(1.0)      # the robot rests at the scenario's start, the controller holding
         tip = client.tip_now()
         say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
-        time_limit = args.time_limit if args.time_limit is not None else 30.0
+        time_limit = args.time_limit
         plan_began = time.perf_counter()
         response, response_time, plan_status = request_plan(client, launcher, goal, time_limit + 60.0, say)
         report["planning"] = _numbers(plan_status)

@@ -28,20 +28,25 @@ def load_scenario_from_args(args):
         fail(f"invalid scenario: {exc}")
 
 
+def _model_error_parameters():
+    from aerial_cap_planner.core.model.robot import ModelError
+    from aerial_cap_planner.core.parameters import declared
+    from aerial_cap_planner.core.simulation.simulator import SimulationConfig
+    return declared(ModelError), declared(SimulationConfig, "disturbance")
+
+
 def add_model_error_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("model error of the plant (the controller keeps the nominal model)")
-    group.add_argument("--mass-scale", type=float, default=1.0, help="every body's mass x this")
-    group.add_argument("--inertia-scale", type=float, default=1.0, help="vehicle rotational inertia x this")
-    group.add_argument("--com-offset", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
-                       help="vehicle CoM offset in the body frame [m]")
-    group.add_argument("--disturbance", type=float, nargs=6, default=(0.0,) * 6,
-                       metavar=("FX", "FY", "FZ", "TX", "TY", "TZ"),
-                       help="constant world-frame wrench on the vehicle [N, N m]")
+    model_error, disturbance = _model_error_parameters()
+    add_parameter_arguments(group, model_error + disturbance)
 
 
 def model_error_from_args(args):
+    """The ModelError the options give; exits 2 on a bad value (--disturbance is read by the caller)."""
     from aerial_cap_planner.core.model.robot import ModelError
-    return ModelError(args.mass_scale, args.inertia_scale, tuple(args.com_offset))
+    model_error, disturbance = _model_error_parameters()
+    parameter_values(args, disturbance)
+    return ModelError(**parameter_values(args, model_error))
 
 
 def fail(message: str, status: int = 2):
@@ -63,3 +68,40 @@ def _jsonable(value):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+def add_parameter_arguments(parser, parameters, defaults: dict | None = None, prefix: str = "") -> None:
+    """One option per declared parameter (core/parameters.py): `--<prefix><name>` with its type, choices, default,
+    unit and check in the help. `defaults` overrides a default by parameter name; None there means "not given"
+    (the option then leaves the value to its receiver, e.g. a node's parameter file)."""
+    defaults = defaults or {}
+    for p in parameters:
+        default = defaults.get(p.name, p.default)
+        shown = "the node's parameter file" if default is None else " ".join(map(str, _listed(default)))
+        vector = isinstance(p.default, (tuple, list))
+        kind = float if vector else type(p.default)
+        parser.add_argument(f"--{(prefix + p.name).replace('_', '-')}", dest=prefix + p.name, default=default,
+                            type=None if kind is str else kind, choices=p.choices,
+                            nargs=len(p.default) if vector else None,
+                            metavar=None if p.choices else {int: "N", float: "X", str: "NAME"}[kind],
+                            help=f"{p.description()}; default {shown}")
+
+
+def _listed(value) -> tuple:
+    return tuple(value) if isinstance(value, (tuple, list)) else (value,)
+
+
+def parameter_values(args, parameters, prefix: str = "") -> dict:
+    """{field: value} of the given options (None ones left out), each checked against its declaration; exits with
+    status 2 and the reason on a bad value."""
+    from aerial_cap_planner.core.parameters import ParameterError
+    out = {}
+    for p in parameters:
+        value = getattr(args, prefix + p.name)
+        if value is None:
+            continue
+        try:
+            out[p.field] = p.convert(value)
+        except ParameterError as exc:
+            fail(f"--{(prefix + p.name).replace('_', '-')}: {exc}")
+    return out

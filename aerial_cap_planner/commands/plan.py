@@ -4,27 +4,36 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from aerial_cap_planner.commands.options import add_scenario_arguments, fail, load_scenario_from_args
+from aerial_cap_planner.commands.options import (
+    add_parameter_arguments,
+    add_scenario_arguments,
+    fail,
+    load_scenario_from_args,
+    parameter_values,
+)
+
+
+def planner_parameters():
+    """The planner's options: PlannerConfig's budgets, seed and flexibility, and --shortcut (attempts)."""
+    from aerial_cap_planner.core.parameters import declared
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
+    from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+    return (declared(PlannerConfig, "seed", "time_limit", "max_iterations", "flexible")
+            + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
 
 
 def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                         help="tip goal on the inspection surface (world) [m]; default: the scenario's goal")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--time-limit", type=float, default=30.0, help="search budget [s of wall clock]")
-    parser.add_argument("--max-iterations", type=int, default=20000)
-    parser.add_argument("--flexible", choices=("off", "local", "global"), default="global",
-                        help="enlarge the search space with the scenario's flexible components when stalled")
-    parser.add_argument("--shortcut", type=int, default=30, metavar="N",
-                        help="control-aware shortcut attempts after a success (0: none)")
+    add_parameter_arguments(parser, planner_parameters())
 
 
 def planner_config_from_args(args):
+    """The PlannerConfig the options give (--shortcut is read by the caller); exits 2 on a bad value."""
     from aerial_cap_planner.core.planning.planner import PlannerConfig
-    if args.time_limit <= 0 or args.max_iterations <= 0:
-        fail("--time-limit and --max-iterations must be > 0")
-    return PlannerConfig(time_limit=args.time_limit, max_iterations=args.max_iterations, seed=args.seed,
-                         flexible=args.flexible)
+    given = parameter_values(args, planner_parameters())
+    given.pop("attempts")
+    return PlannerConfig(**given)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
     add_model_error_arguments,
+    add_parameter_arguments,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
@@ -23,7 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--displacement", type=float, nargs=2, default=None, metavar=("DS1", "DS2"),
                         help="move in surface coordinates (plane: dx dy [m]; cylinder: axial [m], angle [rad]); "
                              "default 0.6 0.5 on a cylinder, 1.0 0.0 on a plane")
-    parser.add_argument("--integrator", choices=("euler", "rk4"), default="euler")
+    from aerial_cap_planner.core.parameters import declared
+    from aerial_cap_planner.core.simulation.simulator import SimulationConfig
+    add_parameter_arguments(parser, declared(SimulationConfig, "integrator"))
     parser.add_argument("--dt", type=float, default=1e-3, help="integration and control step [s]")
     add_model_error_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("out"), help="directory for the plot and JSON")
@@ -40,9 +43,10 @@ def run(args) -> int:
     if min(args.hover, args.settle) < 0 or args.duration <= 0 or args.dt <= 0:
         fail("--hover and --settle must be >= 0, --duration and --dt > 0")
     scenario = load_scenario_from_args(args)
+    plant_error = model_error_from_args(args)        # checks --disturbance too
     config = SimulationConfig(dt=args.dt, check_every=max(1, round(0.01 / args.dt)), stop_at_violation=False,
                               integrator=args.integrator, disturbance=tuple(args.disturbance))
-    loop = ClosedLoop.build(scenario, plant_error=model_error_from_args(args), config=config)
+    loop = ClosedLoop.build(scenario, plant_error=plant_error, config=config)
     try:
         start = loop.start_state()
     except StartStateError as exc:

@@ -51,12 +51,12 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
 from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.parameters import CONTROLLER
 from aerial_cap_planner.ros.node_runtime import (
     COMMAND,
     LATEST,
     STREAM,
-    NodeConfigError,
-    declare,
+    declare_parameters,
     declare_scenario,
     load_scenario_parameters,
     run,
@@ -75,22 +75,14 @@ class ControllerNode(Node):
         """kwargs go to rclpy.node.Node (context, parameter_overrides, ...), for in-process use."""
         super().__init__(self.NODE_NAME, **kwargs)
         declare_scenario(self)
-        rate = declare(self, "rate", 250.0, "control rate [Hz, node clock]")
-        self._max_start_deviation = declare(self, "max_start_deviation", 0.05,
-                                            "reject a reference whose first tip position is farther [m]")
-        self._max_start_angle = declare(self, "max_start_angle", 0.3,
-                                        "reject a pointing reference whose first axis is farther [rad]")
-        self._continuity = declare(self, "continuity_tolerance", 0.002,
-                                   "keep the controller state when a reference starts this close to the hold [m]")
-        self._max_start_delay = declare(self, "max_start_delay", 30.0,
-                                        "reject a reference stamped more than this in the future [s]")
-        self._state_timeout = declare(self, "state_timeout", 0.1,
-                                      "stop commanding when the latest state is older than this [s, node clock]")
-        self._max_state_jump = declare(self, "max_state_jump", 0.05,
-                                       "re-hold when the vehicle is this far from the controller's reference [m]")
-        status_rate = declare(self, "status_rate", 10.0, "controller_status rate [Hz, node clock]")
-        if not rate > 0 or not status_rate > 0:
-            raise NodeConfigError("rate and status_rate must be > 0")
+        p = declare_parameters(self, CONTROLLER)
+        rate, status_rate = p["rate"], p["status_rate"]
+        self._max_start_deviation = p["max_start_deviation"]
+        self._max_start_angle = p["max_start_angle"]
+        self._continuity = p["continuity_tolerance"]
+        self._max_start_delay = p["max_start_delay"]
+        self._state_timeout = p["state_timeout"]
+        self._max_state_jump = p["max_state_jump"]
         scenario = load_scenario_parameters(self)
         self._loop = ClosedLoop.build(scenario)
         self._base_task_space = self._loop.task_space

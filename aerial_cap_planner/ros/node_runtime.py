@@ -1,5 +1,5 @@
-"""What every node of the package shares: parameter declaration, the scenario parameters, QoS profiles and
-the executable's main loop (executor choice, clean shutdown)."""
+"""What every node of the package shares: the ROS side of the parameter declarations (core/parameters.py),
+the scenario parameters, QoS profiles and the executable's main loop (executor choice, clean shutdown)."""
 from __future__ import annotations
 
 import os
@@ -7,9 +7,13 @@ import signal
 import sys
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from aerial_cap_planner.core.parameters import Parameter, ParameterError, declared
+from aerial_cap_planner.ros.parameters import EXECUTORS, ScenarioParameters
 
 # Published once and kept for late joiners (robot_description, scene_markers).
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -28,42 +32,47 @@ QUEUED = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=Relia
 COMMAND = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
 
-EXECUTORS = ("events", "single_threaded", "multi_threaded")
-
 
 class NodeConfigError(ValueError):
     """A parameter value the node cannot run with; the executable exits with status 2."""
 
 
-def declare(node, name: str, default, description: str, read_only: bool = True):
-    """Declare a parameter and return its value.
+def declare_parameters(node, parameters: tuple[Parameter, ...], read_only: bool = True) -> dict:
+    """Declare the parameters on the node (description with unit and check) and return {name: checked value}.
 
-    Floating-point parameters also accept integers (`-p rate:=500` gives an integer), converted to float;
-    any other type is a NodeConfigError."""
-    numeric = isinstance(default, float) or (isinstance(default, list) and default and isinstance(default[0], float))
-    descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=bool(numeric))
-    value = node.declare_parameter(name, default, descriptor).value
-    if not numeric:
-        return value
-    try:
-        if isinstance(default, float):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError
-            return float(value)
-        if isinstance(value, (str, bytes, bool)) or any(isinstance(x, bool) for x in value):
-            raise TypeError
-        return [float(x) for x in value]
-    except (TypeError, ValueError):
-        kind = "a number" if isinstance(default, float) else "a list of numbers"
-        raise NodeConfigError(f"parameter {name!r} must be {kind}, "
-                              f"got {value!r}") from None
+    Floating-point parameters also accept integers (`-p rate:=500` gives an integer), converted to float; a value
+    of another type or outside its check is a NodeConfigError naming the parameter and the reason."""
+    out = {}
+    for p in parameters:
+        numeric = isinstance(p.default, float) or (isinstance(p.default, (list, tuple)) and p.default
+                                                   and isinstance(p.default[0], float))
+        default = list(p.default) if isinstance(p.default, tuple) else p.default
+        descriptor = ParameterDescriptor(description=p.description(), read_only=read_only,
+                                         dynamic_typing=bool(numeric))
+        try:
+            value = node.declare_parameter(p.name, default, descriptor).value
+        except ParameterException as exc:          # rclpy: a statically typed parameter given another type
+            raise NodeConfigError(f"parameter {p.name!r}: {exc}") from None
+        try:
+            out[p.name] = p.convert(tuple(value) if isinstance(p.default, tuple) else value)
+        except ParameterError as exc:
+            raise NodeConfigError(f"parameter {exc}") from None
+    return out
+
+
+def check_changes(parameters: tuple[Parameter, ...], changes) -> SetParametersResult:
+    """The answer of an on-set-parameters callback: refused with the reason when a change fails its check."""
+    by_name = {p.name: p for p in parameters}
+    for change in changes:
+        if change.name in by_name:
+            problem = by_name[change.name].problem(change.value)
+            if problem:
+                return SetParametersResult(successful=False, reason=problem)
+    return SetParametersResult(successful=True)
 
 
 def declare_scenario(node) -> None:
-    declare(node, "scenario", "pipe", "shipped scenario name (config/scenarios/NAME.yaml)")
-    declare(node, "scenario_file", "", "path of a scenario YAML file; overrides `scenario` when not empty")
-    declare(node, "executor", "events",
-            f"executor of the executable's main: {', '.join(EXECUTORS)} (events = rclpy's EventsExecutor)")
+    declare_parameters(node, declared(ScenarioParameters))
 
 
 def load_scenario_parameters(node):

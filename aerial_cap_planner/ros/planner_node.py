@@ -54,10 +54,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.exceptions import ParameterException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -71,61 +69,24 @@ from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, GoalEr
 from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.parameters import PLANNER, PLANNER_READ_ONLY
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
     LATEST,
     STREAM,
     NodeConfigError,
-    declare,
+    check_changes,
+    declare_parameters,
     declare_scenario,
     load_scenario_parameters,
     run,
 )
 
-FLEXIBLE = ("off", "local", "global")
 AFTER_RESPONSE_DELAY = 0.02     # s the publishing thread waits after a response before building large messages
 
 
 class RequestError(ValueError):
     """A plan request that is refused before any search; str() is the reason."""
-
-
-# name -> (default, description). All of them can be changed at run time (`ros2 param set /planner ...`);
-# a request uses the values in force when it arrives.
-SETTINGS = {
-    "time_limit": (30.0, "search budget per request [s of wall clock] (> 0)"),
-    "max_iterations": (20000, "search iterations per request (> 0)"),
-    "seed": (0, "random seed of the search (the same request gives the same plan)"),
-    "flexible": ("global", "flexible task: off | local | global (enlarge the search space when stalled)"),
-    "shortcut_attempts": (30, "control-aware shortcut attempts after a success (0: none)"),
-    "shortcut_time_limit": (3.0, "shortcutting budget [s of wall clock] (> 0)"),
-    "goal_tolerance": (0.02, "goal tolerance [m] when the request's tolerance is 0 (> 0)"),
-    "path_period": (0.02, "s between the poses of the response Path (>= 0.001)"),
-    "trajectory_period": (0.01, "s between the points of planned_trajectory (>= 0.001)"),
-    "execution_delay": (0.5, "time origin of a plan = node clock at publication + this [s]; 0: stamp 0 "
-                             "(a controller then starts it on receipt)"),
-    "state_timeout": (0.5, "refuse to plan from a current state older than this [s of the node clock] (> 0)"),
-}
-
-
-def _check_setting(name: str, value) -> str | None:
-    """Why a setting value is invalid, or None."""
-    default = SETTINGS[name][0]
-    if isinstance(default, str):
-        return None if value in FLEXIBLE else f"{name} must be one of {', '.join(FLEXIBLE)}, got {value!r}"
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        return f"{name} must be a number, got {value!r}"
-    if isinstance(default, int) and not float(value).is_integer():
-        return f"{name} must be an integer, got {value!r}"
-    if name in ("seed",):
-        return None if value >= 0 else f"{name} must be >= 0"
-    if name in ("shortcut_attempts",):
-        return None if value >= 0 else f"{name} must be >= 0"
-    if name == "execution_delay":
-        return None if 0 <= value <= 30 else f"{name} must be within [0, 30] s"
-    if name in ("path_period", "trajectory_period"):
-        return None if value >= 0.001 else f"{name} must be >= 0.001 s"
-    return None if value > 0 else f"{name} must be > 0"
 
 
 class PlannerNode(Node):
@@ -138,22 +99,8 @@ class PlannerNode(Node):
         """kwargs go to rclpy.node.Node (context, parameter_overrides, ...), for in-process use."""
         super().__init__(self.NODE_NAME, **kwargs)
         declare_scenario(self)
-        for name, (default, description) in SETTINGS.items():
-            try:
-                value = declare(self, name, default, description, read_only=False)
-            except ParameterException as exc:
-                raise NodeConfigError(f"parameter {name!r}: {exc}") from None
-            problem = _check_setting(name, value)
-            if problem:
-                raise NodeConfigError(problem)
-        try:
-            self._search_niceness = declare(self, "search_niceness", 10,
-                                            "the search thread runs this much nicer than the process (0: as the "
-                                            "process); the simulator and controller keep their CPU share")
-        except ParameterException as exc:
-            raise NodeConfigError(f"parameter 'search_niceness': {exc}") from None
-        if not 0 <= self._search_niceness <= 19:
-            raise NodeConfigError("search_niceness must be within [0, 19]")
+        declare_parameters(self, PLANNER, read_only=False)
+        self._search_niceness = declare_parameters(self, PLANNER_READ_ONLY)["search_niceness"]
         scenario = load_scenario_parameters(self)
         self._scenario = scenario
         self._loop = ClosedLoop.build(scenario)
@@ -217,20 +164,10 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------------------------ parameters / state
     def _on_parameters(self, params):
-        for p in params:
-            if p.name in SETTINGS:
-                problem = _check_setting(p.name, p.value)
-                if problem:
-                    return SetParametersResult(successful=False, reason=problem)
-        return SetParametersResult(successful=True)
+        return check_changes(PLANNER, params)
 
     def _settings(self) -> dict:
-        out = {}
-        for name, (default, _) in SETTINGS.items():
-            value = self.get_parameter(name).value
-            out[name] = (value if isinstance(default, str)
-                         else int(value) if isinstance(default, int) else float(value))
-        return out
+        return {p.name: p.convert(self.get_parameter(p.name).value) for p in PLANNER}
 
     def _on_odom(self, msg: Odometry) -> None:
         with self._state_lock:

@@ -46,22 +46,23 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
-from aerial_cap_planner.core.simulation.plant import INTEGRATORS, Plant
+from aerial_cap_planner.core.simulation.plant import Plant
 from aerial_cap_planner.core.model.robot import ModelError
 from aerial_cap_planner.core.simulation.simulator import SimulationConfig
 from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.parameters import SIMULATOR, SIMULATOR_RUN_TIME
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
     QUEUED,
     STREAM,
     NodeConfigError,
-    declare,
+    check_changes,
+    declare_parameters,
     declare_scenario,
     load_scenario_parameters,
     run,
 )
 
-FAILSAFES = ("hold", "hover")
 MAX_LAG = 0.05          # s of wall time the schedule may fall behind before the backlog is dropped
 MAX_BATCH = 20          # steps integrated without looking at the clock again
 
@@ -75,37 +76,18 @@ class SimulatorNode(Node):
         """kwargs go to rclpy.node.Node (context, parameter_overrides, ...), for in-process use."""
         super().__init__(self.NODE_NAME, **kwargs)
         declare_scenario(self)
-        rate = declare(self, "rate", 1000.0, "integration rate [Hz] (plant step 1/rate of simulated time)")
-        rtf = declare(self, "real_time_factor", 1.0, "simulated seconds per wall-clock second (> 0)", read_only=False)
-        publish_rate = declare(self, "publish_rate", 250.0, "odom, joint_states, end_effector_pose rate [Hz, sim]")
-        clock_rate = declare(self, "clock_rate", 250.0,
-                             "/clock rate [Hz, simulated time]; at least the rate of any timer on use_sim_time")
-        self._timeout = declare(self, "command_timeout", 0.1, "a command is held this long [s, sim], then fail-safe")
-        failsafe = declare(self, "failsafe", "hold", "stale-command behaviour: hold (tip pose) or hover")
-        integrator = declare(self, "integrator", "euler", "plant integrator: euler or rk4")
-        mass_scale = declare(self, "mass_scale", 1.0, "plant model error: every body's mass x this")
-        inertia_scale = declare(self, "inertia_scale", 1.0, "plant model error: vehicle rotational inertia x this")
-        com_offset = declare(self, "com_offset", [0.0, 0.0, 0.0], "plant model error: vehicle CoM offset [m]")
-        disturbance = declare(self, "disturbance", [0.0] * 6, "constant world wrench on the vehicle [N, N m]")
-        status_period = declare(self, "status_period", 1.0, "simulator_status period [s, wall]")
-        self._rtf_log_period = declare(self, "rtf_log_period", 10.0,
-                                       "log the achieved real-time factor every [s, wall]")
-
-        if not rate > 0 or not rtf > 0 or not self._timeout > 0 or not status_period > 0:
-            raise NodeConfigError("rate, real_time_factor, command_timeout and status_period must be > 0")
-        if not 0 < publish_rate <= rate or not 0 < clock_rate <= rate:
+        p = declare_parameters(self, SIMULATOR)
+        rtf = declare_parameters(self, SIMULATOR_RUN_TIME, read_only=False)["real_time_factor"]
+        rate, publish_rate, clock_rate = p["rate"], p["publish_rate"], p["clock_rate"]
+        failsafe, integrator, status_period = p["failsafe"], p["integrator"], p["status_period"]
+        self._timeout = p["command_timeout"]
+        self._rtf_log_period = p["rtf_log_period"]
+        if not publish_rate <= rate or not clock_rate <= rate:
             raise NodeConfigError("publish_rate and clock_rate must be in (0, rate]")
-        if failsafe not in FAILSAFES:
-            raise NodeConfigError(f"failsafe must be one of {FAILSAFES}, got {failsafe!r}")
-        if integrator not in INTEGRATORS:
-            raise NodeConfigError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
-        if len(com_offset) != 3 or len(disturbance) != 6:
-            raise NodeConfigError("com_offset has 3 components, disturbance 6")
 
         scenario = load_scenario_parameters(self)
-        error = ModelError(float(mass_scale), float(inertia_scale), tuple(float(x) for x in com_offset))
-        config = SimulationConfig(dt=1.0 / rate, integrator=integrator,
-                                  disturbance=tuple(float(x) for x in disturbance))
+        error = ModelError(p["mass_scale"], p["inertia_scale"], p["com_offset"])
+        config = SimulationConfig(dt=1.0 / rate, integrator=integrator, disturbance=p["disturbance"])
         self._loop = ClosedLoop.build(scenario, plant_error=error, config=config)
         try:
             self._start = self._loop.start_state()
@@ -172,10 +154,9 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------------------------ callbacks
     def _on_parameters(self, params):
-        for p in params:
-            if p.name == "real_time_factor":
-                if not isinstance(p.value, (int, float)) or not p.value > 0:
-                    return SetParametersResult(successful=False, reason="real_time_factor must be > 0")
+        checked = check_changes(SIMULATOR_RUN_TIME, params)
+        if not checked.successful:
+            return checked
         for p in params:
             if p.name == "real_time_factor":
                 with self._lock:

@@ -11,7 +11,7 @@ Eq. (1) is written M(q) v_dot = c(q, v) + g(q) + G u; Pinocchio's `nle` is -(c +
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +21,7 @@ from aerial_cap_planner.core.simulation import compiled_loop as K
 from aerial_cap_planner.core.model.actuation import Actuation, actuation_from_config
 from aerial_cap_planner.core.config import ConfigError, Section, load_yaml, package_config_dir
 from aerial_cap_planner.core.control.gains import ControllerGains
+from aerial_cap_planner.core.parameters import check_fields, param, positive
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -64,9 +65,14 @@ class ModelError:
     Every body's mass is scaled by `mass_scale` (its rotational inertia with it), the vehicle's rotational
     inertia additionally by `inertia_scale`, and the vehicle's CoM is moved by `com_offset` (body frame).
     """
-    mass_scale: float = 1.0
-    inertia_scale: float = 1.0
-    com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mass_scale: float = field(default=1.0, metadata=param(help="every body's mass x this", check=positive))
+    inertia_scale: float = field(default=1.0, metadata=param(
+        help="vehicle rotational inertia x this", check=positive))
+    com_offset: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=param(
+        unit="m", help="vehicle CoM offset in the body frame"))
+
+    def __post_init__(self):
+        check_fields(self)
 
     def is_exact(self) -> bool:
         return self.mass_scale == 1.0 and self.inertia_scale == 1.0 and not any(self.com_offset)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from aerial_cap_planner.core.plan.result import (
     path_length,
 )
 from aerial_cap_planner.core.control.tasks import TaskReference
+from aerial_cap_planner.core.parameters import check_fields, non_negative, one_of, param, positive, within
 from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInfeasible, plan_task_trajectory
 
 
@@ -44,11 +45,15 @@ from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInf
 class PlannerConfig:
     """Settings of the control-aware planner (Algorithm 1): budgets, goal handling, extension and flexibility."""
 
-    time_limit: float = 30.0             # s of wall clock for the search
-    max_iterations: int = 20000
-    seed: int = 0
-    goal_bias: float = 0.1
-    goal_tolerance: float = 0.02         # m: goal reached when the tip rests this close to the goal
+    time_limit: float = field(default=30.0, metadata=param(
+        unit="s of wall clock", help="search budget per query", check=positive))
+    max_iterations: int = field(default=20000, metadata=param(help="search iterations per query", check=positive))
+    seed: int = field(default=0, metadata=param(
+        help="random seed of the search (the same query gives the same plan)", check=non_negative))
+    goal_bias: float = field(default=0.1, metadata=param(
+        help="probability of sampling the goal", check=within(0.0, 1.0)))
+    goal_tolerance: float = field(default=0.02, metadata=param(
+        unit="m", help="goal reached when the tip rests this close to the goal", check=positive))
     surface_tolerance: float = 0.03      # m: how far off the inspection surface a requested goal may be
     max_extension_time: float = 2.0      # s: local trajectories are cut to this duration (the RRT step)
     velocity_fraction: float = 0.5       # sampled task velocities within +-fraction * v_max
@@ -56,19 +61,16 @@ class PlannerConfig:
     keep_valid_prefix: bool = True       # an invalid extension still adds its valid part ...
     prefix_backoff: float = 0.2          # ... ending this long before the violation ...
     min_extension_time: float = 0.2      # ... if that part is at least this long
-    flexible: str = "global"             # "off" | "local" | "global"
+    flexible: str = field(default="global", metadata=param(
+        help="flexible task: enlarge the search space with the scenario's flexible components when stalled",
+        check=one_of("off", "local", "global")))
     stall_iterations: int = 60           # iterations without progress before enlarging the search space
     flexible_radius: float = 0.8         # m: "local": extent of an enlargement around the stalled tip
     shrink_distance: float = 1.5         # m: "global": shrink back once this much closer to the goal
     record_tree: bool = True
 
     def __post_init__(self):
-        if self.flexible not in ("off", "local", "global"):
-            raise ValueError(f"flexible must be off, local or global, got {self.flexible!r}")
-        if self.time_limit <= 0 or self.max_iterations <= 0:
-            raise ValueError("time_limit and max_iterations must be > 0")
-        if not 0.0 <= self.goal_bias <= 1.0:
-            raise ValueError("goal_bias must be within [0, 1]")
+        check_fields(self)
 
 
 @dataclass

@@ -9,13 +9,14 @@ The result therefore stays a prediction of what the controller will do.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, Edge, stitch
 from aerial_cap_planner.core.plan.result import Plan, path_length
 from aerial_cap_planner.core.control.tasks import TaskReference
+from aerial_cap_planner.core.parameters import check_fields, non_negative, param, positive
 from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInfeasible, plan_task_trajectory
 
 
@@ -23,9 +24,14 @@ from aerial_cap_planner.core.planning.trajectory import TaskState, TrajectoryInf
 class ShortcutConfig:
     """Budget of the control-aware shortcutting of a successful plan."""
 
-    attempts: int = 30
-    time_budget: float = 3.0     # s of wall clock
+    attempts: int = field(default=30, metadata=param(
+        help="control-aware shortcut attempts after a success (0: none)", check=non_negative))
+    time_budget: float = field(default=3.0, metadata=param(
+        unit="s of wall clock", help="shortcutting budget", check=positive))
     seed: int = 0
+
+    def __post_init__(self):
+        check_fields(self)
 
 
 def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = ShortcutConfig()) -> Plan:

@@ -32,6 +32,7 @@ from aerial_cap_planner.core.control.controllers import (
     ControllerState,
     TaskController,
 )
+from aerial_cap_planner.core.parameters import check_fields, one_of, param
 from aerial_cap_planner.core.simulation.plant import INTEGRATORS, Plant
 from aerial_cap_planner.core.model.rigid_body import same_kinematics
 from aerial_cap_planner.core.model.robot import LWA, RobotModel
@@ -47,8 +48,13 @@ class SimulationConfig:
     check_every: int = 10                 # steps between checks of collision/tracking/manipulability and records
     stop_at_violation: bool = True
     check_collisions: bool = True
-    integrator: str = "euler"             # "euler" | "rk4"
-    disturbance: tuple[float, ...] = (0.0,) * 6   # world-frame wrench [f; tau] on the vehicle CoM
+    integrator: str = field(default="euler", metadata=param(
+        help="plant integrator (euler: semi-implicit)", check=one_of(*INTEGRATORS)))
+    disturbance: tuple[float, ...] = field(default=(0.0,) * 6, metadata=param(
+        unit="N, N m", help="constant world-frame wrench [f; tau] on the vehicle CoM"))
+
+    def __post_init__(self):
+        check_fields(self)
 
 
 @dataclass
@@ -118,8 +124,6 @@ class ClosedLoopSimulator:
 
     def __init__(self, plant: RobotModel, controller: TaskController, checker: CollisionChecker | None = None,
                  config: SimulationConfig = SimulationConfig()):
-        if config.integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {config.integrator!r}")
         if not controller.task.has("tip_position"):
             raise ValueError("the controller's task must contain tip_position")
         self.plant = Plant(plant, config.disturbance, config.integrator)

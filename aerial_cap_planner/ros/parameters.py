@@ -1,0 +1,119 @@
+"""The nodes' parameters, declared once (core/parameters.py): dataclass fields with default, unit, help and check.
+
+Plain Python (no rclpy), so that the `aerial-cap` commands can build options from them and the tests can compare
+them with config/params/*.yaml. The nodes declare them through node_runtime.declare_parameters; a node's search,
+plant and model-error parameters are the core's own declarations (PlannerConfig, ShortcutConfig,
+SimulationConfig, ModelError) under the names the node gives them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from aerial_cap_planner.core.model.robot import ModelError
+from aerial_cap_planner.core.parameters import at_least, declared, non_negative, one_of, param, positive, within
+from aerial_cap_planner.core.planning.planner import PlannerConfig
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+from aerial_cap_planner.core.simulation.simulator import SimulationConfig
+
+EXECUTORS = ("events", "single_threaded", "multi_threaded")
+FAILSAFES = ("hold", "hover")
+
+
+@dataclass(frozen=True)
+class ScenarioParameters:
+    """The parameters every node of the package has: its scenario and the executor of its executable."""
+
+    scenario: str = field(default="pipe", metadata=param(help="shipped scenario name (config/scenarios/NAME.yaml)"))
+    scenario_file: str = field(default="", metadata=param(
+        help="path of a scenario YAML file; overrides `scenario` when not empty"))
+    executor: str = field(default="events", metadata=param(
+        help="executor of the executable's main (events = rclpy's EventsExecutor)", check=one_of(*EXECUTORS)))
+
+
+# ---------------------------------------------------------------------------- simulator_node
+@dataclass(frozen=True)
+class SimulatorNodeSettings:
+    """The simulator node's own parameters; the plant's model error and integrator are ModelError's and
+    SimulationConfig's."""
+
+    rate: float = field(default=1000.0, metadata=param(
+        unit="Hz", help="integration rate (plant step 1/rate of simulated time)", check=positive))
+    real_time_factor: float = field(default=1.0, metadata=param(
+        help="simulated seconds per wall-clock second", check=positive))
+    publish_rate: float = field(default=250.0, metadata=param(
+        unit="Hz, sim", help="odom, joint_states, end_effector_pose rate (<= rate)", check=positive))
+    clock_rate: float = field(default=250.0, metadata=param(
+        unit="Hz, simulated time", help="/clock rate (<= rate); at least the rate of any timer on use_sim_time",
+        check=positive))
+    command_timeout: float = field(default=0.1, metadata=param(
+        unit="s, sim", help="a command is held this long, then fail-safe", check=positive))
+    failsafe: str = field(default="hold", metadata=param(
+        help="stale-command behaviour: hold (tip pose) or hover", check=one_of(*FAILSAFES)))
+    status_period: float = field(default=1.0, metadata=param(
+        unit="s, wall", help="simulator_status period", check=positive))
+    rtf_log_period: float = field(default=10.0, metadata=param(
+        unit="s, wall", help="log the achieved real-time factor every"))
+
+
+SIMULATOR = (declared(SimulatorNodeSettings, "rate", "publish_rate", "clock_rate", "command_timeout", "failsafe",
+                      "status_period", "rtf_log_period")
+             + declared(SimulationConfig, "integrator", "disturbance") + declared(ModelError))
+SIMULATOR_RUN_TIME = declared(SimulatorNodeSettings, "real_time_factor")      # changeable while the node runs
+SIMULATOR_PARAMETERS = declared(ScenarioParameters) + SIMULATOR + SIMULATOR_RUN_TIME
+
+
+# ---------------------------------------------------------------------------- controller_node
+@dataclass(frozen=True)
+class ControllerNodeSettings:
+    """The controller node's parameters (besides the scenario ones); all read-only."""
+
+    rate: float = field(default=250.0, metadata=param(unit="Hz, node clock", help="control rate", check=positive))
+    max_start_deviation: float = field(default=0.05, metadata=param(
+        unit="m", help="reject a reference whose first tip position is farther", check=non_negative))
+    max_start_angle: float = field(default=0.3, metadata=param(
+        unit="rad", help="reject a pointing reference whose first axis is farther", check=non_negative))
+    continuity_tolerance: float = field(default=0.002, metadata=param(
+        unit="m", help="keep the controller state when a reference starts this close to the hold",
+        check=non_negative))
+    max_start_delay: float = field(default=30.0, metadata=param(
+        unit="s", help="reject a reference stamped more than this in the future", check=non_negative))
+    state_timeout: float = field(default=0.1, metadata=param(
+        unit="s, node clock", help="stop commanding when the latest state is older than this", check=positive))
+    max_state_jump: float = field(default=0.05, metadata=param(
+        unit="m", help="re-hold when the vehicle is this far from the controller's reference", check=non_negative))
+    status_rate: float = field(default=10.0, metadata=param(
+        unit="Hz, node clock", help="controller_status rate", check=positive))
+
+
+CONTROLLER = declared(ControllerNodeSettings)
+CONTROLLER_PARAMETERS = declared(ScenarioParameters) + CONTROLLER
+
+
+# ---------------------------------------------------------------------------- planner_node
+@dataclass(frozen=True)
+class PlannerNodeSettings:
+    """The planner node's own parameters; its search parameters are PlannerConfig's and ShortcutConfig's."""
+
+    path_period: float = field(default=0.02, metadata=param(
+        unit="s", help="between the poses of the response Path", check=at_least(0.001)))
+    trajectory_period: float = field(default=0.01, metadata=param(
+        unit="s", help="between the points of planned_trajectory", check=at_least(0.001)))
+    execution_delay: float = field(default=0.5, metadata=param(
+        unit="s", help="time origin of a plan = node clock at publication + this; 0: stamp 0 (a controller then "
+                       "starts it on receipt)", check=within(0.0, 30.0)))
+    state_timeout: float = field(default=0.5, metadata=param(
+        unit="s of the node clock", help="refuse to plan from a current state older than this", check=positive))
+    search_niceness: int = field(default=10, metadata=param(
+        help="the search thread runs this much nicer than the process (0: as the process); the simulator and "
+             "controller keep their CPU share", check=within(0, 19)))
+
+
+# All of them can be changed at run time (`ros2 param set /planner ...`); a request uses the values in force when
+# it arrives.
+PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flexible")
+           + declared(ShortcutConfig, "attempts", "time_budget",
+                      rename={"attempts": "shortcut_attempts", "time_budget": "shortcut_time_limit"})
+           + declared(PlannerConfig, "goal_tolerance")
+           + declared(PlannerNodeSettings, "path_period", "trajectory_period", "execution_delay", "state_timeout"))
+PLANNER_READ_ONLY = declared(PlannerNodeSettings, "search_niceness")
+PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY
