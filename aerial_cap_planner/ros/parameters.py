@@ -83,6 +83,16 @@ class ControllerNodeSettings:
         unit="m", help="re-hold when the vehicle is this far from the controller's reference", check=non_negative))
     status_rate: float = field(default=10.0, metadata=param(
         unit="Hz, node clock", help="controller_status rate", check=positive))
+    feedback_period: float = field(default=0.1, metadata=param(
+        unit="s of wall clock", help="execute_task_trajectory feedback period (feedback at >= 5 Hz)",
+        check=within(0.005, 0.2)))
+    rest_speed: float = field(default=0.01, metadata=param(
+        unit="m/s, rad/s", help="canceled: at rest when the vehicle and the arm joints are slower than this",
+        check=positive))
+    rest_tolerance: float = field(default=0.005, metadata=param(
+        unit="m", help="canceled: at rest when the tip is also this close to the held point", check=positive))
+    rest_timeout: float = field(default=10.0, metadata=param(
+        unit="s, node clock", help="canceled: the result is sent at rest or after this", check=positive))
 
 
 CONTROLLER = declared(ControllerNodeSettings)
@@ -103,6 +113,9 @@ class PlannerNodeSettings:
                        "starts it on receipt)", check=within(0.0, 30.0)))
     state_timeout: float = field(default=0.5, metadata=param(
         unit="s of the node clock", help="refuse to plan from a current state older than this", check=positive))
+    execution_lost_timeout: float = field(default=5.0, metadata=param(
+        unit="s of wall clock", help="plan_and_execute: the controller is lost after this long without feedback",
+        check=positive))
     search_niceness: int = field(default=10, metadata=param(
         help="the search thread runs this much nicer than the process (0: as the process); the simulator and "
              "controller keep their CPU share", check=within(0, 19)))
@@ -115,5 +128,5 @@ PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flex
                       rename={"attempts": "shortcut_attempts", "time_budget": "shortcut_time_limit"})
            + declared(PlannerConfig, "goal_tolerance")
            + declared(PlannerNodeSettings, "path_period", "trajectory_period", "execution_delay", "state_timeout"))
-PLANNER_READ_ONLY = declared(PlannerNodeSettings, "search_niceness")
+PLANNER_READ_ONLY = declared(PlannerNodeSettings, "execution_lost_timeout", "search_niceness")
 PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY
