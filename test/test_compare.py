@@ -39,3 +39,17 @@ def test_compare_writes_a_complete_report(tmp_path):
     assert runs[("pipe", "control-aware")] == 2 and runs[("pipe", "kinodynamic-RRT")] == 1
     nsb = [r for r in data["records"] if r["method"] == "nsb"]
     assert sum(r["nominal"] is not None for r in nsb) == len(scenarios)     # deterministic: one nominal run each
+    # The values, not only the shape. Reactive control is trapped in the U (Sec. I): NSB's nominal run on u_trap
+    # neither succeeds nor reaches the goal and ends far from it.
+    summary = {(s["scenario"], s["method"]): s for s in data["summaries"]}
+    trapped = summary[("u_trap", "nsb")]["nominal"]
+    assert trapped["executed"] == 1 and trapped["success"] == 0 and trapped["reached"] == 0
+    assert trapped["median_final_distance_m"] > 1.0
+    # Control-aware: every plan found executes as predicted on the nominal plant (valid, at the goal, no
+    # collision), and the pipe is planned within this budget.
+    for scenario in scenarios:
+        aware = summary[(scenario, "control-aware")]
+        assert aware["nominal"]["success"] == aware["planned"] == aware["nominal"]["executed"], (scenario, aware)
+        assert aware["nominal"]["collisions"] == 0 and aware["nominal"]["bound_violations"] == 0
+    assert summary[("pipe", "control-aware")]["planned"] >= 1
+    assert summary[("pipe", "control-aware")]["nominal"]["worst_tip_error_m"] < 0.01     # the 10 mm tracking bound

@@ -4,12 +4,35 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import yaml
 
 from aerial_cap_planner.core.model.actuation import Actuation, star_rotors
 from aerial_cap_planner.core.config import ConfigError
 from aerial_cap_planner.core.model.robot import ModelError, RobotModel
 
 GRAVITY = 9.81
+ROBOT_YAML = Path(__file__).resolve().parents[1] / "config" / "robot" / "hexarotor_2link.yaml"
+
+
+def hand_allocation() -> np.ndarray:
+    """The 6 x n_R allocation built by hand from the rotor geometry in the robot YAML (not the package's code).
+
+    Rotor i: azimuth a_i = first_azimuth + i 360/n, position r (cos a_i, sin a_i, 0); thrust axis = body z turned by
+    s_i tilt about that radial arm (s_i = +1, -1, ... alternating), i.e. d_i = (s sin(tilt) sin a_i,
+    -s sin(tilt) cos a_i, cos(tilt)); spin +1 (counter-clockwise seen from above, first rotor) reacts on the body
+    clockwise: drag torque -c_tau d_i per newton. Column i = [d_i; p_i x d_i - spin_i c_tau d_i]."""
+    rotors = yaml.safe_load(ROBOT_YAML.read_text())["rotors"]
+    n, radius, c_tau = rotors["count"], rotors["arm_radius"], rotors["drag_coefficient"]
+    tilt = np.deg2rad(rotors["tilt_deg"])
+    columns = []
+    for i in range(n):
+        a = np.deg2rad(rotors["first_azimuth_deg"]) + 2.0 * np.pi * i / n
+        s = 1.0 if i % 2 == 0 else -1.0
+        spin = rotors["first_spin"] * s
+        p = radius * np.array([np.cos(a), np.sin(a), 0.0])
+        d = np.array([s * np.sin(tilt) * np.sin(a), -s * np.sin(tilt) * np.cos(a), np.cos(tilt)])
+        columns.append(np.concatenate([d, np.cross(p, d) - spin * c_tau * d]))
+    return np.array(columns).T
 
 
 def random_states(robot, n, seed=0):
@@ -52,6 +75,17 @@ def test_hover_thrusts_inside_bounds_and_balance_gravity(robot):
     force = robot.allocation[:3] @ f
     assert force == pytest.approx([0.0, 0.0, robot.total_mass() * GRAVITY], abs=1e-9)
     assert np.allclose(robot.forward_dynamics(data, q, np.zeros(robot.nv), u), 0.0, atol=1e-10)
+    # Oracle from the rotor geometry by hand: the package's allocation is that one, and the hover thrusts' summed
+    # wrench about the vehicle origin is the weight's (force m g up, torque (c - o) x m g of the whole robot's
+    # CoM c, arm included). A wrong tilt axis or drag sign changes the hand-made columns, not the package's.
+    oracle = hand_allocation()
+    assert np.allclose(robot.allocation, oracle, atol=1e-12)
+    com = pin.centerOfMass(robot.model, robot.model.createData(), q)
+    weight = np.array([0.0, 0.0, robot.total_mass() * GRAVITY])
+    wrench = oracle @ f
+    assert wrench[:3] == pytest.approx(weight, abs=1e-9)
+    assert wrench[3:] == pytest.approx(np.cross(com - q[:3], weight), abs=1e-9)
+    assert abs(wrench[3]) + abs(wrench[4]) > 1e-3          # the arm's weight off the vehicle axis needs a torque
 
 
 def test_inverse_and_forward_dynamics_consistent(robot):

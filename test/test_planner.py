@@ -72,6 +72,25 @@ def test_shortcut_is_no_longer_and_stays_control_aware(pipe):
     result = replay(loop, short.start, short.trajectory, planner.space)
     assert result.valid
     assert max_deviation(result.t, result.tip, short.motion.t, short.motion.tip) < 1e-9
+    # Checks that do not go through the shortcut's own bookkeeping or the simulator's verdict. The shortened
+    # reference starts where the plan starts, ends at the same goal, and obeys the task limits (Sec. VI-A) in
+    # surface coordinates, by finite differences of its samples:
+    scenario, surface = loop.scenario, loop.scenario.tip_surface
+    trajectory = short.trajectory
+    assert np.allclose(trajectory.tip[0], plan.trajectory.tip[0], atol=1e-12)
+    assert np.allclose(trajectory.tip[-1], plan.trajectory.tip[-1], atol=BUDGET.goal_tolerance)
+    s = surface.coordinates(trajectory.tip)
+    s[:, 1] = np.unwrap(s[:, 1])
+    s_dot = np.gradient(s, trajectory.t, axis=0)
+    s_ddot = np.gradient(s_dot, trajectory.t, axis=0)
+    assert np.all(np.abs(s_dot).max(axis=0) <= scenario.limits.velocity[:2] * 1.01 + 1e-6)
+    assert np.all(np.abs(s_ddot).max(axis=0) <= scenario.limits.acceleration[:2] * 1.02 + 1e-3)
+    # ... and the executed tip of the replay stays on the pipe and on the reference, within the tracking bound.
+    bound = loop.plant.limits.tracking_error
+    assert np.abs(surface.signed_distance(result.tip)).max() < bound
+    assert np.linalg.norm(result.tip - result.tip_desired, axis=1).max() < bound
+    lo, hi = scenario.limits.workspace_min, scenario.limits.workspace_max
+    assert np.all(result.tip >= lo - 1e-9) and np.all(result.tip <= hi + 1e-9)
 
 
 @pytest.mark.parametrize("goal, words", [

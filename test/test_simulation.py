@@ -3,6 +3,7 @@ import copy
 from dataclasses import replace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
@@ -150,3 +151,36 @@ def test_detects_low_manipulability(scenarios, start_states):
     violation = expect(loop.simulator.run(start_states["cluttered"],
                                           manoeuvre(loop, start_states["cluttered"], [0.5, 0.0])), "manipulability")
     assert violation.time == 0.0
+
+
+def yoshikawa(robot, q) -> float:
+    """sqrt(det(J_A^T J_A)) of the arm columns of the tip's linear Jacobian (Pinocchio's, not the kernels')."""
+    jacobian = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, robot.ee_frame_id,
+                                        pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3, 6:]
+    return float(np.sqrt(np.linalg.det(jacobian.T @ jacobian)))
+
+
+def test_detects_low_manipulability_when_the_arm_straightens(scenarios, start_states):
+    """The arm pulled towards its singularity (elbow q2 -> 0, a nominal posture near it): the violation fires when
+    the measure crosses the bound during the motion, not at t = 0."""
+    from aerial_cap_planner.core.control.controllers import TaskController
+    scenario, start = scenarios["cluttered"], start_states["cluttered"]
+    free = ClosedLoop.build(scenario)
+    straightening = TaskController(free.controller.robot, free.controller.task, yaw_nominal=scenario.base_yaw,
+                                   nominal_posture=np.array([start.q[7], 0.05]))
+    hold = manoeuvre(free, start, [0.0, 0.0], duration=1.0)
+    unchecked = replace(free.simulator.config, stop_at_violation=False)
+    free.simulator.__init__(free.plant, straightening, free.checker, unchecked)
+    trace = free.simulator.run(start, hold)
+    measure = np.array([yoshikawa(free.plant, q) for q in trace.q])
+    assert measure[-1] < 0.5 * measure[0]                   # the arm does straighten
+    bound = 0.5 * (measure[0] + measure[-1])
+    bounded = copy.copy(free.plant)
+    bounded.limits = replace(bounded.limits, manipulability=bound)
+    free.simulator.__init__(bounded, straightening, free.checker, replace(unchecked, stop_at_violation=True))
+    violation = expect(free.simulator.run(start, hold), "manipulability")
+    crossing = trace.t[np.argmax(measure < bound)]          # first record below the bound, by the oracle
+    assert violation.time > 0.0
+    assert violation.time == pytest.approx(crossing, abs=0.011)          # the same 10 ms check grid
+    assert violation.value < bound and violation.value == pytest.approx(
+        yoshikawa(bounded, trace.q[np.argmin(np.abs(trace.t - violation.time))]), rel=1e-6)

@@ -262,11 +262,22 @@ def lp_feasible(T: float, p0, v0, a0, p1, v1, a1, lim: AxisLimits, n: int = 120)
     return res.status == 0
 
 
+# Measured by this test (seed 5, its 40 cases; `pytest -s test/test_trajectory.py -k optimum` prints them): ratio
+# duration / numerical optimum median 1.003, 90th percentile 1.034, maximum 1.343; 47 cases with bisection from
+# T / 3: median 1.000, 90th percentile 1.060, maximum 1.348; the 98 cases of trajectory.py's docstring: 90th
+# percentile 1.035, maximum 1.54, hence NEAR_OPTIMAL_FACTOR = 1.6 on the worst case. Most durations are optimal
+# to the bisection's 1 %; a few with a dominant snap limit are far off. The test asserts the bulk and the worst.
+NEAR_OPTIMAL_MEDIAN = 1.01
+NEAR_OPTIMAL_P90 = 1.10
+NEAR_OPTIMAL_SAMPLES = 40
+
+
+@pytest.mark.slow
 def test_duration_is_close_to_the_numerical_optimum():
     """Against bisection on LP feasibility (a numerical optimum, itself a few % above the true one)."""
     rng = np.random.default_rng(5)
     ratios = []
-    while len(ratios) < 8:
+    while len(ratios) < NEAR_OPTIMAL_SAMPLES:
         lim = random_limits(rng)
         (v0, a0), (v1, a1) = random_state(rng, lim, False), random_state(rng, lim, True)
         p0 = rng.uniform(-3.0, 3.0)
@@ -283,6 +294,7 @@ def test_duration_is_close_to_the_numerical_optimum():
         ratios.append(T / hi)
     print("duration / numerical optimum:", np.round(ratios, 3))
     assert max(ratios) <= NEAR_OPTIMAL_FACTOR
+    assert np.median(ratios) <= NEAR_OPTIMAL_MEDIAN and np.quantile(ratios, 0.9) <= NEAR_OPTIMAL_P90
 
 
 def test_duration_respects_rigorous_lower_bounds():
