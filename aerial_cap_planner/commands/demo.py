@@ -11,11 +11,13 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
+    add_lockstep_argument,
     add_parameter_arguments,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
     parameter_values,
+    simulator_parameters,
     write_json,
 )
 from aerial_cap_planner.core.parameters import declared
@@ -44,6 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     # demo's search budget is 60 s, not the planner's 30: the demo wants a plan (pipe needs a few s).
     add_parameter_arguments(parser, DEMO_PLANNER, defaults={"time_limit": 60.0, "seed": None, "shortcut": None})
     add_parameter_arguments(parser, DEMO_SIMULATOR, defaults={"real_time_factor": None})
+    add_lockstep_argument(parser)
     parser.add_argument("--start-delay", type=float, default=0.5,
                         help="the plan starts this long after it is sent [s of simulated time]")
     parser.add_argument("--startup-timeout", type=float, default=120.0, help="s to wait for the nodes")
@@ -67,6 +70,7 @@ def run(args) -> int:
     if goal is None:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
     parameter_values(args, DEMO_PLANNER + DEMO_SIMULATOR)
+    simulator_parameters(args)
     env = ros_environment()
     # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out.
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -110,8 +114,7 @@ def _demo(args, scenario, goal, env) -> int:
             f"discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
             f"node logs in {log_dir}/")
         planner_parameters = _node_parameters(args, DEMO_PLANNER, PLANNER)
-        simulator_parameters = _node_parameters(args, DEMO_SIMULATOR, SIMULATOR_RUN_TIME)
-        for executable, parameters in (("simulator_node", simulator_parameters), ("controller_node", {}),
+        for executable, parameters in (("simulator_node", simulator_parameters(args)), ("controller_node", {}),
                                        ("planner_node", planner_parameters)):
             node = launcher.start(executable, parameters)
             say(f"started {executable} (pid {node.pid})")

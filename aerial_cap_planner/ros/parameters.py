@@ -39,12 +39,13 @@ class SimulatorNodeSettings:
     rate: float = field(default=1000.0, metadata=param(
         unit="Hz", help="integration rate (plant step 1/rate of simulated time)", check=positive))
     real_time_factor: float = field(default=1.0, metadata=param(
-        help="simulated seconds per wall-clock second", check=positive))
-    publish_rate: float = field(default=250.0, metadata=param(
-        unit="Hz, sim", help="odom, joint_states, end_effector_pose rate (<= rate)", check=positive))
-    clock_rate: float = field(default=250.0, metadata=param(
-        unit="Hz, simulated time", help="/clock rate (<= rate); at least the rate of any timer on use_sim_time",
-        check=positive))
+        help="simulated seconds per wall-clock second (0 with lockstep: as fast as possible)", check=non_negative))
+    publish_rate: float = field(default=0.0, metadata=param(
+        unit="Hz, sim", help="odom, joint_states, end_effector_pose rate (<= rate); 0 = the robot's controller.rate",
+        check=non_negative))
+    clock_rate: float = field(default=0.0, metadata=param(
+        unit="Hz, simulated time", help="/clock rate (<= rate); at least the rate of any timer on use_sim_time; "
+                                        "0 = the robot's controller.rate", check=non_negative))
     command_timeout: float = field(default=0.1, metadata=param(
         unit="s, sim", help="a command is held this long, then fail-safe", check=positive))
     failsafe: str = field(default="hold", metadata=param(
@@ -53,10 +54,15 @@ class SimulatorNodeSettings:
         unit="s, wall", help="simulator_status period", check=positive))
     rtf_log_period: float = field(default=10.0, metadata=param(
         unit="s, wall", help="log the achieved real-time factor every"))
+    lockstep: bool = field(default=False, metadata=param(
+        help="advance one control period only on the controller's command stamped with the period's state "
+             "(actuator_commands_stamped)"))
+    lockstep_timeout: float = field(default=1.0, metadata=param(
+        unit="s, wall", help="lockstep: fail-safe when the command has not arrived within this", check=positive))
 
 
 SIMULATOR = (declared(SimulatorNodeSettings, "rate", "publish_rate", "clock_rate", "command_timeout", "failsafe",
-                      "status_period", "rtf_log_period")
+                      "status_period", "rtf_log_period", "lockstep", "lockstep_timeout")
              + declared(SimulationConfig, "integrator", "disturbance") + declared(ModelError))
 SIMULATOR_RUN_TIME = declared(SimulatorNodeSettings, "real_time_factor")      # changeable while the node runs
 SIMULATOR_PARAMETERS = declared(ScenarioParameters) + SIMULATOR + SIMULATOR_RUN_TIME
@@ -65,9 +71,9 @@ SIMULATOR_PARAMETERS = declared(ScenarioParameters) + SIMULATOR + SIMULATOR_RUN_
 # ---------------------------------------------------------------------------- controller_node
 @dataclass(frozen=True)
 class ControllerNodeSettings:
-    """The controller node's parameters (besides the scenario ones); all read-only."""
+    """The controller node's parameters (besides the scenario ones); all read-only. Its rate is the robot's
+    `controller.rate` (the planner's too), not a parameter."""
 
-    rate: float = field(default=250.0, metadata=param(unit="Hz, node clock", help="control rate", check=positive))
     max_start_deviation: float = field(default=0.05, metadata=param(
         unit="m", help="reject a reference whose first tip position is farther", check=non_negative))
     max_start_angle: float = field(default=0.3, metadata=param(
