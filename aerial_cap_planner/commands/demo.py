@@ -12,12 +12,29 @@ from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
     add_lockstep_argument,
+    add_parameter_arguments,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    parameter_values,
     simulator_parameters,
     write_json,
 )
+from aerial_cap_planner.core.parameters import declared
+from aerial_cap_planner.core.planning.planner import PlannerConfig
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+from aerial_cap_planner.ros.parameters import PLANNER, SIMULATOR_RUN_TIME
+
+
+DEMO_PLANNER = (declared(PlannerConfig, "time_limit", "seed")
+                + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
+DEMO_SIMULATOR = SIMULATOR_RUN_TIME
+
+
+def _node_parameters(args, options, node_parameters) -> dict:
+    """-p overrides of a node: the given options under the node's parameter names (the same declared fields)."""
+    name = {(p.owner, p.field): p.name for p in node_parameters}
+    return {name[p.owner, p.field]: getattr(args, p.name) for p in options if getattr(args, p.name) is not None}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,12 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                         help="tip goal on the inspection surface (world) [m]; default: the scenario's goal")
     parser.add_argument("--out", type=Path, default=Path("out"), help="output directory (default out)")
-    parser.add_argument("--time-limit", type=float, default=60.0,
-                        help="planner search budget [s] (default 60: the demo wants a plan; pipe needs a few s)")
-    parser.add_argument("--seed", type=int, default=None, help="planner seed (planner_node.yaml)")
-    parser.add_argument("--shortcut", type=int, default=None, metavar="N", help="shortcut attempts (planner_node.yaml)")
-    parser.add_argument("--real-time-factor", type=float, default=None,
-                        help="simulator real-time factor (1.0; 0 = as fast as possible, lockstep only)")
+    # The planner node's and simulator's parameters under the CLI's names; None: planner_node.yaml's value. The
+    # demo's search budget is 60 s, not the planner's 30: the demo wants a plan (pipe needs a few s).
+    add_parameter_arguments(parser, DEMO_PLANNER, defaults={"time_limit": 60.0, "seed": None, "shortcut": None})
+    add_parameter_arguments(parser, DEMO_SIMULATOR, defaults={"real_time_factor": None})
     add_lockstep_argument(parser)
     parser.add_argument("--start-delay", type=float, default=0.5,
                         help="the plan starts this long after it is sent [s of simulated time]")
@@ -54,8 +69,7 @@ def run(args) -> int:
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
-    if args.time_limit is not None and not args.time_limit > 0:
-        fail("--time-limit must be > 0")
+    parameter_values(args, DEMO_PLANNER + DEMO_SIMULATOR)
     simulator_parameters(args)
     env = ros_environment()
     # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out.
@@ -99,8 +113,7 @@ def _demo(args, scenario, goal, env) -> int:
         say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
             f"discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
             f"node logs in {log_dir}/")
-        planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
-                                                ("shortcut_attempts", args.shortcut)) if v is not None}
+        planner_parameters = _node_parameters(args, DEMO_PLANNER, PLANNER)
         for executable, parameters in (("simulator_node", simulator_parameters(args)), ("controller_node", {}),
                                        ("planner_node", planner_parameters)):
             node = launcher.start(executable, parameters)
@@ -115,7 +128,7 @@ def _demo(args, scenario, goal, env) -> int:
                  and (client.sim_now() or 0.0) > 3.0, 60.0, "the controller holding the robot", launcher)
         tip = client.tip_now()
         say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
-        time_limit = args.time_limit if args.time_limit is not None else 30.0
+        time_limit = args.time_limit
         plan_began = time.perf_counter()
         response, response_time = request_task_plan(client, launcher, goal, time_limit + 60.0, say)
         plan_status = statistics_values(response.statistics)

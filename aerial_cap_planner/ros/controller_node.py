@@ -72,6 +72,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
 from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.parameters import CONTROLLER
 from aerial_cap_planner.ros.node_runtime import (
     COMMAND,
     LATCHED,
@@ -79,8 +80,7 @@ from aerial_cap_planner.ros.node_runtime import (
     OneGoalAtATime,
     LATEST,
     STREAM,
-    NodeConfigError,
-    declare,
+    declare_parameters,
     declare_scenario,
     load_scenario_parameters,
     run,
@@ -111,34 +111,18 @@ class ControllerNode(Node):
     def _declare_parameters(self) -> float:
         """Declare the parameters (the rate is the robot's `controller.rate`, the planner's: not a parameter)."""
         declare_scenario(self)
-        self._max_start_deviation = declare(self, "max_start_deviation", 0.05,
-                                            "reject a reference whose first tip position is farther [m]")
-        self._max_start_angle = declare(self, "max_start_angle", 0.3,
-                                        "reject a pointing reference whose first axis is farther [rad]")
-        self._continuity = declare(self, "continuity_tolerance", 0.002,
-                                   "keep the controller state when a reference starts this close to the hold [m]")
-        self._max_start_delay = declare(self, "max_start_delay", 30.0,
-                                        "reject a reference stamped more than this in the future [s]")
-        self._state_timeout = declare(self, "state_timeout", 0.1,
-                                      "stop commanding when the latest state is older than this [s, node clock]")
-        self._max_state_jump = declare(self, "max_state_jump", 0.05,
-                                       "re-hold when the vehicle is this far from the controller's reference [m]")
-        status_rate = declare(self, "status_rate", 10.0, "controller_status rate [Hz, node clock]")
-        self._feedback_period = declare(self, "feedback_period", 0.1,
-                                        "execute_task_trajectory feedback period [s of wall clock]")
-        self._rest_speed = declare(self, "rest_speed", 0.01, "canceled: at rest when the vehicle [m/s] and the "
-                                                             "arm joints [rad/s] are slower than this")
-        self._rest_tolerance = declare(self, "rest_tolerance", 0.005,
-                                       "canceled: at rest when the tip is also this close to the held point [m]")
-        self._rest_timeout = declare(self, "rest_timeout", 10.0,
-                                     "canceled: the result is sent at rest or after this [s, node clock]")
-        if not status_rate > 0:
-            raise NodeConfigError("status_rate must be > 0")
-        if not 0.005 <= self._feedback_period <= 0.2:
-            raise NodeConfigError("feedback_period must be within [0.005, 0.2] s (feedback at >= 5 Hz)")
-        if not self._rest_speed > 0 or not self._rest_timeout > 0 or not self._rest_tolerance > 0:
-            raise NodeConfigError("rest_speed, rest_tolerance and rest_timeout must be > 0")
-        return status_rate
+        p = declare_parameters(self, CONTROLLER)
+        self._max_start_deviation = p["max_start_deviation"]
+        self._max_start_angle = p["max_start_angle"]
+        self._continuity = p["continuity_tolerance"]
+        self._max_start_delay = p["max_start_delay"]
+        self._state_timeout = p["state_timeout"]
+        self._max_state_jump = p["max_state_jump"]
+        self._feedback_period = p["feedback_period"]
+        self._rest_speed = p["rest_speed"]
+        self._rest_tolerance = p["rest_tolerance"]
+        self._rest_timeout = p["rest_timeout"]
+        return p["status_rate"]
 
     def _build_controller(self, scenario) -> None:
         self._loop = ClosedLoop.build(scenario)

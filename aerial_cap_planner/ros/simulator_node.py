@@ -51,22 +51,22 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
-from aerial_cap_planner.core.simulation.plant import INTEGRATORS, Plant
+from aerial_cap_planner.core.simulation.plant import Plant
 from aerial_cap_planner.core.model.robot import ModelError
 from aerial_cap_planner.core.simulation.simulator import SimulationConfig
 from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.ros.parameters import SIMULATOR, SIMULATOR_RUN_TIME
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
     QUEUED,
     STREAM,
     NodeConfigError,
-    declare,
+    declare_parameters,
     declare_scenario,
     load_scenario_parameters,
     run,
 )
 
-FAILSAFES = ("hold", "hover")
 MAX_LAG = 0.05          # s of wall time the schedule may fall behind before the backlog is dropped
 MAX_BATCH = 20          # steps integrated without looking at the clock again
 
@@ -113,45 +113,18 @@ class SimulatorNode(Node):
 
     def _declare_parameters(self) -> SimulatorSettings:
         declare_scenario(self)
-        rate = declare(self, "rate", 1000.0, "integration rate [Hz] (plant step 1/rate of simulated time)")
-        rtf = declare(self, "real_time_factor", 1.0,
-                      "simulated seconds per wall-clock second (> 0; 0 with lockstep: as fast as possible)",
-                      read_only=False)
-        publish_rate = declare(self, "publish_rate", 0.0, "odom, joint_states, end_effector_pose rate [Hz, sim]; "
-                               "0 = the robot's controller.rate")
-        clock_rate = declare(self, "clock_rate", 0.0, "/clock rate [Hz, simulated time]; at least the rate of any "
-                             "timer on use_sim_time; 0 = the robot's controller.rate")
-        timeout = declare(self, "command_timeout", 0.1, "a command is held this long [s, sim], then fail-safe")
-        failsafe = declare(self, "failsafe", "hold", "stale-command behaviour: hold (tip pose) or hover")
-        integrator = declare(self, "integrator", "euler", "plant integrator: euler or rk4")
-        mass_scale = declare(self, "mass_scale", 1.0, "plant model error: every body's mass x this")
-        inertia_scale = declare(self, "inertia_scale", 1.0, "plant model error: vehicle rotational inertia x this")
-        com_offset = declare(self, "com_offset", [0.0, 0.0, 0.0], "plant model error: vehicle CoM offset [m]")
-        disturbance = declare(self, "disturbance", [0.0] * 6, "constant world wrench on the vehicle [N, N m]")
-        status_period = declare(self, "status_period", 1.0, "simulator_status period [s, wall]")
-        rtf_log_period = declare(self, "rtf_log_period", 10.0, "log the achieved real-time factor every [s, wall]")
-        lockstep = declare(self, "lockstep", False, "advance one control period only on the controller's command "
-                           "stamped with the period's state (actuator_commands_stamped)")
-        lockstep_timeout = declare(self, "lockstep_timeout", 1.0,
-                                   "lockstep: fail-safe when the command has not arrived within this [s, wall]")
-        if not rate > 0 or not timeout > 0 or not status_period > 0 or not lockstep_timeout > 0:
-            raise NodeConfigError("rate, command_timeout, status_period and lockstep_timeout must be > 0")
-        if not (rtf > 0 or (lockstep and rtf == 0)):
+        p = declare_parameters(self, SIMULATOR)
+        rtf = declare_parameters(self, SIMULATOR_RUN_TIME, read_only=False)["real_time_factor"]
+        if not (rtf > 0 or (p["lockstep"] and rtf == 0)):
             raise NodeConfigError("real_time_factor must be > 0 (0, as fast as possible, only with lockstep)")
-        if not 0 <= publish_rate <= rate or not 0 <= clock_rate <= rate:
+        if not p["publish_rate"] <= p["rate"] or not p["clock_rate"] <= p["rate"]:
             raise NodeConfigError("publish_rate and clock_rate must be in [0, rate] (0: the controller's rate)")
-        if failsafe not in FAILSAFES:
-            raise NodeConfigError(f"failsafe must be one of {FAILSAFES}, got {failsafe!r}")
-        if integrator not in INTEGRATORS:
-            raise NodeConfigError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
-        if len(com_offset) != 3 or len(disturbance) != 6:
-            raise NodeConfigError("com_offset has 3 components, disturbance 6")
         return SimulatorSettings(
-            rate=rate, real_time_factor=rtf, publish_rate=publish_rate, clock_rate=clock_rate,
-            command_timeout=timeout, failsafe=failsafe, integrator=integrator,
-            model_error=ModelError(float(mass_scale), float(inertia_scale), tuple(float(x) for x in com_offset)),
-            disturbance=tuple(float(x) for x in disturbance), status_period=status_period,
-            rtf_log_period=rtf_log_period, lockstep=bool(lockstep), lockstep_timeout=lockstep_timeout)
+            rate=p["rate"], real_time_factor=rtf, publish_rate=p["publish_rate"], clock_rate=p["clock_rate"],
+            command_timeout=p["command_timeout"], failsafe=p["failsafe"], integrator=p["integrator"],
+            model_error=ModelError(p["mass_scale"], p["inertia_scale"], p["com_offset"]),
+            disturbance=p["disturbance"], status_period=p["status_period"], rtf_log_period=p["rtf_log_period"],
+            lockstep=p["lockstep"], lockstep_timeout=p["lockstep_timeout"])
 
     def _build_plant(self, scenario, settings: SimulatorSettings) -> None:
         config = SimulationConfig(dt=1.0 / settings.rate, integrator=settings.integrator,

@@ -26,9 +26,18 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.compare.selection import METHODS, OPTIONAL_METHODS, SCENARIOS
-from aerial_cap_planner.commands.options import fail, write_json
+from aerial_cap_planner.commands.options import add_parameter_arguments, fail, parameter_values, write_json
 
 __all__ = ["METHODS", "OPTIONAL_METHODS", "SCENARIOS", "add_arguments", "run"]
+
+
+def _planner_parameters():
+    """The control-aware planner's budgets (as --planner-time-limit, --planner-max-iterations) and --shortcut."""
+    from aerial_cap_planner.core.parameters import declared
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
+    from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+    return (declared(PlannerConfig, "time_limit", "max_iterations")
+            + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,9 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--processes", type=int, default=None, help="worker processes (default: one per core)")
     group = parser.add_argument_group("budgets")
-    group.add_argument("--planner-time-limit", type=float, default=60.0, help="control-aware search [s]")
-    group.add_argument("--planner-max-iterations", type=int, default=20000)
-    group.add_argument("--shortcut", type=int, default=30, help="control-aware shortcut attempts (0: none)")
+    add_parameter_arguments(group, _planner_parameters()[:2], defaults={"time_limit": 60.0}, prefix="planner_")
+    add_parameter_arguments(group, _planner_parameters()[2:])
     group.add_argument("--kinematic-budget", type=float, default=30.0, help="RRTConnect budget [s]")
     group.add_argument("--kinematic-margin", type=float, default=0.02,
                        help="obstacle clearance the kinematic planner keeps [m]")
@@ -74,6 +82,8 @@ def run(args) -> int:
     from aerial_cap_planner.runs import run_parallel
     if args.runs <= 0 or args.kinodynamic_runs < 0:
         fail("--runs must be > 0 and --kinodynamic-runs >= 0")
+    parameter_values(args, _planner_parameters()[:2], prefix="planner_")
+    parameter_values(args, _planner_parameters()[2:])
     args.argv = _command(args)
     scenarios = _load_scenarios(args.scenarios)
     options = {k: getattr(args, k) for k in ("planner_time_limit", "planner_max_iterations", "shortcut",
