@@ -16,6 +16,8 @@ $(STAMP): requirements.txt constraints.txt setup.py package.xml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet -r requirements.txt -c constraints.txt
 	$(BIN)/pip install --quiet --no-deps -e .
+	# Kernels compiled now (cached on disk): the nodes then stream seconds after they start.
+	$(BIN)/aerial-cap warm-up
 	touch $@
 
 demo: $(STAMP)

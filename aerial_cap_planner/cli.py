@@ -17,6 +17,7 @@ SUBCOMMANDS = {
     "robot-info": ("robot_info", "actuation figures of the robot: allocation rank and conditioning, hover thrusts"),
     "demo": ("demo", "the main job: simulator, controller and planner nodes as processes, plan, execute, compare"),
     "bench-ros": ("bench_ros", "ROS targets: executed vs predicted tip, real-time factor, plan service overhead, memory"),
+    "warm-up": ("warm_up", "compile the numba kernels into their cache (make install runs it; colcon users too)"),
     "compare": ("compare", "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),
 }
 

@@ -38,6 +38,8 @@ from ros_helpers import (Recorder, plain_reference_msg, seconds, status_of, stop
                          wait_until)
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# planner_status is latched: a recorder that joins late still gets the last one (e.g. `current state received`)
+STATUS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP = 90.0
 START_TIP = np.array([-1.0, 0.0, 1.615])          # pipe: the tip centre at the scenario's start
 NEAR_GOAL = [-0.7, 0.0, 1.615]                     # 0.3 m along the axis
@@ -174,6 +176,12 @@ def planner_status_after(recorder: Recorder, since: float, timeout: float = 30.0
     return wait_until(found, timeout, what=f"a {topic} after the request")
 
 
+def wait_planner_state(recorder: Recorder, topic: str = "planner_status", timeout: float = STARTUP) -> None:
+    """Until the planner reports that it has the current state (every status says so since it arrived)."""
+    wait_until(lambda: any(status_of(m).get("current_state") == "received" for _, m in recorder.get(topic)),
+               timeout, what=f"{topic}: the planner has the current state")
+
+
 def call(recorder: Recorder, request, timeout: float = 60.0, service: str = "plan", status_topic: str = "planner_status"):
     """(response, status, seconds) of one plan request."""
     sent = time.perf_counter()
@@ -288,10 +296,10 @@ def inprocess(context):
     spinners = [Spinner(context, simulator), Spinner(context, planner)]
     recorder = Recorder(context, "planner_recorder")
     recorder.record(PoseStamped, "end_effector_pose")
-    recorder.record(DiagnosticStatus, "planner_status", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    recorder.record(DiagnosticStatus, "planner_status", STATUS)
     try:
         wait_until(lambda: recorder.get("end_effector_pose"), STARTUP, what="the simulator")
-        time.sleep(0.5)
+        wait_planner_state(recorder)
         yield simulator, planner, recorder
     finally:
         stop_in_process(recorder, spinners, (planner, simulator))
@@ -368,18 +376,110 @@ class TestInProcess:
 
 
 class TestInProcessWithoutState:
-    def test_no_current_state(self, context):
+    def test_no_current_state_within_the_budget(self, context):
         from aerial_cap_planner.ros.planner_node import PlannerNode
+        budget = 3.0
         planner = PlannerNode(context=context, cli_args=["--ros-args", "-r", "__node:=planner_blind", "-r",
-                                                         "odom:=no_odom", "-r", "plan:=plan_blind"])
+                                                         "odom:=no_odom", "-r", "plan:=plan_blind"],
+                              parameter_overrides=[Parameter("time_limit", value=budget)])
         spinner = Spinner(context, planner)
         recorder = Recorder(context, "blind_recorder")
-        recorder.record(DiagnosticStatus, "planner_status", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        recorder.record(DiagnosticStatus, "planner_status", STATUS)
         try:
-            response, status, _ = call(recorder, plan_request(NEAR_GOAL), service="plan_blind")
+            response, status, elapsed = call(recorder, plan_request(NEAR_GOAL), service="plan_blind")
             assert not response.plan.poses and "no current state" in status["reason"]
+            assert status["current_state"] == "none"
+            assert elapsed >= budget - 0.1          # it waited for a state the whole budget
         finally:
             stop_in_process(recorder, [spinner], [planner])
+
+
+class SyntheticState:
+    """Publishes odom + joint_states of one robot state (stamped now on the publishing node's clock) at 50 Hz
+    from a thread, as a simulator would; `v` can be changed while it runs."""
+
+    def __init__(self, recorder, loop, prefix: str):
+        import threading
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import JointState
+        self.recorder, self.loop = recorder, loop
+        start = loop.start_state()
+        self.q, self.v = start.q.copy(), start.v.copy()
+        self.odom = recorder.publisher(Odometry, f"{prefix}_odom")
+        self.joints = recorder.publisher(JointState, f"{prefix}_joints")
+        self._stop = threading.Event()
+        self._thread = None
+
+    def start(self):
+        import threading
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        names = self.loop.plant.arm_joint_names
+        n = len(names)
+        while not self._stop.wait(0.02):
+            t = self.recorder.node.get_clock().now().nanoseconds * 1e-9
+            self.odom.publish(C.odometry_msg(self.q, self.v, t))
+            self.joints.publish(C.joint_state_msg(names, self.q[7:], self.v[6:], np.zeros(n), t))
+
+    def stop(self):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+
+
+@pytest.fixture
+def synthetic(context, loop, request):
+    """A planner fed by a SyntheticState (not started) instead of a simulator."""
+    from aerial_cap_planner.ros.planner_node import PlannerNode
+    name = request.node.name[-20:].replace("[", "_").replace("]", "_")
+    prefix = f"synthetic_{abs(hash(name)) % 100000}"
+    planner = PlannerNode(context=context, cli_args=["--ros-args", "-r", f"__node:=planner_{prefix}", "-r",
+                                                     f"odom:={prefix}_odom", "-r", f"joint_states:={prefix}_joints",
+                                                     "-r", f"plan:={prefix}_plan", "-r",
+                                                     f"planner_status:={prefix}_status"],
+                          parameter_overrides=[Parameter("time_limit", value=120.0)])
+    spinner = Spinner(context, planner)
+    recorder = Recorder(context, f"{prefix}_recorder")
+    recorder.record(DiagnosticStatus, f"{prefix}_status", STATUS)
+    state = SyntheticState(recorder, loop, prefix)
+    try:
+        yield planner, recorder, state, prefix
+    finally:
+        state.stop()
+        stop_in_process(recorder, [spinner], [planner])
+
+
+class TestInProcessSyntheticState:
+    def test_request_before_the_state_is_served_once_it_comes(self, synthetic):
+        """The start-up race of issue 10: the request arrives before any state; the planner waits for it
+        within the request's budget instead of refusing."""
+        planner, recorder, state, prefix = synthetic
+        client = recorder.node.create_client(GetPlan, f"{prefix}_plan")
+        try:
+            assert client.wait_for_service(timeout_sec=30)
+            future = client.call_async(plan_request(NEAR_GOAL))
+            wait_until(lambda: planner._active is not None, 30.0, what="the request being served")
+            assert not future.done()                 # waiting for the state, not refused
+            state.start()
+            wait_until(future.done, 150.0, what="the plan")
+            assert future.result().plan.poses
+            status = planner_status_after(recorder, 0.0, topic=f"{prefix}_status", outcome="success")
+            assert status["start"] == "current_state" and status["current_state"] == "received"
+        finally:
+            recorder.node.destroy_client(client)
+
+    def test_moving_robot_is_refused_with_the_reason(self, synthetic):
+        planner, recorder, state, prefix = synthetic
+        state.v[0] = 0.3                             # the vehicle moving forward at 0.3 m/s
+        state.start()
+        wait_planner_state(recorder, f"{prefix}_status")
+        response, status, elapsed = call(recorder, plan_request(NEAR_GOAL), service=f"{prefix}_plan",
+                                         status_topic=f"{prefix}_status")
+        assert not response.plan.poses and status["outcome"] == "rejected"
+        assert "the robot is moving (|v[0]| = 0.300 > max_start_speed" in status["reason"]
+        assert elapsed < 20.0                        # refused at once, not waited for
 
 
 # ====================================================================================================== processes
@@ -403,13 +503,14 @@ def system(context, tmp_path_factory):
         recorder = Recorder(context, "planner_process_recorder")
         recorder.record(PoseStamped, "end_effector_pose")
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        recorder.record(DiagnosticStatus, "planner_status", reliable)
-        recorder.record(DiagnosticStatus, f"{EXEC_NS}/planner_status", reliable)
+        recorder.record(DiagnosticStatus, "planner_status", STATUS)
+        recorder.record(DiagnosticStatus, f"{EXEC_NS}/planner_status", STATUS)
         recorder.record(DiagnosticStatus, "controller_status", reliable)
         with explain(launcher):
             wait_until(lambda: recorder.get("end_effector_pose") and recorder.get("controller_status"), STARTUP,
                        what="the simulator and the controller")
-            time.sleep(1.0)
+            wait_planner_state(recorder)
+            wait_planner_state(recorder, f"{EXEC_NS}/planner_status")
         yield launcher, recorder
     finally:
         codes = launcher.stop_all()
@@ -501,6 +602,11 @@ class TestProcesses:
             publisher.publish(trajectory)
             executing = controller_status_after(recorder, sent, "executing", 30.0)
             assert float(executing["reference_origin"]) == pytest.approx(start, abs=0.01)
+            # Re-planning from the moving robot: refused with the reason (the search starts at rest).
+            wait_until(lambda: np.linalg.norm(tip_position(recorder.get("end_effector_pose")[-1][1]) - tip) > 0.05,
+                       30.0, what="the robot moving")
+            moving, moving_status, _ = call(recorder, plan_request(FAR_GOAL))
+            assert not moving.plan.poses and "the robot is moving" in moving_status["reason"], moving_status
             final = controller_status_after(recorder, executing["_received"], "finished")
             time.sleep(0.3)
             error = executed_vs_predicted(recorder, predicted, start - origin)
@@ -528,6 +634,44 @@ class TestProcesses:
             error = executed_vs_predicted(recorder, predicted, 0.0)
             print(f"\nremapped plan: executed vs predicted tip max {error.max() * 1000:.2f} mm")
             assert error.max() < 0.01
+
+    def test_late_subscriber_sees_the_last_status(self, system):
+        """planner_status is latched: `ros2 topic echo --once /planner_status` after a call shows its outcome."""
+        launcher, recorder = system
+        with explain(launcher):
+            _, status, _ = call(recorder, plan_request(VALVE))
+            late = Recorder(recorder.context, "late_status_subscriber")
+            try:
+                late.record(DiagnosticStatus, "planner_status", LATCHED)
+                message = wait_until(lambda: late.last("planner_status"), 30.0, what="the latched planner_status")
+                assert status_of(message)["request"] == status["request"]
+                assert "inside obstacle 'valve'" in message.message
+            finally:
+                late.close()
+
+    def test_floating_point_parameter_set_with_an_integer_stays_floating_point(self, system):
+        """`ros2 param set /planner time_limit 40` sends an integer; the parameter stays a double."""
+        from rcl_interfaces.msg import ParameterType
+        from rclpy.parameter_client import AsyncParameterClient
+        launcher, recorder = system
+        with explain(launcher):
+            client = AsyncParameterClient(recorder.node, "planner")
+            assert client.wait_for_services(timeout_sec=30)
+            future = client.get_parameters(["time_limit"])
+            wait_until(future.done, 30.0, what="get time_limit")
+            original = future.result().values[0]
+            assert original.type == ParameterType.PARAMETER_DOUBLE
+            try:
+                future = client.set_parameters([Parameter("time_limit", value=40)])
+                wait_until(future.done, 30.0, what="set time_limit 40")
+                assert future.result().results[0].successful
+                future = client.get_parameters(["time_limit"])
+                wait_until(future.done, 30.0, what="get time_limit")
+                value = future.result().values[0]
+                assert value.type == ParameterType.PARAMETER_DOUBLE and value.double_value == 40.0
+            finally:
+                future = client.set_parameters([Parameter("time_limit", value=original.double_value)])
+                wait_until(future.done, 30.0, what="restore time_limit")
 
     def test_bad_requests_and_busy(self, system):
         launcher, recorder = system

@@ -51,6 +51,7 @@ def run(args) -> int:
     except StartStateError as exc:
         fail(str(exc))
     planner = ControlAwarePlanner(loop, config)
+    _warm_up(planner, start)
     print(f"planning on {scenario.name!r} to {list(goal)} (seed {config.seed}, budget {config.time_limit:.1f} s) ...",
           flush=True)
     plan = planner.solve(start, goal)
@@ -70,6 +71,21 @@ def run(args) -> int:
                     f"{scenario.name}: predicted execution of the plan")
     print(f"wrote {out / 'plan.json'}, {out / 'plan_tree.png'} and {out / 'plan_tracking.png'}")
     return 0
+
+
+def _warm_up(planner, start) -> None:
+    """Kernels compiled (or loaded from numba's cache) before the planning clock starts."""
+    import time
+    began = time.perf_counter()
+    planner.warm_up(start)
+    spent = time.perf_counter() - began
+    # Loading cached kernels takes well under a second; longer means they were compiled now.
+    if spent > COMPILED_AFTER:
+        print(f"compiled the kernels in {spent:.1f} s (not part of the planning time; `aerial-cap warm-up` "
+              f"or `make install` does it once)", flush=True)
+
+
+COMPILED_AFTER = 1.0    # s of warm-up above which the kernels were compiled rather than loaded
 
 
 def summary(plan) -> str:

@@ -9,6 +9,7 @@ import sys
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 # Published once and kept for late joiners (robot_description, scene_markers).
@@ -41,6 +42,8 @@ def declare(node, name: str, default, description: str, read_only: bool = True):
     Floating-point parameters also accept integers (`-p rate:=500` gives an integer), converted to float;
     any other type is a NodeConfigError."""
     numeric = isinstance(default, float) or (isinstance(default, list) and default and isinstance(default[0], float))
+    if numeric:
+        _keep_floating_point(node, name)
     descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=bool(numeric))
     value = node.declare_parameter(name, default, descriptor).value
     if not numeric:
@@ -56,6 +59,33 @@ def declare(node, name: str, default, description: str, read_only: bool = True):
     except (TypeError, ValueError):
         raise NodeConfigError(f"parameter {name!r} must be {'a number' if isinstance(default, float) else 'a list of numbers'}, "
                               f"got {value!r}") from None
+
+
+def _keep_floating_point(node, name: str) -> None:
+    """Integers given to the floating-point parameter `name` are stored as doubles, at declaration (`-p
+    rate:=500`) and at run time (`ros2 param set /planner time_limit 40`, which sends an integer): rclpy would
+    otherwise change the parameter's type to integer. The node's first floating-point parameter installs one
+    pre-set callback that converts every parameter named so far."""
+    names = getattr(node, "_floating_point_parameters", None)
+    if names is None:
+        names = node._floating_point_parameters = set()
+        node.add_pre_set_parameters_callback(lambda params: [_as_floating_point(p, names) for p in params])
+    names.add(name)
+    # declare_parameter takes an override as it is (no pre-set callback): convert it first. rclpy keeps the
+    # overrides in this dict (rclpy 7.1); without it the value is still returned as a float by declare().
+    overrides = getattr(node, "_parameter_overrides", None)
+    if isinstance(overrides, dict) and name in overrides:
+        overrides[name] = _as_floating_point(overrides[name], names)
+
+
+def _as_floating_point(parameter: Parameter, names: set) -> Parameter:
+    if parameter.name not in names:
+        return parameter
+    if parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in parameter.value])
+    return parameter
 
 
 def declare_scenario(node) -> None:

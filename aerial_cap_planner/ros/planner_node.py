@@ -45,10 +45,10 @@ the response is sent, in that order.
 from __future__ import annotations
 
 import math
-import os
 import queue
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -68,26 +68,39 @@ from visualization_msgs.msg import MarkerArray
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.control.controllers import ControllerState
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, GoalError, PlannerConfig
-from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
+from aerial_cap_planner.core.planning.search_space import SearchSpace
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+from aerial_cap_planner.core.plan.result import Plan
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
     LATEST,
-    STREAM,
     NodeConfigError,
     declare,
     declare_scenario,
     load_scenario_parameters,
     run,
 )
+from aerial_cap_planner.ros.search_worker import ScenarioSource, SearchJob, SearchWorker, SearchWorkerError
 
 FLEXIBLE = ("off", "local", "global")
 AFTER_RESPONSE_DELAY = 0.02     # s the publishing thread waits after a response before building large messages
+STATE_POLL = 0.02               # s between looks at the state while a request waits for a fresh one
 
 
 class RequestError(ValueError):
     """A plan request that is refused before any search; str() is the reason."""
+
+
+class _NoStateYet(RequestError):
+    """No usable current state yet (none received, or stale): worth waiting for within the budget."""
+
+
+def _empty_path() -> Path:
+    path = Path()
+    path.header.frame_id = C.WORLD_FRAME
+    return path
 
 
 # name -> (default, description). All of them can be changed at run time (`ros2 param set /planner ...`);
@@ -104,7 +117,9 @@ SETTINGS = {
     "trajectory_period": (0.01, "s between the points of planned_trajectory (>= 0.001)"),
     "execution_delay": (0.5, "time origin of a plan = node clock at publication + this [s]; 0: stamp 0 "
                              "(a controller then starts it on receipt)"),
-    "state_timeout": (0.5, "refuse to plan from a current state older than this [s of the node clock] (> 0)"),
+    "state_timeout": (0.5, "a current state older than this [s of the node clock] is waited for (> 0)"),
+    "max_start_speed": (0.05, "refuse to plan from a current state moving faster than this: largest |v| "
+                              "component [m/s, rad/s] (> 0)"),
 }
 
 
@@ -128,12 +143,35 @@ def _check_setting(name: str, value) -> str | None:
     return None if value > 0 else f"{name} must be > 0"
 
 
+@dataclass
+class PlanOutcome:
+    """What one plan request produced, whichever interface asked (the `plan` service or another one)."""
+    request: int
+    outcome: str                  # success | rejected | failed | busy | error
+    reason: str                   # "" on success
+    path: Path                    # the response Path (empty unless success)
+    status: dict                  # the values of its planner_status
+    plan: Plan | None = None      # the core's plan when a search ran
+    origin: float = 0.0           # the plan's time origin T
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "success"
+
+
 class PlannerNode(Node):
     NODE_NAME = "planner"
 
     def __init__(self, **kwargs):
         """kwargs go to rclpy.node.Node (context, parameter_overrides, ...), for in-process use."""
         super().__init__(self.NODE_NAME, **kwargs)
+        self._declare_parameters()
+        self._build_model(load_scenario_parameters(self))
+        self._create_interfaces()
+        self._start_workers()
+
+    # ------------------------------------------------------------------------------------ start-up steps
+    def _declare_parameters(self) -> None:
         declare_scenario(self)
         for name, (default, description) in SETTINGS.items():
             try:
@@ -145,27 +183,31 @@ class PlannerNode(Node):
                 raise NodeConfigError(problem)
         try:
             self._search_niceness = declare(self, "search_niceness", 10,
-                                            "the search thread runs this much nicer than the process (0: as the "
-                                            "process); the simulator and controller keep their CPU share")
+                                            "the search process runs this much nicer than the node (0: as the "
+                                            "node); the simulator and controller keep their CPU share")
         except ParameterException as exc:
             raise NodeConfigError(f"parameter 'search_niceness': {exc}") from None
         if not 0 <= self._search_niceness <= 19:
             raise NodeConfigError("search_niceness must be within [0, 19]")
-        scenario = load_scenario_parameters(self)
+
+    def _build_model(self, scenario) -> None:
+        """The node's own ClosedLoop checks requests and builds messages; the search has its own (worker)."""
         self._scenario = scenario
         self._loop = ClosedLoop.build(scenario)
         self._robot = self._loop.plant
         self._workspace = (scenario.limits.workspace_min.copy(), scenario.limits.workspace_max.copy())
         try:
-            start = self._loop.start_state()          # the scenario itself must be valid
+            self._loop.start_state()          # the scenario itself must be valid
         except StartStateError as exc:
             raise NodeConfigError(str(exc)) from exc
-        # Kernels compiled now, not inside the first request's budget (about 15 s on a cold numba cache).
-        ControlAwarePlanner(self._loop).warm_up(start)
+        self._dt = self._loop.simulator.config.dt
+        self._space = SearchSpace.of(scenario)
 
+    def _create_interfaces(self) -> None:
         self._state_lock = threading.Lock()
         self._odom = None
         self._joints = None
+        self._has_state = threading.Event()   # set once both odom and joint_states have arrived
         self._busy = threading.Lock()         # held while a request is served
         self._active = None                   # (request id, wall time it began)
         self._count_lock = threading.Lock()
@@ -173,19 +215,16 @@ class PlannerNode(Node):
         self._served = 0                      # id of the last request whose callback has returned
         self._stop = threading.Event()
         self._jobs: queue.Queue = queue.Queue()
-        self._searches: queue.Queue = queue.Queue()
-        self._search_thread = threading.Thread(target=self._search_loop, name="planner-search", daemon=True)
-        self._publisher = threading.Thread(target=self._publisher_loop, name="planner-publisher", daemon=True)
-
         self._pub_trajectory = self.create_publisher(MultiDOFJointTrajectory, "planned_trajectory", LATCHED)
-        self._pub_status = self.create_publisher(DiagnosticStatus, "planner_status", STREAM)
+        # Latched: a subscriber that joins after a request (`ros2 topic echo --once`) sees its outcome.
+        self._pub_status = self.create_publisher(DiagnosticStatus, "planner_status", LATCHED)
         self._pub_tree = self.create_publisher(MarkerArray, "planning_tree", LATCHED)
         self._pub_predicted = self.create_publisher(Path, "predicted_path", LATCHED)
         self._pub_predicted_base = self.create_publisher(Path, "predicted_base_path", LATCHED)
         self.create_subscription(Odometry, "odom", self._on_odom, LATEST)
         self.create_subscription(JointState, "joint_states", self._on_joints, LATEST)
         # The service lives on a companion node `<name>_server` with an executor of its own (two threads: one
-        # plans, the other answers `busy`), so a search never blocks this node's executor (state, /clock,
+        # plans, the other answers `busy`), so a request never blocks this node's executor (state, /clock,
         # parameters). Its name is resolved here: the remaps and the namespace of this node apply to it.
         self._service_name = self.resolve_service_name("plan")
         self._server = Node(f"{self.get_name()}_server", namespace=self.get_namespace(), context=self.context,
@@ -195,21 +234,38 @@ class PlannerNode(Node):
                                     callback_group=ReentrantCallbackGroup())
         self._server_executor = MultiThreadedExecutor(num_threads=2, context=self.context)
         self._server_executor.add_node(self._server)
-        self._server_thread = threading.Thread(target=self._spin_server, name="planner-server", daemon=True)
         self.add_on_set_parameters_callback(self._on_parameters)
         if not self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is false: with simulator_node set use_sim_time:=true (the "
                                       "shipped parameter file does), or states will look stale and plan stamps "
                                       "will be on another clock than the controller's")
+
+    def _start_workers(self) -> None:
+        """The search process (it builds its planner and loads the kernels meanwhile), the publishing thread
+        and the service's executor."""
+        self._worker = SearchWorker(ScenarioSource(self._scenario.name, self.get_parameter("scenario_file").value),
+                                    self._search_niceness)
+        self._publisher = threading.Thread(target=self._publisher_loop, name="planner-publisher", daemon=True)
+        self._server_thread = threading.Thread(target=self._spin_server, name="planner-server", daemon=True)
+        self._worker_watch = threading.Thread(target=self._report_worker_ready, name="planner-worker-ready",
+                                              daemon=True)
         s = self._settings()
         self.get_logger().info(
-            f"scenario {scenario.name!r}: serving {self._service_name} (time limit {s['time_limit']:g} s, seed {s['seed']}, "
-            f"flexible {s['flexible']}, {s['shortcut_attempts']} shortcut attempts); one request at a time, "
-            f"others answered busy")
-        self._publisher.start()
-        self._search_thread.start()
-        self._server_thread.start()
+            f"scenario {self._scenario.name!r}: serving {self._service_name} (time limit {s['time_limit']:g} s, "
+            f"seed {s['seed']}, flexible {s['flexible']}, {s['shortcut_attempts']} shortcut attempts); one request "
+            f"at a time, others answered busy; search in process {self._worker.pid}")
+        for thread in (self._publisher, self._server_thread, self._worker_watch):
+            thread.start()
         self._publish_status("ready", "ok", {"outcome": "ready", "request": 0, "service": self._service_name})
+
+    def _report_worker_ready(self) -> None:
+        try:
+            if self._worker.wait_ready():
+                self.get_logger().info(f"search process ready (planner built, kernels loaded in "
+                                       f"{self._worker.warm_up_s:.2f} s)")
+        except SearchWorkerError as exc:
+            if not self._stop.is_set():
+                self.get_logger().error(str(exc))
 
     # ------------------------------------------------------------------------------------ parameters / state
     def _on_parameters(self, params):
@@ -224,16 +280,30 @@ class PlannerNode(Node):
         out = {}
         for name, (default, _) in SETTINGS.items():
             value = self.get_parameter(name).value
-            out[name] = value if isinstance(default, str) else (int(value) if isinstance(default, int) else float(value))
+            out[name] = (value if isinstance(default, str) else
+                         int(value) if isinstance(default, int) else float(value))
         return out
 
     def _on_odom(self, msg: Odometry) -> None:
         with self._state_lock:
             self._odom = msg
+            complete = self._joints is not None
+        self._note_state(complete)
 
     def _on_joints(self, msg: JointState) -> None:
         with self._state_lock:
             self._joints = msg
+            complete = self._odom is not None
+        self._note_state(complete)
+
+    def _note_state(self, complete: bool) -> None:
+        """The first complete state is reported (planner_status `ready: current state received`): a client
+        that plans from the current state can wait for it."""
+        if complete and not self._has_state.is_set():
+            self._has_state.set()
+            self.get_logger().info("current state received (odom and joint_states)")
+            self._publish_status("ready: current state received", "ok", {"outcome": "ready", "request": 0,
+                                                                         "service": self._service_name})
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -249,83 +319,104 @@ class PlannerNode(Node):
                 self.get_logger().error(f"plan service executor: {exc!r}")
 
     def _on_plan(self, request, response):
+        response.plan = self.plan_request(request.goal, request.start, request.tolerance).path
+        return response
+
+    def plan_request(self, goal, start, tolerance: float) -> PlanOutcome:
+        """The one path from a request to its result, for every interface of the node: goal and start are
+        geometry_msgs/PoseStamped (an empty start frame: the current state), tolerance 0 = the parameter.
+        Publishes the status (before returning) and, after the caller's response, the plan's messages."""
         received = time.perf_counter()
         with self._count_lock:
             self._requests += 1
             rid = self._requests
-        response.plan = Path()
-        response.plan.header.frame_id = C.WORLD_FRAME
         if not self._busy.acquire(blocking=False):
-            active = self._active
-            running = f" (request {active[0]}, running for {received - active[1]:.1f} s)" if active else ""
-            reason = f"busy: another plan is being computed{running}; request {rid} not served, send it again later"
-            self.get_logger().warning(reason)
-            self._publish_status(reason, "warn", {"outcome": "busy", "request": rid, "reason": reason,
-                                                  "response_time_s": time.perf_counter() - received})
-            return response
+            return self._answer_busy(rid, received)
         try:
             self._active = (rid, received)
             try:
-                self._serve(request, response, rid, received)
+                return self._serve(goal, start, tolerance, rid, received)
             except Exception as exc:  # noqa: BLE001 - the node keeps serving whatever happens
-                reason = f"internal error: {exc!r}"
+                reason = f"internal error: {exc}"
                 self.get_logger().error(f"request {rid}: {reason}")
-                response.plan = Path()
-                response.plan.header.frame_id = C.WORLD_FRAME
-                self._publish_status(reason, "error", {"outcome": "error", "request": rid, "reason": reason})
+                values = {"outcome": "error", "request": rid, "reason": reason}
+                self._publish_status(reason, "error", values)
+                return PlanOutcome(rid, "error", reason, _empty_path(), values)
         finally:
             self._active = None
             self._served = rid
             self._busy.release()
-        return response
 
-    def _serve(self, request, response, rid: int, received: float) -> None:
+    def _answer_busy(self, rid: int, received: float) -> PlanOutcome:
+        active = self._active
+        running = f" (request {active[0]}, running for {received - active[1]:.1f} s)" if active else ""
+        reason = f"busy: another plan is being computed{running}; request {rid} not served, send it again later"
+        self.get_logger().warning(reason)
+        values = {"outcome": "busy", "request": rid, "reason": reason,
+                  "response_time_s": time.perf_counter() - received}
+        self._publish_status(reason, "warn", values)
+        return PlanOutcome(rid, "busy", reason, _empty_path(), values)
+
+    def _serve(self, goal_pose, start_pose, tolerance: float, rid: int, received: float) -> PlanOutcome:
         settings = self._settings()
         values = {"request": rid}
+        deadline = received + settings["time_limit"]
         try:
-            goal = self._goal(request.goal)
+            goal = self._goal(goal_pose)
             values.update(goal_x=goal[0], goal_y=goal[1], goal_z=goal[2])
-            tolerance = self._tolerance(request.tolerance, settings["goal_tolerance"])
-            config = PlannerConfig(time_limit=settings["time_limit"], max_iterations=settings["max_iterations"],
-                                   seed=settings["seed"], flexible=settings["flexible"], goal_tolerance=tolerance)
-            planner = ControlAwarePlanner(self._loop, config)
-            start, start_kind = self._start(request.start, planner)
+            tolerance = self._tolerance(tolerance, settings["goal_tolerance"])
+            checks = ControlAwarePlanner(self._loop, PlannerConfig(goal_tolerance=tolerance))
+            start, start_kind = self._start(start_pose, checks, deadline)
         except RequestError as exc:
-            reason = f"rejected: {exc}"
-            self.get_logger().warning(f"request {rid} {reason}")
-            values.update(outcome="rejected", reason=str(exc), response_time_s=time.perf_counter() - received)
-            self._publish_status(reason, "error", values)
-            return
-        values.update(start=start_kind, goal_tolerance=tolerance, seed=config.seed, time_limit=config.time_limit)
+            return self._refuse(rid, values, "rejected", str(exc), received)
+        # The budget counts from the request's arrival: time spent waiting for the state is part of it.
+        budget = max(deadline - time.perf_counter(), 1e-3)
+        config = PlannerConfig(time_limit=budget, max_iterations=settings["max_iterations"], seed=settings["seed"],
+                               flexible=settings["flexible"], goal_tolerance=tolerance)
+        values.update(start=start_kind, goal_tolerance=tolerance, seed=config.seed, time_limit=settings["time_limit"])
         self.get_logger().info(f"request {rid}: planning from the {start_kind.replace('_', ' ')} to "
-                               f"{np.round(goal, 3).tolist()} (budget {config.time_limit:g} s)")
-        plan, search_time, core_time = self._in_search_thread(self._search, planner, start, goal, settings)
-        values.update(self._statistics(plan, search_time, core_time))
-        now = self._now()
-        origin = now + settings["execution_delay"] if settings["execution_delay"] > 0 else 0.0
+                               f"{np.round(goal, 3).tolist()} (budget {budget:.3g} s)")
+        shortcut_config = (ShortcutConfig(attempts=settings["shortcut_attempts"],
+                                          time_budget=settings["shortcut_time_limit"], seed=settings["seed"])
+                           if settings["shortcut_attempts"] > 0 else None)
+        result = self._worker.search(SearchJob(start, goal, config, shortcut_config))
+        plan = result.plan
+        values.update(self._statistics(plan, result.search_time_s, result.core_time_s))
+        origin = self._now() + settings["execution_delay"] if settings["execution_delay"] > 0 else 0.0
         if not plan.success:
-            reason = plan.failure_reason or "planning failed"
-            if self._stop.is_set():
-                reason = f"interrupted (node shutting down): {reason}"
-            # No tree: the core refused the goal before searching (GoalError), a request problem like the above.
-            outcome = "failed" if plan.tree_vertices is not None else "rejected"
-            if plan.tree_vertices is not None:
-                self._after_response(rid, self._publish_tree, plan, origin)
-            self.get_logger().warning(f"request {rid} {outcome}: {reason}")
-            values.update(outcome=outcome, reason=reason, response_time_s=time.perf_counter() - received)
-            self._publish_status(f"{outcome}: {reason}", "error", values)
-            return
+            return self._failed(rid, values, plan, origin, received)
+        return self._succeeded(rid, values, plan, origin, settings, result.core_time_s, received)
+
+    def _refuse(self, rid: int, values: dict, outcome: str, reason: str, received: float,
+                plan: Plan | None = None) -> PlanOutcome:
+        text = f"{outcome}: {reason}"
+        self.get_logger().warning(f"request {rid} {text}")
+        values.update(outcome=outcome, reason=reason, response_time_s=time.perf_counter() - received)
+        self._publish_status(text, "error", values)
+        return PlanOutcome(rid, outcome, reason, _empty_path(), values, plan)
+
+    def _failed(self, rid: int, values: dict, plan: Plan, origin: float, received: float) -> PlanOutcome:
+        reason = plan.failure_reason or "planning failed"
+        if self._stop.is_set():
+            reason = f"interrupted (node shutting down): {reason}"
+        # No tree: the core refused the goal before searching (GoalError), a request problem like the above.
+        searched = plan.tree_vertices is not None
+        if searched:
+            self._after_response(rid, self._publish_tree, plan, origin)
+        return self._refuse(rid, values, "failed" if searched else "rejected", reason, received, plan)
+
+    def _succeeded(self, rid: int, values: dict, plan: Plan, origin: float, settings: dict, core_time: float,
+                   received: float) -> PlanOutcome:
         t0 = float(plan.trajectory.t[0])
         offset = origin - t0
         path = C.planned_path(plan.trajectory, self._scenario.pointing, offset, settings["path_period"])
-        reference, task = C.planned_reference(plan.trajectory, plan.motion, planner.space, self._robot)
-        stride = max(1, int(round(settings["trajectory_period"] / planner.dt)))
+        reference, task = C.planned_reference(plan.trajectory, plan.motion, self._space, self._robot)
+        stride = max(1, int(round(settings["trajectory_period"] / self._dt)))
         samples = reference.t.shape[0]
         points = -(-samples // stride) + (0 if (samples - 1) % stride == 0 else 1)
         self._after_response(rid, self._publish_trajectory, reference, task, origin, stride)
         self._after_response(rid, self._publish_prediction, plan, offset)
         self._after_response(rid, self._publish_tree, plan, origin)
-        response.plan = path
         stats = plan.stats
         values.update(outcome="success", reason="", origin=origin, trajectory_points=points,
                       path_poses=len(path.poses), task="+".join(task.names), trajectory_start=t0,
@@ -335,49 +426,7 @@ class PlannerNode(Node):
                 f"{core_time:.2f} s")
         self.get_logger().info(f"request {rid} {text} (origin t = {origin:.3f} s, {points} points)")
         self._publish_status(text, "ok", values)
-
-    def _search(self, planner, start, goal, settings):
-        """The core's work for one request: the search, then shortcutting; (plan, search s, total s)."""
-        began = time.perf_counter()
-        plan = planner.solve(start, goal, should_stop=self._stop.is_set)
-        search_time = time.perf_counter() - began
-        if plan.success and settings["shortcut_attempts"] > 0 and not self._stop.is_set():
-            plan = shortcut(planner, plan, ShortcutConfig(attempts=settings["shortcut_attempts"],
-                                                          time_budget=settings["shortcut_time_limit"],
-                                                          seed=settings["seed"]))
-        return plan, search_time, time.perf_counter() - began
-
-    # ------------------------------------------------------------------------------------ the search thread
-    def _in_search_thread(self, job, *args):
-        """job(*args) on the search thread (lower CPU priority, `search_niceness`); the caller waits for it."""
-        box, done = {}, threading.Event()
-        self._searches.put((job, args, box, done))
-        done.wait()
-        if "error" in box:
-            raise box["error"]
-        return box["result"]
-
-    def _search_loop(self) -> None:
-        niceness = self._search_niceness
-        if niceness > 0:
-            try:
-                # Linux: the nice value is per thread. The simulator and the controller keep their CPU share
-                # when a search competes with them for the machine's cores.
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), os.getpriority(os.PRIO_PROCESS, 0)
-                               + niceness)
-            except (OSError, AttributeError) as exc:
-                self.get_logger().warning(f"could not lower the search thread's priority: {exc}")
-        while True:
-            item = self._searches.get()
-            if item is None:
-                return
-            job, args, box, done = item
-            try:
-                box["result"] = job(*args)
-            except BaseException as exc:  # noqa: BLE001 - handed to the service thread
-                box["error"] = exc
-            finally:
-                done.set()
+        return PlanOutcome(rid, "success", "", path, values, plan, origin)
 
     # ------------------------------------------------------------------------------------ after the response
     def _after_response(self, rid: int, job, *args) -> None:
@@ -442,9 +491,9 @@ class PlannerNode(Node):
             raise RequestError(f"tolerance must be >= 0 (0: the default {default:g} m), got {value}")
         return float(value) if value > 0 else default
 
-    def _start(self, pose, planner: ControlAwarePlanner) -> tuple[ClosedLoopState, str]:
+    def _start(self, pose, planner: ControlAwarePlanner, deadline: float) -> tuple[ClosedLoopState, str]:
         if pose.header.frame_id == "":
-            return self._current_state(), "current_state"
+            return self._current_state(deadline), "current_state"
         tip = self._pose(pose, "start")
         try:
             planner.goal_point(tip)          # the same checks as a goal: on the surface, in the region, free
@@ -459,24 +508,45 @@ class PlannerNode(Node):
             raise RequestError(f"the robot cannot rest at the start: {problem}")
         return state, "given_start"
 
-    def _current_state(self) -> ClosedLoopState:
+    def _current_state(self, deadline: float) -> ClosedLoopState:
+        """The latest measured state; missing or stale ones are waited for until `deadline` (perf_counter),
+        the end of the request's budget: a request sent right after start-up is served once the state comes."""
+        while True:
+            try:
+                return self._measured_state()
+            except _NoStateYet as exc:
+                if time.perf_counter() + STATE_POLL > deadline or self._stop.is_set():
+                    raise RequestError(f"{exc} (waited {self._settings()['time_limit']:g} s, the request's "
+                                       f"budget)") from None
+                time.sleep(STATE_POLL)
+
+    def _measured_state(self) -> ClosedLoopState:
         with self._state_lock:
             odom, joints = self._odom, self._joints
         if odom is None or joints is None:
-            raise RequestError("no current state: no odom and joint_states received yet (is simulator_node running?)")
+            raise _NoStateYet("no current state: no odom and joint_states received yet (is simulator_node running?)")
         try:
             q, v = C.state_from_msgs(odom, joints, self._robot.arm_joint_names)
         except ValueError as exc:
             raise RequestError(f"unusable current state: {exc}") from None
         t = C.seconds(odom.header.stamp)
         age = self._now() - t
-        timeout = self._settings()["state_timeout"]
+        settings = self._settings()
+        timeout = settings["state_timeout"]
         if age > timeout:
             hint = " (stamps on another clock: set use_sim_time:=true)" if age > 1e6 else ""
-            raise RequestError(f"the current state is {age:.3f} s old (state_timeout {timeout:g} s){hint}")
+            raise _NoStateYet(f"the current state is {age:.3f} s old (state_timeout {timeout:g} s){hint}")
         problem = self._loop.state_problem(q)
         if problem:
             raise RequestError(f"the current state is not a valid start: {problem}")
+        # Algorithm 1 starts its tree at rest in the task (line 1): from a moving robot the root's closed-loop
+        # state and its task state would disagree, so such a request is refused rather than planned wrongly.
+        speed = float(np.max(np.abs(v)))
+        if speed > settings["max_start_speed"]:
+            worst = int(np.argmax(np.abs(v)))
+            raise RequestError(f"the robot is moving (|v[{worst}]| = {speed:.3f} > max_start_speed "
+                               f"{settings['max_start_speed']:g}): plan from the current state once it rests "
+                               f"(controller idle or finished), or give a start pose")
         return ClosedLoopState(t, q, v, ControllerState.at(q, v))
 
     # ------------------------------------------------------------------------------------ status
@@ -500,6 +570,7 @@ class PlannerNode(Node):
         return values
 
     def _publish_status(self, message: str, level: str, values: dict) -> None:
+        values = {**values, "current_state": "received" if self._has_state.is_set() else "none"}
         try:
             self._pub_status.publish(C.diagnostic_status("planner", message, values, level,
                                                          hardware_id=self._scenario.name))
@@ -510,13 +581,14 @@ class PlannerNode(Node):
     def close(self) -> None:
         """Stop a search in progress (it ends at its next iteration) and wait for it (at most 10 s)."""
         self._stop.set()
+        self._worker.cancel()
         if self._busy.acquire(timeout=10.0):
             self._busy.release()
         self._jobs.put(None)
-        self._searches.put(None)
+        self._worker.close()
         self._publisher.join(timeout=5.0)
-        self._search_thread.join(timeout=5.0)
         self._server_thread.join(timeout=5.0)
+        self._worker_watch.join(timeout=5.0)
         try:
             self._server_executor.shutdown(timeout_sec=1.0)
         except Exception:  # noqa: BLE001
