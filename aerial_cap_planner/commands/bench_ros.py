@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import signal
 import sys
 import time
@@ -82,19 +83,7 @@ def _raise_interrupt(signum, frame):
 def _bench(args, scenario, goal, env) -> dict:
     import tempfile
 
-    import numpy as np
-
-    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
-    from aerial_cap_planner.ros.client import (
-        DemoClient,
-        compare_execution,
-        execute_plan,
-        real_time_factor,
-        request_plan,
-        wait_for,
-        wait_ready,
-    )
     from aerial_cap_planner.commands.demo import node_overrides
     result = {"scenario": scenario.name, "ros": env, "error": None}
     log_dir = Path(tempfile.mkdtemp(prefix="bench_ros_"))
@@ -103,92 +92,13 @@ def _bench(args, scenario, goal, env) -> dict:
     client = None
     time_limit = args.time_limit if args.time_limit is not None else 30.0
     try:
-        launcher.start("simulator_node")
-        launcher.start("controller_node")
-        planner = launcher.start("planner_node", {"time_limit": time_limit} if args.time_limit is not None else {})
-        client = DemoClient("bench_client", record_state=False)
-        wait_ready(client, launcher, args.startup_timeout, say)
-        time.sleep(1.0)
-        say(f"nodes up (ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}); planner pid {planner.pid}, RSS {rss_mb(planner.pid):.1f} MB")
-
-        # One request answered at once (a goal in another frame) first: the service connection is established
-        # before anything is timed.
-        request_plan(client, launcher, [0.0, 0.0, 0.0], 30.0, say, frame="warm-up")
+        client, planner = _start_nodes(args, launcher, env)
         if not args.skip_execution:
-            say(f"part 1: plan to {[round(float(x), 4) for x in goal]} and execute it")
-            began = time.perf_counter()
-            response, response_time, status = request_plan(client, launcher, goal, time_limit + 60.0, say)
-            if not response.plan.poses:
-                raise DemoError(f"the plan failed: {status.get('message')}")
-            stamp = response.plan.header.stamp.sec + 1e-9 * response.plan.header.stamp.nanosec
-            predicted = wait_for(lambda: client.latched_with_stamp("predicted_path", stamp), 20.0, "predicted_path",
-                                 launcher)
-            execution = execute_plan(client, launcher, response, say)
-            time.sleep(0.5)
-            comparison = compare_execution(client, predicted, execution)
-            rtf = real_time_factor(client, began, time.perf_counter())
-            core = float(status["core_time_s"])
-            result["executed_vs_predicted"] = {
-                "max_tip_deviation_m": comparison["max_m"], "rms_tip_deviation_m": comparison["rms_m"],
-                "final_tip_deviation_m": comparison["final_m"], "samples": comparison["samples"],
-                "motion_s": comparison["span_s"], "target_max_m": 0.01, "met": comparison["max_m"] <= 0.01,
-                "controller_max_tracking_error_m": float(execution.final_status.get("max_tracking_error", "nan")),
-                "plan": {"planning_time_s": float(status["planning_time_s"]), "core_time_s": core,
-                         "response_time_s": response_time, "overhead_s": response_time - core,
-                         "node_side_overhead_s": float(status.get("overhead_s", "nan")),
-                         "trajectory_time_s": float(status["trajectory_time_s"]),
-                         "path_length_m": float(status["path_length_m"])},
-            }
-            result["real_time_factor_plan_and_execute"] = {**rtf, "target": 0.95,
-                                                           "met": bool(rtf["overall"] >= 0.95)}
-            say(f"  max deviation {comparison['max_m'] * 1000:.2f} mm, real-time factor {rtf['overall']:.4f}")
-
+            result.update(_plan_and_execute(client, launcher, goal, time_limit))
+            result["search_speed"] = _search_speed(args, scenario, goal, result["executed_vs_predicted"]["plan"],
+                                                   time_limit)
         if args.requests > 0:
-            loop = ClosedLoop.build(scenario)
-            s0 = loop.task_space.coordinates(client.tip_now())
-            toward = -1.0 if s0[0] > 0 else 1.0
-            offsets = [(0.3, 0.0), (0.25, 0.2), (0.3, -0.2), (0.2, 0.1)]
-            goals = [scenario.tip_surface.point(np.array([s0[0] + toward * a, s0[1] + b])) for a, b in offsets]
-            say(f"part 2: {args.warmup} + {args.requests} consecutive plan requests (nearby goals, not executed)")
-            rows, rss_trace = [], []
-            rss_before = None
-            began = None
-            for i in range(args.warmup + args.requests):
-                if i == args.warmup:
-                    rss_before = rss_mb(planner.pid)
-                    began = time.perf_counter()
-                response, response_time, status = request_plan(client, launcher, goals[i % len(goals)],
-                                                               time_limit + 60.0, lambda text: None)
-                if i >= args.warmup:
-                    core = float(status.get("core_time_s", "nan"))
-                    rows.append((response_time, core, status.get("outcome"), float(status.get("overhead_s", "nan"))))
-                    k = i - args.warmup + 1
-                    if k % 10 == 0 or k == args.requests:
-                        rss_trace.append((k, rss_mb(planner.pid)))
-                        say(f"  {k}/{args.requests}: RSS {rss_trace[-1][1]:.1f} MB, last response {response_time:.3f} s "
-                            f"(core {core:.3f} s)")
-            ended = time.perf_counter()
-            rss_after = rss_mb(planner.pid)
-            response_times = np.array([r[0] for r in rows])
-            overhead = np.array([r[0] - r[1] for r in rows])
-            node_overhead = np.array([r[3] for r in rows])
-            outcomes = {}
-            for r in rows:
-                outcomes[r[2]] = outcomes.get(r[2], 0) + 1
-            result["plan_service_overhead"] = {
-                "requests": len(rows), "outcomes": outcomes,
-                "overhead_median_s": float(np.median(overhead)), "overhead_p90_s": float(np.percentile(overhead, 90)),
-                "overhead_max_s": float(overhead.max()),
-                "node_side_median_s": float(np.nanmedian(node_overhead)),
-                "response_time_median_s": float(np.median(response_times)),
-                "target_s": 0.05, "met": bool(np.median(overhead) <= 0.05),
-            }
-            result["planner_memory"] = {"requests": len(rows), "rss_before_mb": rss_before, "rss_after_mb": rss_after,
-                                        "growth_mb": rss_after - rss_before, "trace": rss_trace, "target_mb": 20.0,
-                                        "met": bool(rss_after - rss_before < 20.0)}
-            rtf = real_time_factor(client, began, ended)
-            result["real_time_factor_planning_back_to_back"] = {**rtf, "target": 0.95,
-                                                                "met": bool(rtf["overall"] >= 0.95)}
+            result.update(_request_series(args, scenario, client, launcher, planner, time_limit))
     except DemoError as exc:
         result["error"] = str(exc)
         say(f"bench-ros: FAILED: {exc}\n{launcher.logs(1500)}")
@@ -197,3 +107,140 @@ def _bench(args, scenario, goal, env) -> dict:
             client.close()
         result["node_exit_status"] = launcher.stop_all()
     return result
+
+
+def _start_nodes(args, launcher, env):
+    """The three node processes and the client, once the nodes stream and the planner has the state."""
+    from aerial_cap_planner.ros.client import DemoClient, request_plan, wait_ready
+    launcher.start("simulator_node")
+    launcher.start("controller_node")
+    planner = launcher.start("planner_node", {"time_limit": args.time_limit} if args.time_limit is not None else {})
+    client = DemoClient("bench_client", record_state=False)
+    wait_ready(client, launcher, args.startup_timeout, say)
+    say(f"nodes up (ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}); planner pid {planner.pid}, RSS {rss_mb(planner.pid):.1f} MB")
+    # One request answered at once (a goal in another frame) first: the service connection is established
+    # before anything is timed.
+    request_plan(client, launcher, [0.0, 0.0, 0.0], 30.0, say, frame="warm-up")
+    return client, planner
+
+
+def _plan_and_execute(client, launcher, goal, time_limit: float) -> dict:
+    """Part 1: a plan to the goal from the current state, executed; executed vs predicted, real-time factor."""
+    from aerial_cap_planner.ros.launcher import DemoError
+    from aerial_cap_planner.ros.client import compare_execution, execute_plan, real_time_factor, request_plan, wait_for
+    say(f"part 1: plan to {[round(float(x), 4) for x in goal]} and execute it")
+    began = time.perf_counter()
+    response, response_time, status = request_plan(client, launcher, goal, time_limit + 60.0, say)
+    if not response.plan.poses:
+        raise DemoError(f"the plan failed: {status.get('message')}")
+    stamp = response.plan.header.stamp.sec + 1e-9 * response.plan.header.stamp.nanosec
+    predicted = wait_for(lambda: client.latched_with_stamp("predicted_path", stamp), 20.0, "predicted_path",
+                         launcher)
+    execution = execute_plan(client, launcher, response, say)
+    time.sleep(0.5)
+    comparison = compare_execution(client, predicted, execution)
+    rtf = real_time_factor(client, began, time.perf_counter())
+    core = float(status["core_time_s"])
+    say(f"  max deviation {comparison['max_m'] * 1000:.2f} mm, real-time factor {rtf['overall']:.4f}")
+    return {
+        "executed_vs_predicted": {
+            "max_tip_deviation_m": comparison["max_m"], "rms_tip_deviation_m": comparison["rms_m"],
+            "final_tip_deviation_m": comparison["final_m"], "samples": comparison["samples"],
+            "motion_s": comparison["span_s"], "target_max_m": 0.01, "met": comparison["max_m"] <= 0.01,
+            "controller_max_tracking_error_m": float(execution.final_status.get("max_tracking_error", "nan")),
+            "plan": {"planning_time_s": float(status["planning_time_s"]), "core_time_s": core,
+                     "response_time_s": response_time, "overhead_s": response_time - core,
+                     "node_side_overhead_s": float(status.get("overhead_s", "nan")),
+                     "trajectory_time_s": float(status["trajectory_time_s"]),
+                     "path_length_m": float(status["path_length_m"]), "iterations": int(status["iterations"]),
+                     "seed": int(status["seed"])},
+        },
+        "real_time_factor_plan_and_execute": {**rtf, "target": 0.95, "met": bool(rtf["overall"] >= 0.95)},
+    }
+
+
+SUMMARY_LINE = re.compile(r"(success|FAILED) after ([0-9.]+) s, ([0-9]+) iterations")
+
+
+def _search_speed(args, scenario, goal, node_plan: dict, time_limit: float) -> dict:
+    """The same query (goal, seed; the CLI from the scenario's start, the node from the measured state there)
+    through `aerial-cap plan` in a process of its own while the nodes keep running: search time node / CLI."""
+    import subprocess
+    import tempfile
+
+    from aerial_cap_planner.ros.launcher import DemoError
+    where = (["--scenario-file", str(Path(args.scenario_file).resolve())] if args.scenario_file is not None
+             else ["--scenario", scenario.name])
+    command = [sys.executable, "-m", "aerial_cap_planner.cli", "plan", *where, "--goal", *map(str, goal),
+               "--seed", str(node_plan["seed"]), "--time-limit", str(time_limit), "--shortcut", "0",
+               "--out", tempfile.mkdtemp(prefix="bench_ros_cli_")]
+    say("search speed: the same query through `aerial-cap plan` (the nodes still running)")
+    done = subprocess.run(command, capture_output=True, text=True, timeout=time_limit + 300)
+    found = SUMMARY_LINE.search(done.stdout)
+    if found is None:
+        raise DemoError(f"aerial-cap plan printed no summary (exit {done.returncode}): {done.stderr[-800:]}")
+    cli_time, cli_iterations = float(found.group(2)), int(found.group(3))
+    node_time, node_iterations = node_plan["planning_time_s"], node_plan["iterations"]
+    ratio = node_time / cli_time
+    per_iteration = (node_time / node_iterations) / (cli_time / cli_iterations)
+    say(f"  search: node {node_time:.2f} s ({node_iterations} iterations), CLI {cli_time:.2f} s ({cli_iterations} "
+        f"iterations): node / CLI = {ratio:.2f} (per iteration {per_iteration:.2f}; target <= 1.3)")
+    return {"node_search_s": node_time, "node_iterations": node_iterations, "cli_search_s": cli_time,
+            "cli_iterations": cli_iterations, "cli_success": found.group(1) == "success",
+            "ratio": ratio, "ratio_per_iteration": per_iteration, "target": 1.3, "met": bool(ratio <= 1.3),
+            "cli_command": " ".join(command[1:])}
+
+
+def _request_series(args, scenario, client, launcher, planner, time_limit: float) -> dict:
+    """Part 2: N consecutive plan requests to nearby goals: overhead, memory, real-time factor."""
+    import numpy as np
+
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+    from aerial_cap_planner.ros.client import real_time_factor, request_plan
+    loop = ClosedLoop.build(scenario)
+    s0 = loop.task_space.coordinates(client.tip_now())
+    toward = -1.0 if s0[0] > 0 else 1.0
+    offsets = [(0.3, 0.0), (0.25, 0.2), (0.3, -0.2), (0.2, 0.1)]
+    goals = [scenario.tip_surface.point(np.array([s0[0] + toward * a, s0[1] + b])) for a, b in offsets]
+    say(f"part 2: {args.warmup} + {args.requests} consecutive plan requests (nearby goals, not executed)")
+    rows, rss_trace = [], []
+    rss_before = None
+    began = None
+    for i in range(args.warmup + args.requests):
+        if i == args.warmup:
+            rss_before = rss_mb(planner.pid)
+            began = time.perf_counter()
+        response, response_time, status = request_plan(client, launcher, goals[i % len(goals)],
+                                                       time_limit + 60.0, lambda text: None)
+        if i >= args.warmup:
+            core = float(status.get("core_time_s", "nan"))
+            rows.append((response_time, core, status.get("outcome"), float(status.get("overhead_s", "nan"))))
+            k = i - args.warmup + 1
+            if k % 10 == 0 or k == args.requests:
+                rss_trace.append((k, rss_mb(planner.pid)))
+                say(f"  {k}/{args.requests}: RSS {rss_trace[-1][1]:.1f} MB, last response {response_time:.3f} s "
+                    f"(core {core:.3f} s)")
+    ended = time.perf_counter()
+    rss_after = rss_mb(planner.pid)
+    response_times = np.array([r[0] for r in rows])
+    overhead = np.array([r[0] - r[1] for r in rows])
+    node_overhead = np.array([r[3] for r in rows])
+    outcomes = {}
+    for r in rows:
+        outcomes[r[2]] = outcomes.get(r[2], 0) + 1
+    rtf = real_time_factor(client, began, ended)
+    return {
+        "plan_service_overhead": {
+            "requests": len(rows), "outcomes": outcomes,
+            "overhead_median_s": float(np.median(overhead)), "overhead_p90_s": float(np.percentile(overhead, 90)),
+            "overhead_max_s": float(overhead.max()),
+            "node_side_median_s": float(np.nanmedian(node_overhead)),
+            "response_time_median_s": float(np.median(response_times)),
+            "target_s": 0.05, "met": bool(np.median(overhead) <= 0.05),
+        },
+        # The node process's resident size (the search process has its own and is reused across requests).
+        "planner_memory": {"requests": len(rows), "rss_before_mb": rss_before, "rss_after_mb": rss_after,
+                           "growth_mb": rss_after - rss_before, "trace": rss_trace, "target_mb": 20.0,
+                           "met": bool(rss_after - rss_before < 20.0)},
+        "real_time_factor_planning_back_to_back": {**rtf, "target": 0.95, "met": bool(rtf["overall"] >= 0.95)},
+    }

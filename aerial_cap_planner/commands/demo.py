@@ -70,15 +70,6 @@ def _raise_interrupt(signum, frame):
 
 def _demo(args, scenario, goal, env) -> int:
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
-    from aerial_cap_planner.ros.client import (
-        DemoClient,
-        compare_execution,
-        execute_plan,
-        real_time_factor,
-        request_plan,
-        wait_for,
-        wait_ready,
-    )
     out = Path(args.out)
     name = scenario.name
     log_dir = out / f"demo_{name}_logs"
@@ -88,59 +79,14 @@ def _demo(args, scenario, goal, env) -> int:
     client = None
     status = 1
     try:
-        say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
-            f"node logs in {log_dir}/")
-        planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
-                                                ("shortcut_attempts", args.shortcut)) if v is not None}
-        simulator_parameters = ({"real_time_factor": args.real_time_factor} if args.real_time_factor is not None else {})
-        for executable, parameters in (("simulator_node", simulator_parameters), ("controller_node", {}),
-                                       ("planner_node", planner_parameters)):
-            node = launcher.start(executable, parameters)
-            say(f"started {executable} (pid {node.pid})")
-        client = DemoClient()
-        ready = wait_ready(client, launcher, args.startup_timeout, say)
-        say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan service ready")
-        time.sleep(1.0)      # the robot rests at the scenario's start, the controller holding
-        tip = client.tip_now()
-        say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
-        time_limit = args.time_limit if args.time_limit is not None else 30.0
+        say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
+            f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); node logs in {log_dir}/")
+        client = _launch(args, launcher)
+        report["startup_s"] = time.perf_counter() - began
         plan_began = time.perf_counter()
-        response, response_time, plan_status = request_plan(client, launcher, goal, time_limit + 60.0, say)
-        report["planning"] = _numbers(plan_status)
-        report["planning"]["response_time_s"] = response_time
-        _print_planning(plan_status, response_time)
-        if not response.plan.poses:
-            raise DemoError(f"no plan: {plan_status.get('reason') or plan_status.get('message')}")
-        predicted_msg = wait_for(lambda: client.latched_with_stamp("predicted_path", _stamp(response.plan)), 20.0,
-                                 "predicted_path of the plan", launcher)
-        base_msg = client.latched_with_stamp("predicted_base_path", _stamp(response.plan))
-        tree_msg = wait_for(lambda: client.latched_with_stamp("planning_tree", _stamp(response.plan)), 20.0,
-                            "planning_tree of the plan", launcher)
-        execution = execute_plan(client, launcher, response, say, start_delay=args.start_delay)
-        time.sleep(0.5)          # the last poses of the motion
-        plan_ended = time.perf_counter()
-        comparison = compare_execution(client, predicted_msg, execution)
-        rtf = real_time_factor(client, plan_began, plan_ended)
-        controller = execution.final_status
-        report["execution"] = {
-            "delivery": "client republished planned_trajectory on reference_trajectory",
-            "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
-            "wall_time_s": execution.wall_time,
-            "executed_vs_predicted_tip": {k: comparison[k] for k in ("max_m", "rms_m", "mean_m", "final_m",
-                                                                      "samples", "span_s", "coverage")},
-            "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
-            "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
-                                                                   "reference_duration")}),
-            "simulator_real_time_factor": rtf,
-        }
-        say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, rms {comparison['rms_m'] * 1000:.2f} mm, "
-            f"final {comparison['final_m'] * 1000:.2f} mm over {comparison['samples']} poses "
-            f"({comparison['span_s']:.2f} s; target max 10 mm: {'met' if comparison['max_m'] <= 0.01 else 'MISSED'})")
-        say(f"controller: max tracking error {float(controller.get('max_tracking_error', 'nan')) * 1000:.2f} mm at "
-            f"{controller.get('rate')} Hz; simulator real-time factor {rtf['overall']:.3f} "
-            f"(1 s windows: min {rtf['window_min']:.3f})")
-        report["files"] = _figures(out, scenario, client, comparison, execution, response, predicted_msg, base_msg,
-                                   tree_msg)
+        planned = _request(args, client, launcher, goal, report)
+        execution = _execute(args, client, launcher, planned)
+        report["files"] = _report(args, out, scenario, client, planned, execution, plan_began, report)
         report["success"] = True
         status = 0
     except DemoError as exc:
@@ -161,6 +107,79 @@ def _demo(args, scenario, goal, env) -> int:
         write_json(path, report)
         say(f"wrote {path}" + (f", {', '.join(report['files'].values())}" if report.get("files") else ""))
     return status
+
+
+def _launch(args, launcher):
+    """The three node processes and the client, once the simulator streams, the controller holds and the
+    planner serves with the current state."""
+    from aerial_cap_planner.ros.client import DemoClient, wait_ready
+    planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
+                                            ("shortcut_attempts", args.shortcut)) if v is not None}
+    simulator_parameters = ({"real_time_factor": args.real_time_factor} if args.real_time_factor is not None else {})
+    for executable, parameters in (("simulator_node", simulator_parameters), ("controller_node", {}),
+                                   ("planner_node", planner_parameters)):
+        node = launcher.start(executable, parameters)
+        say(f"started {executable} (pid {node.pid})")
+    client = DemoClient()
+    ready = wait_ready(client, launcher, args.startup_timeout, say)
+    say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan service ready with the state")
+    return client
+
+
+def _request(args, client, launcher, goal, report) -> dict:
+    """The plan from the current state to the goal, and its latched messages: the demo's `planned` record."""
+    from aerial_cap_planner.ros.client import request_plan, wait_for
+    from aerial_cap_planner.ros.launcher import DemoError
+    tip = client.tip_now()
+    say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
+    time_limit = args.time_limit if args.time_limit is not None else 30.0
+    response, response_time, plan_status = request_plan(client, launcher, goal, time_limit + 60.0, say)
+    report["planning"] = _numbers(plan_status)
+    report["planning"]["response_time_s"] = response_time
+    _print_planning(plan_status, response_time)
+    if not response.plan.poses:
+        raise DemoError(f"no plan: {plan_status.get('reason') or plan_status.get('message')}")
+    stamp = _stamp(response.plan)
+    return {"response": response,
+            "predicted": wait_for(lambda: client.latched_with_stamp("predicted_path", stamp), 20.0,
+                                  "predicted_path of the plan", launcher),
+            "base": client.latched_with_stamp("predicted_base_path", stamp),
+            "tree": wait_for(lambda: client.latched_with_stamp("planning_tree", stamp), 20.0,
+                             "planning_tree of the plan", launcher)}
+
+
+def _execute(args, client, launcher, planned):
+    from aerial_cap_planner.ros.client import execute_plan
+    execution = execute_plan(client, launcher, planned["response"], say, start_delay=args.start_delay)
+    time.sleep(0.5)          # the last poses of the motion
+    return execution
+
+
+def _report(args, out, scenario, client, planned, execution, plan_began, report) -> dict:
+    """Executed versus predicted, the controller's and the simulator's figures; the figures' files."""
+    from aerial_cap_planner.ros.client import compare_execution, real_time_factor
+    comparison = compare_execution(client, planned["predicted"], execution)
+    rtf = real_time_factor(client, plan_began, time.perf_counter())
+    controller = execution.final_status
+    report["execution"] = {
+        "delivery": "client republished planned_trajectory on reference_trajectory",
+        "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
+        "wall_time_s": execution.wall_time,
+        "executed_vs_predicted_tip": {k: comparison[k] for k in ("max_m", "rms_m", "mean_m", "final_m", "samples",
+                                                                 "span_s", "coverage")},
+        "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
+        "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
+                                                               "reference_duration")}),
+        "simulator_real_time_factor": rtf,
+    }
+    say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, rms {comparison['rms_m'] * 1000:.2f} mm, "
+        f"final {comparison['final_m'] * 1000:.2f} mm over {comparison['samples']} poses "
+        f"({comparison['span_s']:.2f} s; target max 10 mm: {'met' if comparison['max_m'] <= 0.01 else 'MISSED'})")
+    say(f"controller: max tracking error {float(controller.get('max_tracking_error', 'nan')) * 1000:.2f} mm at "
+        f"{controller.get('rate')} Hz; simulator real-time factor {rtf['overall']:.3f} "
+        f"(1 s windows: min {rtf['window_min']:.3f})")
+    return _figures(out, scenario, client, comparison, execution, planned["response"], planned["predicted"],
+                    planned["base"], planned["tree"])
 
 
 def _stamp(path_msg) -> float:
@@ -236,4 +255,3 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
     files["plan"] = str(plan_figure(out / f"demo_{name}_plan.png", scenario, plan_like,
                                     f"{name}: search tree and plan (from planning_tree / plan / predicted_base_path)"))
     return files
-

@@ -41,26 +41,9 @@ class DemoClient:
 
     def __init__(self, name: str = "demo_client", record_state: bool = True):
         import rclpy
-        from diagnostic_msgs.msg import DiagnosticStatus
-        from geometry_msgs.msg import PoseStamped
-        from nav_msgs.msg import Odometry, Path as PathMsg
-        from nav_msgs.srv import GetPlan
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.signals import SignalHandlerOptions
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
-        from trajectory_msgs.msg import MultiDOFJointTrajectory
-        from visualization_msgs.msg import MarkerArray
-
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-        from aerial_cap_planner.ros.node_runtime import COMMAND, LATCHED
-        # Recorded streams: best effort (matches any publisher) with a deep queue, so that a client starved of
-        # CPU for a moment loses no samples.
-        record = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.rclpy = rclpy
-        self.GetPlan = GetPlan
         self.context = rclpy.Context()
         # No rclpy signal handlers: Ctrl-C stays a KeyboardInterrupt of this program, which stops the nodes.
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -72,6 +55,31 @@ class DemoClient:
         self.commands = []       # (wall, u...)
         self.status = {"controller_status": [], "simulator_status": [], "planner_status": []}   # (wall, values)
         self.latched = {"planned_trajectory": [], "predicted_path": [], "predicted_base_path": [], "planning_tree": []}
+        self._record(record_state)
+        self._create_caller(name)
+        self._start_spinning()
+
+    def _record(self, record_state: bool) -> None:
+        """Subscriptions of the client node: streams, statuses, the planner's latched topics; the reference
+        publisher."""
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Odometry, Path as PathMsg
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+        from visualization_msgs.msg import MarkerArray
+
+        from aerial_cap_planner.ros.node_runtime import COMMAND, LATCHED
+        # Recorded streams: best effort (matches any publisher) with a deep queue, so that a client starved of
+        # CPU for a moment loses no samples.
+        record = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+        # The planner's status is latched: a transient-local subscription gets the last one even when it was
+        # published before (`current state received`). Only a transient-local publisher matches it, so the
+        # other statuses keep a volatile one.
+        latched_status = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
         node = self.node
         node.create_subscription(PoseStamped, "end_effector_pose", self._on_tip, record)
         if record_state:
@@ -79,22 +87,28 @@ class DemoClient:
             node.create_subscription(JointState, "joint_states", self._on_joints, record)
             node.create_subscription(Float64MultiArray, "actuator_commands", self._on_command, record)
         for topic in self.status:
-            node.create_subscription(DiagnosticStatus, topic, lambda m, t=topic: self._on_status(t, m), 50)
-        node.create_subscription(MultiDOFJointTrajectory, "planned_trajectory",
-                                 lambda m: self._on_latched("planned_trajectory", m), LATCHED)
-        node.create_subscription(PathMsg, "predicted_path", lambda m: self._on_latched("predicted_path", m), LATCHED)
-        node.create_subscription(PathMsg, "predicted_base_path",
-                                 lambda m: self._on_latched("predicted_base_path", m), LATCHED)
-        node.create_subscription(MarkerArray, "planning_tree", lambda m: self._on_latched("planning_tree", m), LATCHED)
+            node.create_subscription(DiagnosticStatus, topic, lambda m, t=topic: self._on_status(t, m),
+                                     latched_status if topic == "planner_status" else 50)
+        for topic, msg_type in (("planned_trajectory", MultiDOFJointTrajectory), ("predicted_path", PathMsg),
+                                ("predicted_base_path", PathMsg), ("planning_tree", MarkerArray)):
+            node.create_subscription(msg_type, topic, lambda m, t=topic: self._on_latched(t, m), LATCHED)
         self.reference_publisher = node.create_publisher(MultiDOFJointTrajectory, "reference_trajectory", COMMAND)
-        # The service client on a node and executor of its own: a response is never queued behind the recorded
-        # streams (what a plain client of the service would see).
+
+    def _create_caller(self, name: str) -> None:
+        """The service client on a node and executor of its own: a response is never queued behind the
+        recorded streams (what a plain client of the service would see)."""
+        from nav_msgs.srv import GetPlan
+        from rclpy.node import Node
+        self.GetPlan = GetPlan
         self.service_node = Node(f"{name}_caller", context=self.context)
         self.plan_client = self.service_node.create_client(GetPlan, "plan")
         self.requests_sent = 0
+
+    def _start_spinning(self) -> None:
+        from rclpy.executors import SingleThreadedExecutor
         self._stop = threading.Event()
         self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(node)
+        self.executor.add_node(self.node)
         self.service_executor = SingleThreadedExecutor(context=self.context)
         self.service_executor.add_node(self.service_node)
         self._threads = [threading.Thread(target=self._spin, args=(self.executor,), name="demo-client", daemon=True),
@@ -223,7 +237,8 @@ def wait_for(predicate, timeout: float, what: str, launcher: NodeLauncher | None
 
 
 def wait_ready(client: DemoClient, launcher: NodeLauncher, timeout: float, say) -> float:
-    """Until the simulator streams, the controller reports, and the plan service is up; returns the wall time."""
+    """Until the simulator streams, the controller reports, the plan service is up, and the planner has the
+    current state and its search process ready (its latched planner_status says so); returns the wall time."""
     began = time.perf_counter()
 
     def missing():
@@ -234,6 +249,12 @@ def wait_ready(client: DemoClient, launcher: NodeLauncher, timeout: float, say) 
             out.append("controller_status (controller)")
         if not client.plan_client.service_is_ready():
             out.append("the plan service (planner)")
+        else:
+            planner = client.last_status("planner_status") or {}
+            if planner.get("current_state") != "received":
+                out.append("the planner receiving the state")
+            if planner.get("search_process") != "ready":
+                out.append("the planner's search process (loading its kernels)")
         return out
 
     wait_for(lambda: not missing(), timeout, "the nodes", launcher,
@@ -297,34 +318,59 @@ def execute_plan(client: DemoClient, launcher: NodeLauncher, response, say, star
     """The client step of executing a plan: the latched planned_trajectory of this response (same header.stamp
     as the Path), restamped `start_delay` s ahead of the simulated clock, published on reference_trajectory;
     waits for the controller's `finished`."""
-    from aerial_cap_planner.ros.conversions import time_msg
     planned_origin = _seconds(response.plan.header.stamp)
+    message, origin, sent = _deliver(client, launcher, planned_origin, start_delay, say)
+    duration = _seconds(message.points[-1].time_from_start)
+    executing_at, origin = _wait_executing(client, launcher, origin, sent, say)
+
+    def note(elapsed):
+        s = client.last_status("controller_status") or {}
+        say(f"  ... executing: {float(s.get('elapsed', 'nan')):.1f} / {duration:.1f} s, tracking error "
+            f"{float(s.get('tracking_error', 'nan')) * 1000:.2f} mm")
+    # `finished` of this reference: after its `executing` (an earlier execution's `finished` is repeated at
+    # the status rate until then).
+    _, final = wait_for(_controller_state(client, "finished", executing_at), duration * 5 + timeout_margin,
+                        "the controller finishing the plan", launcher, progress=note, every=2.0)
+    return Execution(origin, origin - planned_origin, duration, final, time.perf_counter() - sent, message)
+
+
+def _deliver(client: DemoClient, launcher: NodeLauncher, planned_origin: float, start_delay: float, say):
+    """The plan's latched planned_trajectory, restamped and published; (message, its origin, wall time sent)."""
+    from aerial_cap_planner.ros.conversions import time_msg
     message = wait_for(lambda: client.latched_with_stamp("planned_trajectory", planned_origin), 10.0,
                        "planned_trajectory of the plan", launcher)
     wait_for(lambda: client.reference_publisher.get_subscription_count() > 0, 30.0,
              "the controller's reference_trajectory subscription", launcher)
-    duration = _seconds(message.points[-1].time_from_start)
     origin = client.sim_now() + start_delay
     message.header.stamp = time_msg(origin)
     sent = time.perf_counter()
     client.reference_publisher.publish(message)
-    say(f"sent the plan to the controller: {len(message.points)} points, {duration:.2f} s, starting at "
-        f"t = {origin:.3f} s (simulated)")
+    say(f"sent the plan to the controller: {len(message.points)} points, "
+        f"{_seconds(message.points[-1].time_from_start):.2f} s, starting at t = {origin:.3f} s (simulated)")
+    return message, origin, sent
 
-    def state(name, since):
-        def found():
-            with client.lock:
-                records = [(w, v) for w, v in client.status["controller_status"] if w >= since]
-            for wall, s in records:
-                if s["message"] == name:
-                    return wall, s
-                if s["message"] == "rejected" and name == "executing":
-                    raise DemoError(f"the controller rejected the plan: {s.get('reason') or s.get('last_rejection')}")
-                if s["message"] == "idle" and name == "finished":
-                    raise DemoError(f"the controller gave the execution up: {s.get('reason')} (CPU starved?)")
-            return None
-        return found
-    executing_at, executing = wait_for(state("executing", sent), 30.0, "the controller executing the plan", launcher)
+
+def _controller_state(client: DemoClient, name: str, since: float):
+    """Predicate: the first controller_status `name` received after `since` (wall): (wall, values); raises
+    DemoError on a rejection (waiting for `executing`) or an abandoned execution (waiting for `finished`)."""
+    def found():
+        with client.lock:
+            records = [(w, v) for w, v in client.status["controller_status"] if w >= since]
+        for wall, s in records:
+            if s["message"] == name:
+                return wall, s
+            if s["message"] == "rejected" and name == "executing":
+                raise DemoError(f"the controller rejected the plan: {s.get('reason') or s.get('last_rejection')}")
+            if s["message"] == "idle" and name == "finished":
+                raise DemoError(f"the controller gave the execution up: {s.get('reason')} (CPU starved?)")
+        return None
+    return found
+
+
+def _wait_executing(client: DemoClient, launcher: NodeLauncher, origin: float, sent: float, say):
+    """Until the controller executes the reference; (wall time of that status, the origin it uses)."""
+    executing_at, executing = wait_for(_controller_state(client, "executing", sent), 30.0,
+                                       "the controller executing the plan", launcher)
     try:
         reported = float(executing.get("reference_origin", "nan"))
     except ValueError:
@@ -334,16 +380,7 @@ def execute_plan(client: DemoClient, launcher: NodeLauncher, response, say, star
     if np.isfinite(reported) and abs(reported - origin) > max(0.005, 1e-5 * abs(origin)):
         say(f"  note: the controller started at t = {reported:.3f} s, not at the stamp {origin:.3f} s")
         origin = reported
-
-    def note(elapsed):
-        s = client.last_status("controller_status") or {}
-        say(f"  ... executing: {float(s.get('elapsed', 'nan')):.1f} / {duration:.1f} s, tracking error "
-            f"{float(s.get('tracking_error', 'nan')) * 1000:.2f} mm")
-    # `finished` of this reference: after its `executing` (an earlier execution's `finished` is repeated at
-    # the status rate until then).
-    _, final = wait_for(state("finished", executing_at), duration * 5 + timeout_margin,
-                        "the controller finishing the plan", launcher, progress=note, every=2.0)
-    return Execution(origin, origin - planned_origin, duration, final, time.perf_counter() - sent, message)
+    return executing_at, origin
 
 
 def compare_execution(client: DemoClient, predicted_msg, execution: Execution) -> dict:

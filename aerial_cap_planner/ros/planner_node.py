@@ -263,6 +263,9 @@ class PlannerNode(Node):
             if self._worker.wait_ready():
                 self.get_logger().info(f"search process ready (planner built, kernels loaded in "
                                        f"{self._worker.warm_up_s:.2f} s)")
+                self._publish_status("ready: search process ready", "ok",
+                                     {"outcome": "ready", "request": 0, "service": self._service_name,
+                                      "search_warm_up_s": self._worker.warm_up_s})
         except SearchWorkerError as exc:
             if not self._stop.is_set():
                 self.get_logger().error(str(exc))
@@ -570,7 +573,8 @@ class PlannerNode(Node):
         return values
 
     def _publish_status(self, message: str, level: str, values: dict) -> None:
-        values = {**values, "current_state": "received" if self._has_state.is_set() else "none"}
+        values = {**values, "current_state": "received" if self._has_state.is_set() else "none",
+                  "search_process": "ready" if self._worker.ready else "starting"}
         try:
             self._pub_status.publish(C.diagnostic_status("planner", message, values, level,
                                                          hardware_id=self._scenario.name))

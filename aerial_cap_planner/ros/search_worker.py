@@ -131,6 +131,10 @@ class SearchWorker:
         self._ready = False
 
     @property
+    def ready(self) -> bool:
+        return self._ready
+
+    @property
     def pid(self) -> int | None:
         return self._process.pid
 
