@@ -93,3 +93,10 @@ def test_benchmark_writes_table_i_and_figures(tmp_path):
 @pytest.mark.parametrize("argv", [["--help"], ["simulate", "--help"]])
 def test_help(argv):
     assert "usage" in aerial_cap(*argv).stdout
+
+
+def test_warm_up_compiles_or_loads_every_kernel_group():
+    out = aerial_cap("warm-up").stdout
+    for part in ("planner search", "plant step (euler)", "plant step (rk4)", "controller step"):
+        assert part in out, out
+    assert "kernels ready after" in out

@@ -83,6 +83,7 @@ def _raise_interrupt(signum, frame):
 def _bench(args, scenario, goal, env) -> dict:
     import tempfile
 
+    from aerial_cap_planner.ros.client import DemoClient
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
     from aerial_cap_planner.commands.demo import node_overrides
     result = {"scenario": scenario.name, "ros": env, "error": None}
@@ -92,7 +93,9 @@ def _bench(args, scenario, goal, env) -> dict:
     client = None
     time_limit = args.time_limit if args.time_limit is not None else 30.0
     try:
-        client, planner = _start_nodes(args, launcher, env)
+        planner = _start_nodes(args, launcher)
+        client = DemoClient("bench_client", record_state=False)
+        _connect(args, client, launcher, planner, env)
         if not args.skip_execution:
             result.update(_plan_and_execute(client, launcher, goal, time_limit))
             result["search_speed"] = _search_speed(args, scenario, goal, result["executed_vs_predicted"]["plan"],
@@ -109,19 +112,21 @@ def _bench(args, scenario, goal, env) -> dict:
     return result
 
 
-def _start_nodes(args, launcher, env):
-    """The three node processes and the client, once the nodes stream and the planner has the state."""
-    from aerial_cap_planner.ros.client import DemoClient, request_plan, wait_ready
+def _start_nodes(args, launcher):
+    """The three node processes; the planner's."""
     launcher.start("simulator_node")
     launcher.start("controller_node")
-    planner = launcher.start("planner_node", {"time_limit": args.time_limit} if args.time_limit is not None else {})
-    client = DemoClient("bench_client", record_state=False)
+    return launcher.start("planner_node", {"time_limit": args.time_limit} if args.time_limit is not None else {})
+
+
+def _connect(args, client, launcher, planner, env) -> None:
+    """Until the nodes stream and the planner has the state; then a first request, answered at once."""
+    from aerial_cap_planner.ros.client import request_plan, wait_ready
     wait_ready(client, launcher, args.startup_timeout, say)
     say(f"nodes up (ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}); planner pid {planner.pid}, RSS {rss_mb(planner.pid):.1f} MB")
     # One request answered at once (a goal in another frame) first: the service connection is established
     # before anything is timed.
     request_plan(client, launcher, [0.0, 0.0, 0.0], 30.0, say, frame="warm-up")
-    return client, planner
 
 
 def _plan_and_execute(client, launcher, goal, time_limit: float) -> dict:

@@ -69,6 +69,7 @@ def _raise_interrupt(signum, frame):
 
 
 def _demo(args, scenario, goal, env) -> int:
+    from aerial_cap_planner.ros.client import DemoClient
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
     out = Path(args.out)
     name = scenario.name
@@ -81,7 +82,9 @@ def _demo(args, scenario, goal, env) -> int:
     try:
         say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
             f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); node logs in {log_dir}/")
-        client = _launch(args, launcher)
+        _launch(args, launcher)
+        client = DemoClient()
+        _wait_ready(args, client, launcher)
         report["startup_s"] = time.perf_counter() - began
         plan_began = time.perf_counter()
         planned = _request(args, client, launcher, goal, report)
@@ -109,10 +112,8 @@ def _demo(args, scenario, goal, env) -> int:
     return status
 
 
-def _launch(args, launcher):
-    """The three node processes and the client, once the simulator streams, the controller holds and the
-    planner serves with the current state."""
-    from aerial_cap_planner.ros.client import DemoClient, wait_ready
+def _launch(args, launcher) -> None:
+    """The three node processes."""
     planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
                                             ("shortcut_attempts", args.shortcut)) if v is not None}
     simulator_parameters = ({"real_time_factor": args.real_time_factor} if args.real_time_factor is not None else {})
@@ -120,10 +121,13 @@ def _launch(args, launcher):
                                    ("planner_node", planner_parameters)):
         node = launcher.start(executable, parameters)
         say(f"started {executable} (pid {node.pid})")
-    client = DemoClient()
+
+
+def _wait_ready(args, client, launcher) -> None:
+    """Until the simulator streams, the controller holds and the planner serves with the current state."""
+    from aerial_cap_planner.ros.client import wait_ready
     ready = wait_ready(client, launcher, args.startup_timeout, say)
     say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan service ready with the state")
-    return client
 
 
 def _request(args, client, launcher, goal, report) -> dict:

@@ -130,6 +130,14 @@ class SearchWorker:
         child.close()
         self._ready = False
 
+    def _replace(self) -> SearchWorkerError:
+        """A new worker for the next request (unless stopping); the error describing the dead one."""
+        code = self._process.exitcode
+        self._conn.close()
+        if not self._stop.is_set():
+            self._start()
+        return SearchWorkerError(f"the search process died (exit code {code}); a new one is starting")
+
     @property
     def ready(self) -> bool:
         return self._ready
@@ -143,10 +151,7 @@ class SearchWorker:
         deadline = None if timeout is None else time.perf_counter() + timeout
         while not self._conn.poll(POLL_PERIOD):
             if not self._process.is_alive() and not self._conn.poll(0):
-                code = self._process.exitcode
-                if not self._stop.is_set():
-                    self._start()
-                raise SearchWorkerError(f"the search process died (exit code {code})")
+                raise self._replace()
             if deadline is not None and time.perf_counter() > deadline:
                 return None
         try:
@@ -174,7 +179,11 @@ class SearchWorker:
     def search(self, job: SearchJob) -> SearchResult:
         with self._lock:
             self._wait_ready(None)
-            self._conn.send(job)
+            try:
+                self._conn.send(job)
+            except OSError:              # the worker has gone (its end of the pipe is closed)
+                self._process.join(1.0)
+                raise self._replace() from None
             kind, value = self._receive(None)
         if kind != "result":
             raise SearchWorkerError(value)
