@@ -18,6 +18,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+# The imports below follow importorskip on purpose (hence noqa: E402): without rclpy this module is skipped,
+# not an import error.
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
@@ -27,13 +29,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
-from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
-from aerial_cap_planner.core.scene.scenario import load_scenario
-from aerial_cap_planner.core.planning.search_space import SearchSpace
-from aerial_cap_planner.core.plan.result import PlannedTrajectory
-from aerial_cap_planner.core.planning.task_space import hover_then_move
-from aerial_cap_planner.ros import conversions as C
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop  # noqa: E402
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig  # noqa: E402
+from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
+from aerial_cap_planner.core.planning.search_space import SearchSpace  # noqa: E402
+from aerial_cap_planner.core.plan.result import PlannedTrajectory  # noqa: E402
+from aerial_cap_planner.core.planning.task_space import hover_then_move  # noqa: E402
+from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from ros_helpers import (Recorder, plain_reference_msg, seconds, status_of, stop_in_process, tip_position,  # noqa: E402
                          wait_until)
 
@@ -62,6 +64,8 @@ def near_plan(loop):
 
 # ====================================================================================================== no DDS
 class TestMessages:
+    """The planner's message builders, without DDS."""
+
     def test_reference_to_msg_is_the_plain_message(self, loop):
         x0 = loop.search_point(loop.scenario.start_tip)
         reference = hover_then_move(loop.task_space, x0, x0 + np.array([0.3, 0.4]), 0.1, 1.0, dt=0.001, settle=0.1)
@@ -182,7 +186,8 @@ def wait_planner_state(recorder: Recorder, topic: str = "planner_status", timeou
                timeout, what=f"{topic}: the planner has the current state")
 
 
-def call(recorder: Recorder, request, timeout: float = 60.0, service: str = "plan", status_topic: str = "planner_status"):
+def call(recorder: Recorder, request, timeout: float = 60.0, service: str = "plan",
+         status_topic: str = "planner_status"):
     """(response, status, seconds) of one plan request."""
     sent = time.perf_counter()
     response = recorder.call(GetPlan, service, request, timeout=timeout)
@@ -305,7 +310,10 @@ def inprocess(context):
         stop_in_process(recorder, spinners, (planner, simulator))
 
 
+@pytest.mark.ros
 class TestInProcess:
+    """Planner, simulator and controller nodes constructed in this process."""
+
     def test_round_trip_from_the_current_state(self, inprocess, loop):
         _, _, recorder = inprocess
         tip = tip_position(recorder.get("end_effector_pose")[-1][1])
@@ -374,8 +382,10 @@ class TestInProcess:
             recorder.node.destroy_client(client)
 
 
-
+@pytest.mark.ros
 class TestInProcessWithoutState:
+    """A planner that receives no robot state."""
+
     def test_no_current_state_within_the_budget(self, context):
         from aerial_cap_planner.ros.planner_node import PlannerNode
         budget = 3.0
@@ -451,7 +461,11 @@ def synthetic(context, loop, request):
         stop_in_process(recorder, [spinner], [planner])
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 class TestInProcessSyntheticState:
+    """A planner fed a state by the test: the start-up race, a moving start."""
+
     def test_request_before_the_state_is_served_once_it_comes(self, synthetic):
         """The start-up race of issue 10: the request arrives before any state; the planner waits for it
         within the request's budget instead of refusing."""
@@ -562,7 +576,10 @@ def executed_vs_predicted(recorder: Recorder, predicted: Path, shift: float) -> 
     return np.linalg.norm(p - q, axis=1)
 
 
+@pytest.mark.ros
 class TestProcesses:
+    """Planner, simulator and controller as separate executables."""
+
     def test_graph_names_and_types(self, system):
         launcher, recorder = system
         node = recorder.node

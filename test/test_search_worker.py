@@ -21,6 +21,8 @@ from aerial_cap_planner.ros.search_worker import (
     run_search,
 )
 
+pytestmark = pytest.mark.slow
+
 NEAR_GOAL = np.array([-0.7, 0.0, 1.615])
 FAR_GOAL = np.array([1.0, -0.11, 1.57])
 

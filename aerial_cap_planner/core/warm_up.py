@@ -15,6 +15,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class WarmUpReport:
+    """How long the warm-up took, in all and per kernel group."""
+
     seconds: float                       # wall time of the whole warm-up
     steps: tuple[tuple[str, float], ...]  # (what, seconds) in order
 

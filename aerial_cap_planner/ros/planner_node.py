@@ -160,6 +160,9 @@ class PlanOutcome:
 
 
 class PlannerNode(Node):
+    """The control-aware planner (Algorithm 1) as a node: the `plan` service (nav_msgs/GetPlan) from the robot's
+    current state, with the plan's trajectory, predicted path and search tree as topics."""
+
     NODE_NAME = "planner"
 
     def __init__(self, **kwargs):
@@ -283,8 +286,8 @@ class PlannerNode(Node):
         out = {}
         for name, (default, _) in SETTINGS.items():
             value = self.get_parameter(name).value
-            out[name] = (value if isinstance(default, str) else
-                         int(value) if isinstance(default, int) else float(value))
+            out[name] = (value if isinstance(default, str)
+                         else int(value) if isinstance(default, int) else float(value))
         return out
 
     def _on_odom(self, msg: Odometry) -> None:

@@ -39,6 +39,8 @@ class SearchWorkerError(RuntimeError):
 
 @dataclass(frozen=True)
 class SearchJob:
+    """One request's work, as it crosses the pipe."""
+
     start: ClosedLoopState
     goal: np.ndarray
     config: PlannerConfig
@@ -47,6 +49,8 @@ class SearchJob:
 
 @dataclass
 class SearchResult:
+    """The plan of a SearchJob and its wall times."""
+
     plan: Plan
     search_time_s: float                   # the search (Algorithm 1), wall
     core_time_s: float                     # search + shortcutting, wall
