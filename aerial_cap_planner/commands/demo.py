@@ -82,10 +82,10 @@ def _demo(args, scenario, goal, env) -> int:
     try:
         say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
             f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); node logs in {log_dir}/")
+        launched = time.perf_counter()
         _launch(args, launcher)
         client = DemoClient()
-        _wait_ready(args, client, launcher)
-        report["startup_s"] = time.perf_counter() - began
+        report["streaming_after_s"], report["ready_after_s"] = _wait_ready(args, client, launcher, launched)
         plan_began = time.perf_counter()
         planned = _request(args, client, launcher, goal, report)
         execution = _execute(args, client, launcher, planned)
@@ -123,11 +123,15 @@ def _launch(args, launcher) -> None:
         say(f"started {executable} (pid {node.pid})")
 
 
-def _wait_ready(args, client, launcher) -> None:
+def _wait_ready(args, client, launcher, launched: float) -> tuple[float, float]:
     """Until the simulator streams, the controller holds and the planner serves with the current state."""
     from aerial_cap_planner.ros.client import wait_ready
-    ready = wait_ready(client, launcher, args.startup_timeout, say)
-    say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan service ready with the state")
+    waited_from = time.perf_counter() - launched
+    ready = waited_from + wait_ready(client, launcher, args.startup_timeout, say)
+    streaming = waited_from + client.streaming_after
+    say(f"nodes up: streaming {streaming:.1f} s after their start (simulator, controller holding, plan service "
+        f"with the state), the planner's search process ready after {ready:.1f} s")
+    return streaming, ready
 
 
 def _request(args, client, launcher, goal, report) -> dict:

@@ -103,6 +103,7 @@ class DemoClient:
         self.service_node = Node(f"{name}_caller", context=self.context)
         self.plan_client = self.service_node.create_client(GetPlan, "plan")
         self.requests_sent = 0
+        self.streaming_after: float | None = None     # set by wait_ready
 
     def _start_spinning(self) -> None:
         from rclpy.executors import SingleThreadedExecutor
@@ -239,8 +240,11 @@ def wait_for(predicate, timeout: float, what: str, launcher: NodeLauncher | None
 
 def wait_ready(client: DemoClient, launcher: NodeLauncher, timeout: float, say) -> float:
     """Until the simulator streams, the controller reports, the plan service is up, and the planner has the
-    current state and its search process ready (its latched planner_status says so); returns the wall time."""
+    current state and its search process ready (its latched planner_status says so); returns the wall time.
+    `client.streaming_after` is the wall time until the streams alone were up (the search process may load
+    its kernels a little longer)."""
     began = time.perf_counter()
+    client.streaming_after = None
 
     def missing():
         out = []
@@ -248,14 +252,15 @@ def wait_ready(client: DemoClient, launcher: NodeLauncher, timeout: float, say) 
             out.append("end_effector_pose (simulator)")
         if client.last_status("controller_status") is None:
             out.append("controller_status (controller)")
+        planner = client.last_status("planner_status") or {}
         if not client.plan_client.service_is_ready():
             out.append("the plan service (planner)")
-        else:
-            planner = client.last_status("planner_status") or {}
-            if planner.get("current_state") != "received":
-                out.append("the planner receiving the state")
-            if planner.get("search_process") != "ready":
-                out.append("the planner's search process (loading its kernels)")
+        elif planner.get("current_state") != "received":
+            out.append("the planner receiving the state")
+        if not out and client.streaming_after is None:
+            client.streaming_after = time.perf_counter() - began
+        if planner.get("search_process") != "ready":
+            out.append("the planner's search process (loading its kernels)")
         return out
 
     wait_for(lambda: not missing(), timeout, "the nodes", launcher,

@@ -14,8 +14,9 @@ Service
 Publishes
     planned_trajectory  trajectory_msgs/MultiDOFJointTrajectory, reliable, transient local, depth 1: the full
                         task trajectory of every successful plan in the controller's reference format
-    planner_status      diagnostic_msgs/DiagnosticStatus, reliable, volatile: one per request (and `ready`
-                        once at start-up); message = outcome or reason, values = the planning statistics
+    planner_status      diagnostic_msgs/DiagnosticStatus, reliable, transient local, depth 1: one per request
+                        (and `ready` at start-up, once the state has come, once the search process is ready);
+                        message = outcome or reason, values = the planning statistics
     planning_tree       visualization_msgs/MarkerArray, transient local: the search tree of every search
     predicted_path      nav_msgs/Path, transient local: predicted tip frame of the plan's closed-loop motion
     predicted_base_path nav_msgs/Path, transient local: predicted vehicle pose
@@ -37,10 +38,16 @@ Threads: the node `planner` (state subscriptions, /clock, parameters, publishers
 executor (`executor`, default events). The service is served by a companion node `planner_server` in the same
 process, spun by a multi-threaded executor of its own (reentrant group, two threads): one thread plans, the
 other answers `busy`, and the `planner` node's executor is never blocked by a search. The service name is
-resolved by `planner` (its namespace and remaps, e.g. `-r plan:=other`, apply). The search itself runs on a
-thread of lower CPU priority (`search_niceness`). The status is published before the response; the large
-messages (planned_trajectory, tree, predicted paths) are built and published by a publishing thread right after
-the response is sent, in that order.
+resolved by `planner` (its namespace and remaps, e.g. `-r plan:=other`, apply). The search itself runs in a
+search process (search_worker.py, `search_niceness` nicer): in this process it fought the executor threads for
+the GIL and ran 1.6-3 x slower than the CLI. The status is published before the response; the large messages
+(planned_trajectory, tree, predicted paths) are built and published by a publishing thread right after the
+response is sent, in that order. Every interface of the node goes through `plan_request`.
+
+A request from the current state that finds no state yet (or a stale one) waits for it within its budget
+(`time_limit`); a robot moving faster than `max_start_speed` is refused (the tree's root is at rest, Algorithm 1
+line 1). planner_status is latched and says in every message whether the current state has been received and
+whether the search process is ready.
 """
 from __future__ import annotations
 
