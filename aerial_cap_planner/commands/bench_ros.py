@@ -22,9 +22,11 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
+    add_lockstep_argument,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    simulator_parameters,
     write_json,
 )
 
@@ -39,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-limit", type=float, default=None, help="planner search budget [s]")
     parser.add_argument("--startup-timeout", type=float, default=120.0)
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    add_lockstep_argument(parser)
 
 
 def say(text: str) -> None:
@@ -76,6 +79,30 @@ def run(args) -> int:
     return 0 if result.get("error") is None else 1
 
 
+def _at_predicted_instants(client, predicted_msg, execution, lockstep: bool) -> dict:
+    """Executed versus predicted tip where an executed sample and a predicted one (every 10 ms) are at the same
+    instant of the motion: no interpolation of the prediction in between (which alone errs by ~0.01 mm at
+    the pipe's speeds). Targets (issue 10): < 0.01 mm in lockstep, < 1 mm on the wall clock."""
+    import numpy as np
+
+    from aerial_cap_planner.ros.conversions import path_arrays
+    t_pred, p_pred, _ = path_arrays(predicted_msg)
+    t_pred = t_pred + execution.shift
+    tip, _, _, _ = client.arrays()
+    index = np.searchsorted(tip[:, 1], t_pred)
+    index = np.clip(index, 0, tip.shape[0] - 1)
+    same = np.abs(tip[index, 1] - t_pred) < 1e-6
+    error = np.linalg.norm(tip[index[same], 2:5] - p_pred[same], axis=1)
+    target = 1e-5 if lockstep else 1e-3
+    figures = {"mode": "lockstep" if lockstep else "wall clock", "samples": int(error.size),
+               "max_m": float(error.max()) if error.size else float("nan"),
+               "rms_m": float(np.sqrt(np.mean(error ** 2))) if error.size else float("nan"), "target_max_m": target}
+    figures["met"] = bool(error.size and figures["max_m"] < target)
+    say(f"  executed vs predicted at the predicted instants ({figures['mode']}): max {figures['max_m'] * 1000:.4f} mm, "
+        f"rms {figures['rms_m'] * 1000:.4f} mm over {figures['samples']} instants (target < {target * 1000:g} mm)")
+    return figures
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -97,7 +124,7 @@ def _bench(args, scenario, goal, env) -> dict:
         client = DemoClient("bench_client", record_state=False)
         _connect(args, client, launcher, planner, env)
         if not args.skip_execution:
-            result.update(_plan_and_execute(client, launcher, goal, time_limit))
+            result.update(_plan_and_execute(args, client, launcher, goal, time_limit))
             result["search_speed"] = _search_speed(args, scenario, goal, result["executed_vs_predicted"]["plan"],
                                                    time_limit)
         if args.requests > 0:
@@ -114,7 +141,7 @@ def _bench(args, scenario, goal, env) -> dict:
 
 def _start_nodes(args, launcher):
     """The three node processes; the planner's."""
-    launcher.start("simulator_node")
+    launcher.start("simulator_node", simulator_parameters(args))
     launcher.start("controller_node")
     return launcher.start("planner_node", {"time_limit": args.time_limit} if args.time_limit is not None else {})
 
@@ -129,7 +156,7 @@ def _connect(args, client, launcher, planner, env) -> None:
     request_plan(client, launcher, [0.0, 0.0, 0.0], 30.0, say, frame="warm-up")
 
 
-def _plan_and_execute(client, launcher, goal, time_limit: float) -> dict:
+def _plan_and_execute(args, client, launcher, goal, time_limit: float) -> dict:
     """Part 1: a plan to the goal from the current state, executed; executed vs predicted, real-time factor."""
     from aerial_cap_planner.ros.launcher import DemoError
     from aerial_cap_planner.ros.client import compare_execution, execute_plan, real_time_factor, request_plan, wait_for
@@ -147,6 +174,7 @@ def _plan_and_execute(client, launcher, goal, time_limit: float) -> dict:
     rtf = real_time_factor(client, began, time.perf_counter())
     core = float(status["core_time_s"])
     say(f"  max deviation {comparison['max_m'] * 1000:.2f} mm, real-time factor {rtf['overall']:.4f}")
+    at_instants = _at_predicted_instants(client, predicted, execution, lockstep=not args.wall_clock)
     return {
         "executed_vs_predicted": {
             "max_tip_deviation_m": comparison["max_m"], "rms_tip_deviation_m": comparison["rms_m"],
@@ -159,6 +187,7 @@ def _plan_and_execute(client, launcher, goal, time_limit: float) -> dict:
                      "trajectory_time_s": float(status["trajectory_time_s"]),
                      "path_length_m": float(status["path_length_m"]), "iterations": int(status["iterations"]),
                      "seed": int(status["seed"])},
+            "at_predicted_instants": at_instants,
         },
         "real_time_factor_plan_and_execute": {**rtf, "target": 0.95, "met": bool(rtf["overall"] >= 0.95)},
     }

@@ -1,6 +1,8 @@
 """`aerial-cap demo`: the main job. The three nodes as separate processes, a plan from the current state to the
-scenario's goal through the `plan` service, its execution by the controller, the executed motion compared
-with the planner's prediction; statistics on the terminal, plots and a JSON report in --out."""
+scenario's goal through the `plan_task_trajectory` service (aerial_cap_interfaces/PlanTaskTrajectory), its
+execution through the controller's `execute_task_trajectory` action (its feedback printed as progress), the
+executed motion compared with the planner's prediction; statistics on the terminal, plots and a JSON report
+in --out."""
 from __future__ import annotations
 
 import argparse
@@ -9,9 +11,11 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
+    add_lockstep_argument,
     add_scenario_arguments,
     fail,
     load_scenario_from_args,
+    simulator_parameters,
     write_json,
 )
 
@@ -25,7 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="planner search budget [s] (default 60: the demo wants a plan; pipe needs a few s)")
     parser.add_argument("--seed", type=int, default=None, help="planner seed (planner_node.yaml)")
     parser.add_argument("--shortcut", type=int, default=None, metavar="N", help="shortcut attempts (planner_node.yaml)")
-    parser.add_argument("--real-time-factor", type=float, default=None, help="simulator real-time factor (1.0)")
+    parser.add_argument("--real-time-factor", type=float, default=None,
+                        help="simulator real-time factor (1.0; 0 = as fast as possible, lockstep only)")
+    add_lockstep_argument(parser)
     parser.add_argument("--start-delay", type=float, default=0.5,
                         help="the plan starts this long after it is sent [s of simulated time]")
     parser.add_argument("--startup-timeout", type=float, default=120.0, help="s to wait for the nodes")
@@ -50,8 +56,7 @@ def run(args) -> int:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
     if args.time_limit is not None and not args.time_limit > 0:
         fail("--time-limit must be > 0")
-    if args.real_time_factor is not None and not args.real_time_factor > 0:
-        fail("--real-time-factor must be > 0")
+    simulator_parameters(args)
     env = ros_environment()
     # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out.
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -69,8 +74,19 @@ def _raise_interrupt(signum, frame):
 
 
 def _demo(args, scenario, goal, env) -> int:
-    from aerial_cap_planner.ros.client import DemoClient
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
+    from aerial_cap_interfaces.msg import ErrorCode
+
+    from aerial_cap_planner.ros.client import (
+        DemoClient,
+        compare_execution,
+        execute_task_plan,
+        real_time_factor,
+        request_task_plan,
+        wait_for,
+        wait_ready,
+    )
+    from aerial_cap_planner.ros.conversions import error_name, statistics_values
     out = Path(args.out)
     name = scenario.name
     log_dir = out / f"demo_{name}_logs"
@@ -80,16 +96,71 @@ def _demo(args, scenario, goal, env) -> int:
     client = None
     status = 1
     try:
-        say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery "
-            f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); node logs in {log_dir}/")
-        launched = time.perf_counter()
-        _launch(args, launcher)
+        say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
+            f"discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
+            f"node logs in {log_dir}/")
+        planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
+                                                ("shortcut_attempts", args.shortcut)) if v is not None}
+        for executable, parameters in (("simulator_node", simulator_parameters(args)), ("controller_node", {}),
+                                       ("planner_node", planner_parameters)):
+            node = launcher.start(executable, parameters)
+            say(f"started {executable} (pid {node.pid})")
         client = DemoClient()
-        report["streaming_after_s"], report["ready_after_s"] = _wait_ready(args, client, launcher, launched)
+        ready = wait_ready(client, launcher, args.startup_timeout, say)
+        say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan services and "
+            f"execute_task_trajectory ready")
+        time.sleep(1.0)      # the robot rests at the scenario's start, the controller holding
+        tip = client.tip_now()
+        say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
+        time_limit = args.time_limit if args.time_limit is not None else 30.0
         plan_began = time.perf_counter()
-        planned = _request(args, client, launcher, goal, report)
-        execution = _execute(args, client, launcher, planned)
-        report["files"] = _report(args, out, scenario, client, planned, execution, plan_began, report)
+        response, response_time = request_task_plan(client, launcher, goal, time_limit + 60.0, say)
+        plan_status = statistics_values(response.statistics)
+        plan_status.update(error_code=error_name(response.error_code.val), message=response.message,
+                           trajectory_points=len(response.trajectory.points))
+        report["planning"] = _numbers(plan_status)
+        report["planning"]["response_time_s"] = response_time
+        _print_planning(plan_status, response_time)
+        if response.error_code.val != ErrorCode.SUCCESS:
+            raise DemoError(f"no plan: {error_name(response.error_code.val)}: {response.message}")
+        predicted_msg, base_msg = response.predicted_tip_path, response.predicted_base_path
+        planned_origin = _stamp(response.trajectory)
+        tree_msg = wait_for(lambda: client.latched_with_stamp("planning_tree", planned_origin), 20.0,
+                            "planning_tree of the plan", launcher)
+        execution, result, arrivals = execute_task_plan(client, response.trajectory, say,
+                                                        start_delay=args.start_delay)
+        time.sleep(0.5)          # the last poses of the motion
+        plan_ended = time.perf_counter()
+        comparison = compare_execution(client, predicted_msg, execution)
+        rtf = real_time_factor(client, plan_began, plan_ended)
+        controller = execution.final_status
+        gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
+        report["execution"] = {
+            "delivery": "execute_task_trajectory action (aerial_cap_interfaces/ExecuteTaskTrajectory)",
+            "result": {"error_code": result.name, "message": result.message,
+                       "max_tracking_error_m": result.max_tracking_error,
+                       "executed_duration_s": result.executed_duration},
+            "feedback": {"messages": result.feedbacks,
+                         "rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0,
+                         "max_gap_s": max(gaps) if gaps else None},
+            "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
+            "wall_time_s": execution.wall_time,
+            "executed_vs_predicted_tip": {k: comparison[k] for k in (
+                "max_m", "rms_m", "mean_m", "final_m", "samples", "span_s", "coverage")},
+            "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
+            "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
+                                                                   "reference_duration")}),
+            "simulator_real_time_factor": rtf,
+        }
+        say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, "
+            f"rms {comparison['rms_m'] * 1000:.2f} mm, "
+            f"final {comparison['final_m'] * 1000:.2f} mm over {comparison['samples']} poses "
+            f"({comparison['span_s']:.2f} s; target max 10 mm: {'met' if comparison['max_m'] <= 0.01 else 'MISSED'})")
+        say(f"controller: max tracking error {float(controller.get('max_tracking_error', 'nan')) * 1000:.2f} mm at "
+            f"{controller.get('rate')} Hz; simulator real-time factor {rtf['overall']:.3f} "
+            f"(1 s windows: min {rtf['window_min']:.3f})")
+        report["files"] = _figures(out, scenario, client, comparison, execution, response, predicted_msg, base_msg,
+                                   tree_msg)
         report["success"] = True
         status = 0
     except DemoError as exc:
@@ -112,84 +183,6 @@ def _demo(args, scenario, goal, env) -> int:
     return status
 
 
-def _launch(args, launcher) -> None:
-    """The three node processes."""
-    planner_parameters = {k: v for k, v in (("time_limit", args.time_limit), ("seed", args.seed),
-                                            ("shortcut_attempts", args.shortcut)) if v is not None}
-    simulator_parameters = ({"real_time_factor": args.real_time_factor} if args.real_time_factor is not None else {})
-    for executable, parameters in (("simulator_node", simulator_parameters), ("controller_node", {}),
-                                   ("planner_node", planner_parameters)):
-        node = launcher.start(executable, parameters)
-        say(f"started {executable} (pid {node.pid})")
-
-
-def _wait_ready(args, client, launcher, launched: float) -> tuple[float, float]:
-    """Until the simulator streams, the controller holds and the planner serves with the current state."""
-    from aerial_cap_planner.ros.client import wait_ready
-    waited_from = time.perf_counter() - launched
-    ready = waited_from + wait_ready(client, launcher, args.startup_timeout, say)
-    streaming = waited_from + client.streaming_after
-    say(f"nodes up: streaming {streaming:.1f} s after their start (simulator, controller holding, plan service "
-        f"with the state), the planner's search process ready after {ready:.1f} s")
-    return streaming, ready
-
-
-def _request(args, client, launcher, goal, report) -> dict:
-    """The plan from the current state to the goal, and its latched messages: the demo's `planned` record."""
-    from aerial_cap_planner.ros.client import request_plan, wait_for
-    from aerial_cap_planner.ros.launcher import DemoError
-    tip = client.tip_now()
-    say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
-    time_limit = args.time_limit if args.time_limit is not None else 30.0
-    response, response_time, plan_status = request_plan(client, launcher, goal, time_limit + 60.0, say)
-    report["planning"] = _numbers(plan_status)
-    report["planning"]["response_time_s"] = response_time
-    _print_planning(plan_status, response_time)
-    if not response.plan.poses:
-        raise DemoError(f"no plan: {plan_status.get('reason') or plan_status.get('message')}")
-    stamp = _stamp(response.plan)
-    return {"response": response,
-            "predicted": wait_for(lambda: client.latched_with_stamp("predicted_path", stamp), 20.0,
-                                  "predicted_path of the plan", launcher),
-            "base": client.latched_with_stamp("predicted_base_path", stamp),
-            "tree": wait_for(lambda: client.latched_with_stamp("planning_tree", stamp), 20.0,
-                             "planning_tree of the plan", launcher)}
-
-
-def _execute(args, client, launcher, planned):
-    from aerial_cap_planner.ros.client import execute_plan
-    execution = execute_plan(client, launcher, planned["response"], say, start_delay=args.start_delay)
-    time.sleep(0.5)          # the last poses of the motion
-    return execution
-
-
-def _report(args, out, scenario, client, planned, execution, plan_began, report) -> dict:
-    """Executed versus predicted, the controller's and the simulator's figures; the figures' files."""
-    from aerial_cap_planner.ros.client import compare_execution, real_time_factor
-    comparison = compare_execution(client, planned["predicted"], execution)
-    rtf = real_time_factor(client, plan_began, time.perf_counter())
-    controller = execution.final_status
-    report["execution"] = {
-        "delivery": "client republished planned_trajectory on reference_trajectory",
-        "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
-        "wall_time_s": execution.wall_time,
-        "executed_vs_predicted_tip": {k: comparison[k] for k in ("max_m", "rms_m", "mean_m", "final_m", "samples",
-                                                                 "span_s", "coverage")},
-        "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
-        "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
-                                                               "reference_duration")}),
-        "simulator_real_time_factor": rtf,
-    }
-    say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, rms {comparison['rms_m'] * 1000:.2f} mm, "
-        f"final {comparison['final_m'] * 1000:.2f} mm over {comparison['samples']} poses "
-        f"({comparison['span_s']:.2f} s; target max 10 mm: {'met' if comparison['max_m'] <= 0.01 else 'MISSED'})")
-    say(f"controller: max tracking error {float(controller.get('max_tracking_error', 'nan')) * 1000:.2f} mm at "
-        f"{controller.get('rate')} Hz; simulator real-time factor {rtf['overall']:.3f} "
-        f"(1 s windows: min {rtf['window_min']:.3f})")
-    return _figures(out, scenario, client, comparison, execution, planned["response"], planned["predicted"],
-                    planned["base"], planned["tree"])
-
-
 def _stamp(path_msg) -> float:
     return path_msg.header.stamp.sec + 1e-9 * path_msg.header.stamp.nanosec
 
@@ -199,15 +192,15 @@ def _numbers(values: dict) -> dict:
     for key, value in values.items():
         try:
             out[key] = float(value) if key not in ("message", "outcome", "reason", "start", "task", "rejections",
-                                                   "enlargements") else value
+                                                   "enlargements", "error_code") else value
         except (TypeError, ValueError):
             out[key] = value
     return out
 
 
 def _print_planning(s: dict, response_time: float) -> None:
-    if s.get("outcome") != "success":
-        say(f"planner: {s.get('message')}")
+    if s.get("error_code") != "SUCCESS":
+        say(f"planner: {s.get('error_code')}: {s.get('message')}")
         return
     shares = ", ".join(f"{k[len('time_share_'):]} {100 * float(v):.1f} %" for k, v in s.items()
                        if k.startswith("time_share_"))
@@ -230,7 +223,7 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
     import numpy as np
 
     from aerial_cap_planner.plots import plan_figure, tracking_figure
-    from aerial_cap_planner.ros.conversions import path_arrays, tree_from_markers
+    from aerial_cap_planner.ros.conversions import path_arrays, trajectory_tip_positions, tree_from_markers
     robot = scenario.robot
     t = comparison["t"]
     tip, odom, joints, commands = client.arrays()
@@ -254,12 +247,12 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
         (robot.actuation.f_min, robot.actuation.f_max), robot.arm_joint_names,
         f"{name} through the ROS nodes: executed tip (lines) vs the planner's prediction (circles)"))
     tree = tree_from_markers(tree_msg)
-    _, path_xyz, _ = path_arrays(response.plan)
+    path_xyz = trajectory_tip_positions(response.trajectory)
     base_xyz = path_arrays(base_msg)[1] if base_msg is not None else np.zeros((0, 3))
     plan_like = SimpleNamespace(tree_vertices=tree["vertices"], tree_parents=None, tree_edges=tree["edges"],
                                 success=True, trajectory=SimpleNamespace(tip=path_xyz),
                                 motion=SimpleNamespace(q=base_xyz if base_xyz.shape[0] else path_xyz),
                                 goal=tree["goal"])
     files["plan"] = str(plan_figure(out / f"demo_{name}_plan.png", scenario, plan_like,
-                                    f"{name}: search tree and plan (from planning_tree / plan / predicted_base_path)"))
+                                    f"{name}: search tree and plan (planning_tree, the PlanTaskTrajectory response)"))
     return files

@@ -31,6 +31,7 @@ from aerial_cap_planner.core.plan.result import Plan
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 
 POLL_PERIOD = 0.02       # s between checks of the worker's liveness while waiting for a result
+PROGRESS_PERIOD = 0.2    # s between progress() calls during a search
 
 
 class SearchWorkerError(RuntimeError):
@@ -85,7 +86,7 @@ def _die_with_parent() -> None:
         pass
 
 
-def _worker_main(conn, source: ScenarioSource, niceness: int, stop) -> None:
+def _worker_main(conn, source: ScenarioSource, niceness: int, stop, cancel) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
     if niceness > 0:
@@ -107,7 +108,8 @@ def _worker_main(conn, source: ScenarioSource, niceness: int, stop) -> None:
         if job is None:
             return
         try:
-            result = run_search(ControlAwarePlanner(loop, job.config), job, stop.is_set)
+            result = run_search(ControlAwarePlanner(loop, job.config), job,
+                                lambda: stop.is_set() or cancel.is_set())
             result.plan = dataclasses.replace(result.plan, edges=[])
             conn.send(("result", result))
         except Exception as exc:  # noqa: BLE001 - the node reports it and goes on serving
@@ -121,14 +123,16 @@ class SearchWorker:
         self._source = source
         self._niceness = niceness
         self._mp = multiprocessing.get_context("spawn")
-        self._stop = self._mp.Event()
+        self._stop = self._mp.Event()          # the node stops: every search ends
+        self._cancel = self._mp.Event()        # this request's search ends (cleared for each job)
         self.warm_up_s: float | None = None
         self._lock = threading.Lock()          # one conversation with the worker at a time
         self._start()
 
     def _start(self) -> None:
         self._conn, child = self._mp.Pipe()
-        self._process = self._mp.Process(target=_worker_main, args=(child, self._source, self._niceness, self._stop),
+        self._process = self._mp.Process(target=_worker_main,
+                                         args=(child, self._source, self._niceness, self._stop, self._cancel),
                                          name="planner-search", daemon=True)
         self._process.start()
         child.close()
@@ -150,10 +154,13 @@ class SearchWorker:
     def pid(self) -> int | None:
         return self._process.pid
 
-    def _receive(self, timeout: float | None):
-        """The worker's next message; SearchWorkerError when it dies first (then a new worker is started)."""
+    def _receive(self, timeout: float | None, on_poll=None):
+        """The worker's next message; SearchWorkerError when it dies first (then a new worker is started).
+        `on_poll()` is called between polls."""
         deadline = None if timeout is None else time.perf_counter() + timeout
         while not self._conn.poll(POLL_PERIOD):
+            if on_poll is not None:
+                on_poll()
             if not self._process.is_alive() and not self._conn.poll(0):
                 raise self._replace()
             if deadline is not None and time.perf_counter() > deadline:
@@ -180,15 +187,26 @@ class SearchWorker:
         self._ready, self.warm_up_s = True, value
         return True
 
-    def search(self, job: SearchJob) -> SearchResult:
+    def search(self, job: SearchJob, should_stop=None, progress=None) -> SearchResult:
+        """Run `job` in the worker and wait for it; `should_stop()` true ends the search at its next iteration
+        (an action's cancel), `progress()` is called every PROGRESS_PERIOD s meanwhile (its feedback)."""
+        next_progress = [time.perf_counter() + PROGRESS_PERIOD]
+
+        def on_poll():
+            if should_stop is not None and should_stop():
+                self._cancel.set()
+            if progress is not None and time.perf_counter() >= next_progress[0]:
+                progress()
+                next_progress[0] = time.perf_counter() + PROGRESS_PERIOD
         with self._lock:
             self._wait_ready(None)
+            self._cancel.clear()
             try:
                 self._conn.send(job)
             except OSError:              # the worker has gone (its end of the pipe is closed)
                 self._process.join(1.0)
                 raise self._replace() from None
-            kind, value = self._receive(None)
+            kind, value = self._receive(None, on_poll)
         if kind != "result":
             raise SearchWorkerError(value)
         return value
