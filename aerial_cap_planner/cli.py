@@ -18,7 +18,9 @@ SUBCOMMANDS = {
     "demo": ("demo",
              "the main job: simulator, controller and planner nodes as processes, plan, execute, compare"),
     "bench-ros": ("bench_ros",
-                  "ROS targets: executed vs predicted tip, real-time factor, plan service overhead, memory"),
+                  "ROS targets: executed vs predicted tip, real-time factor, plan service overhead, memory, "
+                  "node vs CLI search time"),
+    "warm-up": ("warm_up", "compile the numba kernels into their cache (make install runs it; colcon users too)"),
     "compare": ("compare",
                 "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),
 }

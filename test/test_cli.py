@@ -123,3 +123,10 @@ def test_benchmark_suite_writes_one_table_of_every_scenario(tmp_path):
 def test_benchmark_unknown_suite_names_the_shipped_ones(tmp_path):
     result = aerial_cap("benchmark", "--suite", "nope", "--runs", "1", "--out", str(tmp_path), check=False)
     assert result.returncode == 2 and "unknown suite 'nope'" in result.stderr and "hard" in result.stderr
+
+
+def test_warm_up_compiles_or_loads_every_kernel_group():
+    out = aerial_cap("warm-up").stdout
+    for part in ("planner search", "plant step (euler)", "plant step (rk4)", "controller step"):
+        assert part in out, out
+    assert "kernels ready after" in out

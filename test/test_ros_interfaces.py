@@ -417,16 +417,18 @@ class TestWithoutState:
     """In-process nodes without state: NO_STATE from both, INTERNAL_ERROR from an injected fault."""
 
     def test_no_state_and_internal_error(self, isolated, monkeypatch):
-        from aerial_cap_planner.ros import planner_node
-        _, _, recorder = isolated
-        request = PlanTaskTrajectory.Request(goal=pose([-0.7, 0.0, TIP_Z]))
+        planner, _, recorder = isolated
+        # The planner waits for a state within the request's budget: a short one here.
+        request = PlanTaskTrajectory.Request(goal=pose([-0.7, 0.0, TIP_Z]), time_limit=3.0)
         response = recorder.call(PlanTaskTrajectory, "/isolated/plan_task_trajectory", request, timeout=60.0)
         assert response.error_code.val == ErrorCode.NO_STATE and "no current state" in response.message
+        request.time_limit = 0.0
 
         # a fault inside the node: INTERNAL_ERROR, and the node goes on serving
         def broken(*args, **kwargs):
             raise RuntimeError("injected fault")
-        monkeypatch.setattr(planner_node.ControlAwarePlanner, "solve", broken)
+        # (the search runs in the planner's search process: the fault is injected where the node calls it)
+        monkeypatch.setattr(planner._worker, "search", broken)
         request.start = pose(START_TIP)
         response = recorder.call(PlanTaskTrajectory, "/isolated/plan_task_trajectory", request, timeout=60.0)
         assert response.error_code.val == ErrorCode.INTERNAL_ERROR and "injected fault" in response.message

@@ -12,6 +12,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.parameter import Parameter as RosParameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from aerial_cap_planner.core.parameters import Parameter, ParameterError, declared
@@ -49,6 +50,8 @@ def declare_parameters(node, parameters: tuple[Parameter, ...], read_only: bool 
         numeric = isinstance(p.default, float) or (isinstance(p.default, (list, tuple)) and p.default
                                                    and isinstance(p.default[0], float))
         default = list(p.default) if isinstance(p.default, tuple) else p.default
+        if numeric:
+            _keep_floating_point(node, p.name)
         descriptor = ParameterDescriptor(description=p.description(), read_only=read_only,
                                          dynamic_typing=bool(numeric))
         try:
@@ -71,6 +74,33 @@ def check_changes(parameters: tuple[Parameter, ...], changes) -> SetParametersRe
             if problem:
                 return SetParametersResult(successful=False, reason=problem)
     return SetParametersResult(successful=True)
+
+
+def _keep_floating_point(node, name: str) -> None:
+    """Integers given to the floating-point parameter `name` are stored as doubles, at declaration (`-p
+    rate:=500`) and at run time (`ros2 param set /planner time_limit 40`, which sends an integer): rclpy would
+    otherwise change the parameter's type to integer. The node's first floating-point parameter installs one
+    pre-set callback that converts every parameter named so far."""
+    names = getattr(node, "_floating_point_parameters", None)
+    if names is None:
+        names = node._floating_point_parameters = set()
+        node.add_pre_set_parameters_callback(lambda params: [_as_floating_point(p, names) for p in params])
+    names.add(name)
+    # declare_parameter takes an override as it is (no pre-set callback): convert it first. rclpy keeps the
+    # overrides in this dict (rclpy 7.1); without it the value is still returned as a float by declare().
+    overrides = getattr(node, "_parameter_overrides", None)
+    if isinstance(overrides, dict) and name in overrides:
+        overrides[name] = _as_floating_point(overrides[name], names)
+
+
+def _as_floating_point(parameter: RosParameter, names: set) -> RosParameter:
+    if parameter.name not in names:
+        return parameter
+    if parameter.type_ == RosParameter.Type.INTEGER:
+        return RosParameter(parameter.name, RosParameter.Type.DOUBLE, float(parameter.value))
+    if parameter.type_ == RosParameter.Type.INTEGER_ARRAY:
+        return RosParameter(parameter.name, RosParameter.Type.DOUBLE_ARRAY, [float(x) for x in parameter.value])
+    return parameter
 
 
 def declare_scenario(node) -> None:
@@ -148,13 +178,13 @@ class CompanionNode:
 
     def __init__(self, owner, suffix: str, threads: int = 1, namespace: str | None = None):
         from rclpy.node import Node
-        from rclpy.parameter import Parameter
+        from rclpy.parameter import Parameter as RosParameter
         self.context = owner.context
         self.logger = owner.get_logger()
         ns = owner.get_namespace() if namespace is None else namespace
         self.node = Node(f"{owner.get_name()}_{suffix}", namespace=ns, context=self.context,
                          use_global_arguments=False, start_parameter_services=False,
-                         parameter_overrides=[Parameter("use_sim_time", value=False)])
+                         parameter_overrides=[RosParameter("use_sim_time", value=False)])
         self.executor = (SingleThreadedExecutor(context=self.context) if threads == 1
                          else MultiThreadedExecutor(num_threads=threads, context=self.context))
         self.executor.add_node(self.node)

@@ -118,12 +118,16 @@ class PlannerNodeSettings:
         unit="s", help="time origin of a plan = node clock at publication + this; 0: stamp 0 (a controller then "
                        "starts it on receipt)", check=within(0.0, 30.0)))
     state_timeout: float = field(default=0.5, metadata=param(
-        unit="s of the node clock", help="refuse to plan from a current state older than this", check=positive))
+        unit="s of the node clock", help="a current state older than this is waited for (within the request's "
+                                         "budget)", check=positive))
+    max_start_speed: float = field(default=0.05, metadata=param(
+        unit="m/s, rad/s", help="refuse to plan from a current state moving faster than this (largest |v| "
+                                "component)", check=positive))
     execution_lost_timeout: float = field(default=5.0, metadata=param(
         unit="s of wall clock", help="plan_and_execute: the controller is lost after this long without feedback",
         check=positive))
     search_niceness: int = field(default=10, metadata=param(
-        help="the search thread runs this much nicer than the process (0: as the process); the simulator and "
+        help="the search process runs this much nicer than the node (0: as the node); the simulator and "
              "controller keep their CPU share", check=within(0, 19)))
 
 
@@ -133,6 +137,7 @@ PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flex
            + declared(ShortcutConfig, "attempts", "time_budget",
                       rename={"attempts": "shortcut_attempts", "time_budget": "shortcut_time_limit"})
            + declared(PlannerConfig, "goal_tolerance")
-           + declared(PlannerNodeSettings, "path_period", "trajectory_period", "execution_delay", "state_timeout"))
+           + declared(PlannerNodeSettings, "path_period", "trajectory_period", "execution_delay", "state_timeout",
+                      "max_start_speed"))
 PLANNER_READ_ONLY = declared(PlannerNodeSettings, "execution_lost_timeout", "search_niceness")
 PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY

@@ -14,8 +14,9 @@ Service
 Publishes
     planned_trajectory  trajectory_msgs/MultiDOFJointTrajectory, reliable, transient local, depth 1: the full
                         task trajectory of every successful plan in the controller's reference format
-    planner_status      diagnostic_msgs/DiagnosticStatus, reliable, volatile: one per request (and `ready`
-                        once at start-up); message = outcome or reason, values = the planning statistics
+    planner_status      diagnostic_msgs/DiagnosticStatus, reliable, transient local, depth 1: one per request
+                        (and `ready` at start-up, once the state has come, once the search process is ready);
+                        message = outcome or reason, values = the planning statistics
     planning_tree       visualization_msgs/MarkerArray, transient local: the search tree of every search
     predicted_path      nav_msgs/Path, transient local: predicted tip frame of the plan's closed-loop motion
     predicted_base_path nav_msgs/Path, transient local: predicted vehicle pose
@@ -37,15 +38,20 @@ Threads: the node `planner` (state subscriptions, /clock, parameters, publishers
 executor (`executor`, default events). The service is served by a companion node `planner_server` in the same
 process, spun by a multi-threaded executor of its own (reentrant group, two threads): one thread plans, the
 other answers `busy`, and the `planner` node's executor is never blocked by a search. The service name is
-resolved by `planner` (its namespace and remaps, e.g. `-r plan:=other`, apply). The search itself runs on a
-thread of lower CPU priority (`search_niceness`). The status is published before the response; the large
-messages (planned_trajectory, tree, predicted paths) are built and published by a publishing thread right after
-the response is sent, in that order.
+resolved by `planner` (its namespace and remaps, e.g. `-r plan:=other`, apply). The search itself runs in a
+search process (search_worker.py, `search_niceness` nicer): in this process it fought the executor threads for
+the GIL and ran 1.6-3 x slower than the CLI. The status is published before the response; the large messages
+(planned_trajectory, tree, predicted paths) are built and published by a publishing thread right after the
+response is sent, in that order. Every interface of the node goes through `_served_request`.
+
+A request from the current state that finds no state yet (or a stale one) waits for it within its budget
+(`time_limit`); a robot moving faster than `max_start_speed` is refused (the tree's root is at rest, Algorithm 1
+line 1). planner_status is latched and says in every message whether the current state has been received and
+whether the search process is ready.
 """
 from __future__ import annotations
 
 import math
-import os
 import queue
 import threading
 import time
@@ -70,7 +76,7 @@ from visualization_msgs.msg import MarkerArray
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.control.controllers import ControllerState
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, GoalError, PlannerConfig
-from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import PLANNER, PLANNER_READ_ONLY
@@ -80,7 +86,6 @@ from aerial_cap_planner.ros.node_runtime import (
     CompanionNode,
     OneGoalAtATime,
     LATEST,
-    STREAM,
     NodeConfigError,
     check_changes,
     declare_parameters,
@@ -88,9 +93,11 @@ from aerial_cap_planner.ros.node_runtime import (
     load_scenario_parameters,
     run,
 )
+from aerial_cap_planner.ros.search_worker import ScenarioSource, SearchJob, SearchWorker, SearchWorkerError
 
 FLEXIBLE = next(p for p in PLANNER if p.name == "flexible").choices     # PlannerConfig's declaration
 AFTER_RESPONSE_DELAY = 0.02     # s the publishing thread waits after a response before building large messages
+STATE_POLL = 0.02               # s between looks at the state while a request waits for a fresh one
 
 
 class RequestError(ValueError):
@@ -99,6 +106,13 @@ class RequestError(ValueError):
     def __init__(self, reason: str, code: int = ErrorCode.INVALID_REQUEST):
         super().__init__(reason)
         self.code = code
+
+
+class _NoStateYet(RequestError):
+    """No usable current state yet (none received, or stale): worth waiting for within the budget."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason, ErrorCode.NO_STATE)
 
 
 @dataclass
@@ -154,15 +168,14 @@ class PlannerNode(Node):
         self._robot = self._loop.plant_model
         self._workspace = (scenario.limits.workspace_min.copy(), scenario.limits.workspace_max.copy())
         try:
-            start = self._loop.start_state()          # the scenario itself must be valid
+            self._loop.start_state()          # the scenario itself must be valid
         except StartStateError as exc:
             raise NodeConfigError(str(exc)) from exc
-        # Kernels compiled now, not inside the first request's budget (about 15 s on a cold numba cache).
-        ControlAwarePlanner(self._loop).warm_up(start)
 
         self._state_lock = threading.Lock()
         self._odom = None
         self._joints = None
+        self._has_state = threading.Event()   # set once both odom and joint_states have arrived
         self._busy = threading.Lock()         # held while a request is served
         self._active = None                   # (request id, wall time it began)
         self._count_lock = threading.Lock()
@@ -170,12 +183,16 @@ class PlannerNode(Node):
         self._served = 0                      # id of the last request whose callback has returned
         self._stop = threading.Event()
         self._jobs: queue.Queue = queue.Queue()
-        self._searches: queue.Queue = queue.Queue()
-        self._search_thread = threading.Thread(target=self._search_loop, name="planner-search", daemon=True)
+        # The search process builds its planner and loads the kernels while the node starts (search_worker.py).
+        self._worker = SearchWorker(ScenarioSource(scenario.name, self.get_parameter("scenario_file").value),
+                                    self._search_niceness)
+        self._worker_watch = threading.Thread(target=self._report_worker_ready, name="planner-worker-ready",
+                                              daemon=True)
         self._publisher = threading.Thread(target=self._publisher_loop, name="planner-publisher", daemon=True)
 
         self._pub_trajectory = self.create_publisher(MultiDOFJointTrajectory, "planned_trajectory", LATCHED)
-        self._pub_status = self.create_publisher(DiagnosticStatus, "planner_status", STREAM)
+        # Latched: a subscriber that joins after a request (`ros2 topic echo --once`) sees its outcome.
+        self._pub_status = self.create_publisher(DiagnosticStatus, "planner_status", LATCHED)
         self._pub_tree = self.create_publisher(MarkerArray, "planning_tree", LATCHED)
         self._pub_predicted = self.create_publisher(Path, "predicted_path", LATCHED)
         self._pub_predicted_base = self.create_publisher(Path, "predicted_base_path", LATCHED)
@@ -211,11 +228,23 @@ class PlannerNode(Node):
             f"scenario {scenario.name!r}: serving {self._service_name}, {self._task_service_name} and the action "
             f"{self._action_name} (time limit {s['time_limit']:g} s, seed {s['seed']}, "
             f"flexible {s['flexible']}, {s['shortcut_attempts']} shortcut attempts); one request at a time, "
-            f"others answered busy")
+            f"others answered busy; search in process {self._worker.pid}")
         self._publisher.start()
-        self._search_thread.start()
+        self._worker_watch.start()
         self._companion.start()
         self._publish_status("ready", "ok", {"outcome": "ready", "request": 0, "service": self._service_name})
+
+    def _report_worker_ready(self) -> None:
+        try:
+            if self._worker.wait_ready():
+                self.get_logger().info(f"search process ready (planner built, kernels loaded in "
+                                       f"{self._worker.warm_up_s:.2f} s)")
+                self._publish_status("ready: search process ready", "ok",
+                                     {"outcome": "ready", "request": 0, "service": self._service_name,
+                                      "search_warm_up_s": self._worker.warm_up_s})
+        except SearchWorkerError as exc:
+            if not self._stop.is_set():
+                self.get_logger().error(str(exc))
 
     # ------------------------------------------------------------------------------------ parameters / state
     def _on_parameters(self, params):
@@ -227,10 +256,23 @@ class PlannerNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         with self._state_lock:
             self._odom = msg
+            complete = self._joints is not None
+        self._note_state(complete)
 
     def _on_joints(self, msg: JointState) -> None:
         with self._state_lock:
             self._joints = msg
+            complete = self._odom is not None
+        self._note_state(complete)
+
+    def _note_state(self, complete: bool) -> None:
+        """The first complete state is reported (planner_status `ready: current state received`): a client
+        that plans from the current state can wait for it."""
+        if complete and not self._has_state.is_set():
+            self._has_state.set()
+            self.get_logger().info("current state received (odom and joint_states)")
+            self._publish_status("ready: current state received", "ok", {"outcome": "ready", "request": 0,
+                                                                         "service": self._service_name})
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -298,13 +340,14 @@ class PlannerNode(Node):
         values = {"request": rid}
         try:
             settings = self._request_settings(request)
+            deadline = received + settings["time_limit"]
             goal = self._goal(request.goal)
             values.update(goal_x=goal[0], goal_y=goal[1], goal_z=goal[2])
             tolerance = self._tolerance(request.tolerance, settings["goal_tolerance"])
             config = PlannerConfig(time_limit=settings["time_limit"], max_iterations=settings["max_iterations"],
                                    seed=settings["seed"], flexible=settings["flexible"], goal_tolerance=tolerance)
             planner = ControlAwarePlanner(self._loop, config)
-            start, start_kind = self._start(request.start, planner)
+            start, start_kind = self._start(request.start, planner, deadline)
         except RequestError as exc:
             reason = f"rejected: {exc}"
             self.get_logger().warning(f"request {rid} {reason}")
@@ -312,11 +355,18 @@ class PlannerNode(Node):
             self._publish_status(reason, "error", values)
             return Outcome(exc.code, reason, values)
         values.update(start=start_kind, goal_tolerance=tolerance, seed=config.seed, time_limit=config.time_limit)
+        # The budget counts from the request's arrival: time spent waiting for the state is part of it.
+        budget = max(deadline - time.perf_counter(), 1e-3)
+        config = PlannerConfig(time_limit=budget, max_iterations=config.max_iterations, seed=config.seed,
+                               flexible=config.flexible, goal_tolerance=tolerance)
         self.get_logger().info(f"request {rid}: planning from the {start_kind.replace('_', ' ')} to "
-                               f"{np.round(goal, 3).tolist()} (budget {config.time_limit:g} s)")
+                               f"{np.round(goal, 3).tolist()} (budget {budget:.3g} s)")
         stop = self._stop.is_set if should_stop is None else (lambda: self._stop.is_set() or should_stop())
-        plan, search_time, core_time = self._in_search_thread(progress, self._search, planner, start, goal, settings,
-                                                              stop)
+        shortcut_config = (ShortcutConfig(attempts=settings["shortcut_attempts"],
+                                          time_budget=settings["shortcut_time_limit"], seed=settings["seed"])
+                           if settings["shortcut_attempts"] > 0 else None)
+        result = self._worker.search(SearchJob(start, goal, config, shortcut_config), stop, progress)
+        plan, search_time, core_time = result.plan, result.search_time_s, result.core_time_s
         values.update(self._statistics(plan, search_time, core_time))
         now = self._now()
         origin = now + settings["execution_delay"] if settings["execution_delay"] > 0 else 0.0
@@ -444,52 +494,6 @@ class PlannerNode(Node):
         self.get_logger().info(f"plan_and_execute: {message}")
         return result
 
-    def _search(self, planner, start, goal, settings, should_stop):
-        """The core's work for one request: the search, then shortcutting; (plan, search s, total s)."""
-        began = time.perf_counter()
-        plan = planner.solve(start, goal, should_stop=should_stop)
-        search_time = time.perf_counter() - began
-        if plan.success and settings["shortcut_attempts"] > 0 and not should_stop():
-            plan = shortcut(planner, plan, ShortcutConfig(attempts=settings["shortcut_attempts"],
-                                                          time_budget=settings["shortcut_time_limit"],
-                                                          seed=settings["seed"]))
-        return plan, search_time, time.perf_counter() - began
-
-    # ------------------------------------------------------------------------------------ the search thread
-    def _in_search_thread(self, progress, job, *args):
-        """job(*args) on the search thread (lower CPU priority, `search_niceness`); the caller waits for it,
-        calling progress() every 0.2 s when given."""
-        box, done = {}, threading.Event()
-        self._searches.put((job, args, box, done))
-        while not done.wait(0.2):
-            if progress is not None:
-                progress()
-        if "error" in box:
-            raise box["error"]
-        return box["result"]
-
-    def _search_loop(self) -> None:
-        niceness = self._search_niceness
-        if niceness > 0:
-            try:
-                # Linux: the nice value is per thread. The simulator and the controller keep their CPU share
-                # when a search competes with them for the machine's cores.
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), os.getpriority(os.PRIO_PROCESS, 0)
-                               + niceness)
-            except (OSError, AttributeError) as exc:
-                self.get_logger().warning(f"could not lower the search thread's priority: {exc}")
-        while True:
-            item = self._searches.get()
-            if item is None:
-                return
-            job, args, box, done = item
-            try:
-                box["result"] = job(*args)
-            except BaseException as exc:  # noqa: BLE001 - handed to the service thread
-                box["error"] = exc
-            finally:
-                done.set()
-
     # ------------------------------------------------------------------------------------ after the response
     def _after_response(self, rid: int, job, *args) -> None:
         """Run job(*args) on the publishing thread once the callback of request `rid` has returned (the tree
@@ -556,9 +560,9 @@ class PlannerNode(Node):
             raise RequestError(f"tolerance must be >= 0 (0: the default {default:g} m), got {value}")
         return float(value) if value > 0 else default
 
-    def _start(self, pose, planner: ControlAwarePlanner) -> tuple[ClosedLoopState, str]:
+    def _start(self, pose, planner: ControlAwarePlanner, deadline: float) -> tuple[ClosedLoopState, str]:
         if pose.header.frame_id == "":
-            return self._current_state(), "current_state"
+            return self._current_state(deadline), "current_state"
         tip = self._pose(pose, "start")
         try:
             planner.goal_point(tip)          # the same checks as a goal: on the surface, in the region, free
@@ -573,26 +577,46 @@ class PlannerNode(Node):
             raise RequestError(f"the robot cannot rest at the start: {problem}", ErrorCode.INVALID_START)
         return state, "given_start"
 
-    def _current_state(self) -> ClosedLoopState:
+    def _current_state(self, deadline: float) -> ClosedLoopState:
+        """The latest measured state; missing or stale ones are waited for until `deadline` (perf_counter),
+        the end of the request's budget: a request sent right after start-up is served once the state comes."""
+        began = time.perf_counter()
+        while True:
+            try:
+                return self._measured_state()
+            except _NoStateYet as exc:
+                if time.perf_counter() + STATE_POLL > deadline or self._stop.is_set():
+                    raise _NoStateYet(f"{exc} (waited {time.perf_counter() - began:.1f} s, the request's "
+                                      f"budget)") from None
+                time.sleep(STATE_POLL)
+
+    def _measured_state(self) -> ClosedLoopState:
         with self._state_lock:
             odom, joints = self._odom, self._joints
         if odom is None or joints is None:
-            raise RequestError("no current state: no odom and joint_states received yet (is simulator_node running?)",
-                               ErrorCode.NO_STATE)
+            raise _NoStateYet("no current state: no odom and joint_states received yet (is simulator_node running?)")
         try:
             q, v = C.state_from_msgs(odom, joints, self._robot.arm_joint_names)
         except ValueError as exc:
             raise RequestError(f"unusable current state: {exc}", ErrorCode.NO_STATE) from None
         t = C.seconds(odom.header.stamp)
         age = self._now() - t
-        timeout = self._settings()["state_timeout"]
+        settings = self._settings()
+        timeout = settings["state_timeout"]
         if age > timeout:
             hint = " (stamps on another clock: set use_sim_time:=true)" if age > 1e6 else ""
-            raise RequestError(f"the current state is {age:.3f} s old (state_timeout {timeout:g} s){hint}",
-                               ErrorCode.NO_STATE)
+            raise _NoStateYet(f"the current state is {age:.3f} s old (state_timeout {timeout:g} s){hint}")
         problem = self._loop.state_problem(q)
         if problem:
             raise RequestError(f"the current state is not a valid start: {problem}", ErrorCode.INVALID_START)
+        # Algorithm 1 starts its tree at rest in the task (line 1): from a moving robot the root's closed-loop
+        # state and its task state would disagree, so such a request is refused rather than planned wrongly.
+        speed = float(np.max(np.abs(v)))
+        if speed > settings["max_start_speed"]:
+            worst = int(np.argmax(np.abs(v)))
+            raise RequestError(f"the robot is moving (|v[{worst}]| = {speed:.3f} > max_start_speed "
+                               f"{settings['max_start_speed']:g}): plan from the current state once it rests "
+                               f"(controller idle or finished), or give a start pose", ErrorCode.INVALID_START)
         return ClosedLoopState(t, q, v, ControllerState.at(q, v))
 
     # ------------------------------------------------------------------------------------ status
@@ -616,6 +640,8 @@ class PlannerNode(Node):
         return values
 
     def _publish_status(self, message: str, level: str, values: dict) -> None:
+        values = {**values, "current_state": "received" if self._has_state.is_set() else "none",
+                  "search_process": "ready" if self._worker.ready else "starting"}
         try:
             self._pub_status.publish(C.diagnostic_status("planner", message, values, level,
                                                          hardware_id=self._scenario.name))
@@ -626,12 +652,13 @@ class PlannerNode(Node):
     def close(self) -> None:
         """Stop a search in progress (it ends at its next iteration) and wait for it (at most 10 s)."""
         self._stop.set()
+        self._worker.cancel()
         if self._busy.acquire(timeout=10.0):
             self._busy.release()
         self._jobs.put(None)
-        self._searches.put(None)
+        self._worker.close()
         self._publisher.join(timeout=5.0)
-        self._search_thread.join(timeout=5.0)
+        self._worker_watch.join(timeout=5.0)
         self._execution.close()
         self._companion.close(self._action_server)
 

@@ -8,7 +8,7 @@
     scenario: pipe               # must be the simulator's and the controller's scenario
     scenario_file: ""
     executor: events             # of the `planner` node (state, /clock, parameters); the service has its own
-    search_niceness: 10          # the search thread runs this much nicer (0: as the process): the simulator and
+    search_niceness: 10          # the search process runs this much nicer (0: as the node): the simulator and
                                  # the controller keep their CPU share while a plan is computed
     # Search (changeable at run time; a request uses the values in force when it arrives)
     time_limit: 30.0             # s of wall clock per request (the CLI's default too)
@@ -23,4 +23,5 @@
     trajectory_period: 0.01      # s between the points of planned_trajectory (quintic Hermite in the controller)
     execution_lost_timeout: 5.0  # plan_and_execute: controller lost after this long without feedback [s, wall]
     execution_delay: 0.5         # plan time origin = node clock at publication + this [s]; 0: header.stamp 0
-    state_timeout: 0.5           # s: refuse to plan from an older current state
+    state_timeout: 0.5           # s: an older current state is waited for, within the request's budget
+    max_start_speed: 0.05        # m/s, rad/s: refuse to plan from a robot moving faster (largest |v| component)
