@@ -279,8 +279,10 @@ def tree_markers(vertices: np.ndarray, parents: np.ndarray, edges: list, solutio
         edge = np.asarray(edge, dtype=float).reshape(-1, 3)
         if parents[i] < 0 or edge.shape[0] == 0:
             continue
-        line = np.vstack([edge, vertices[i]])
-        segments.append(np.repeat(line, 2, axis=0)[1:-1])
+        # Each edge ends at its vertex exactly once (its last sample may already be the vertex).
+        line = edge if np.array_equal(edge[-1], vertices[i]) else np.vstack([edge, vertices[i]])
+        if line.shape[0] > 1:
+            segments.append(np.repeat(line, 2, axis=0)[1:-1])
     m = _marker("tree_edges", 0, Marker.LINE_LIST, (0.004, 0.0, 0.0), TREE_EDGE_COLOR, stamp)
     m.points = _points(np.vstack(segments)) if segments else []
     markers.markers.append(m)
@@ -300,26 +302,33 @@ def tree_markers(vertices: np.ndarray, parents: np.ndarray, edges: list, solutio
 
 def tree_from_markers(msg: MarkerArray) -> dict:
     """The inverse, for clients: vertices (N x 3), edges (list of polylines, consecutive LINE_LIST segments
-    chained), solution (M x 3 or None), goal (3 or None)."""
+    chained up to the vertex each edge ends at: a child's edge starts at its parent's vertex, so a chain is never
+    continued through a vertex), solution (M x 3 or None), goal (3 or None)."""
     out = {"vertices": np.zeros((0, 3)), "edges": [], "solution": None, "goal": None}
-    for m in msg.markers:
-        pts = np.array([[p.x, p.y, p.z] for p in m.points], dtype=float).reshape(-1, 3)
-        if m.ns == "tree_vertices":
-            out["vertices"] = pts
-        elif m.ns == "solution":
-            out["solution"] = pts
-        elif m.ns == "goal":
-            out["goal"] = np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
-        elif m.ns == "tree_edges":
-            lines, current = [], None
-            for a, b in zip(pts[0::2], pts[1::2]):
-                if current is not None and np.array_equal(current[-1], a):
-                    current.append(b)
-                else:
-                    if current is not None:
-                        lines.append(np.array(current))
-                    current = [a, b]
-            if current is not None:
-                lines.append(np.array(current))
-            out["edges"] = lines
+    by_ns = {m.ns: m for m in msg.markers if m.action != Marker.DELETEALL}
+
+    def points(m):
+        return np.array([[p.x, p.y, p.z] for p in m.points], dtype=float).reshape(-1, 3)
+
+    if "tree_vertices" in by_ns:
+        out["vertices"] = points(by_ns["tree_vertices"])
+    if "solution" in by_ns:
+        out["solution"] = points(by_ns["solution"])
+    if "goal" in by_ns:
+        g = by_ns["goal"].pose.position
+        out["goal"] = np.array([g.x, g.y, g.z])
+    if "tree_edges" in by_ns:
+        vertices = {tuple(v) for v in out["vertices"]}
+        pts = points(by_ns["tree_edges"])
+        lines, current = [], None
+        for a, b in zip(pts[0::2], pts[1::2]):
+            if current is not None and np.array_equal(current[-1], a) and tuple(a) not in vertices:
+                current.append(b)
+            else:
+                if current is not None:
+                    lines.append(np.array(current))
+                current = [a, b]
+        if current is not None:
+            lines.append(np.array(current))
+        out["edges"] = lines
     return out
