@@ -113,7 +113,7 @@ def test_shortcut_is_no_longer_and_stays_control_aware(pipe):
     assert np.all(np.abs(s_dot).max(axis=0) <= scenario.limits.velocity[:2] * 1.01 + 1e-6)
     assert np.all(np.abs(s_ddot).max(axis=0) <= scenario.limits.acceleration[:2] * 1.02 + 1e-3)
     # ... and the executed tip of the replay stays on the pipe and on the reference, within the tracking bound.
-    bound = loop.plant.limits.tracking_error
+    bound = loop.plant_model.limits.tracking_error
     assert np.abs(surface.signed_distance(result.tip)).max() < bound
     assert np.linalg.norm(result.tip - result.tip_desired, axis=1).max() < bound
     lo, hi = scenario.limits.workspace_min, scenario.limits.workspace_max

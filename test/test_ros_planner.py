@@ -413,7 +413,7 @@ class SyntheticState:
         self._thread.start()
 
     def _run(self):
-        names = self.loop.plant.arm_joint_names
+        names = self.loop.plant_model.arm_joint_names
         n = len(names)
         while not self._stop.wait(0.02):
             t = self.recorder.node.get_clock().now().nanoseconds * 1e-9

@@ -40,7 +40,7 @@ def warm_up_kernels(scenario) -> WarmUpReport:
     start = loop.start_state()
     dt = loop.simulator.config.dt
     timed("planner search (closed loop, quasi-metric)", lambda: ControlAwarePlanner(loop).warm_up(start))
-    robot = loop.plant
+    robot = loop.plant_model
     hover = robot.hover_inputs(robot.create_data(), start.q)
     for integrator in INTEGRATORS:
         plant = Plant(robot, (0.0,) * 6, integrator)
