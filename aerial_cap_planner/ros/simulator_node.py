@@ -1,6 +1,6 @@
 """simulator_node: the plant of the core integrated at 1 kHz, on the wall clock or in lockstep with the controller.
 
-Node `simulator`. A dedicated thread integrates `core.plant.Plant` (the scenario's true model, saturating
+Node `simulator`. A dedicated thread integrates `core.simulation.plant.Plant` (the scenario's true model, saturating
 inputs) and stamps and publishes everything with the simulated time, so the rest of the system runs on
 `use_sim_time`. Wall clock (`lockstep: false`): an absolute wall-clock schedule scaled by `real_time_factor`,
 the latest actuator command held. Lockstep (`lockstep: true`, as PX4 SITL / Gazebo): each control period (the
