@@ -88,19 +88,8 @@ def _raise_interrupt(signum, frame):
 
 
 def _demo(args, scenario, goal, env) -> int:
+    """launch -> request -> execute -> report; the nodes are stopped and the report written whatever happens."""
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
-    from aerial_cap_interfaces.msg import ErrorCode
-
-    from aerial_cap_planner.ros.client import (
-        DemoClient,
-        compare_execution,
-        execute_task_plan,
-        real_time_factor,
-        request_task_plan,
-        wait_for,
-        wait_ready,
-    )
-    from aerial_cap_planner.ros.conversions import error_name, statistics_values
     out = Path(args.out)
     name = scenario.name
     log_dir = out / f"demo_{name}_logs"
@@ -113,71 +102,12 @@ def _demo(args, scenario, goal, env) -> int:
         say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
             f"discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
             f"node logs in {log_dir}/")
-        planner_parameters = _node_parameters(args, DEMO_PLANNER, PLANNER)
-        for executable, parameters in (("simulator_node", simulator_parameters(args)), ("controller_node", {}),
-                                       ("planner_node", planner_parameters)):
-            node = launcher.start(executable, parameters)
-            say(f"started {executable} (pid {node.pid})")
-        client = DemoClient()
-        ready = wait_ready(client, launcher, args.startup_timeout, say)
-        say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan services and "
-            f"execute_task_trajectory ready")
-        # The robot rests at the scenario's start with the controller holding it: the simulator's fail-safe released
-        # (it flaps while a CPU-starved controller starts) and a few simulated seconds behind it.
-        wait_for(lambda: (client.last_status("simulator_status") or {}).get("failsafe") == "inactive"
-                 and (client.sim_now() or 0.0) > 3.0, 60.0, "the controller holding the robot", launcher)
-        tip = client.tip_now()
-        say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
-        time_limit = args.time_limit
+        client = _launch(args, launcher)
         plan_began = time.perf_counter()
-        response, response_time = request_task_plan(client, launcher, goal, time_limit + 60.0, say)
-        plan_status = statistics_values(response.statistics)
-        plan_status.update(error_code=error_name(response.error_code.val), message=response.message,
-                           outcome="success" if response.error_code.val == ErrorCode.SUCCESS else "failed",
-                           trajectory_points=len(response.trajectory.points))
-        report["planning"] = _numbers(plan_status)
-        report["planning"]["response_time_s"] = response_time
-        _print_planning(plan_status, response_time)
-        if response.error_code.val != ErrorCode.SUCCESS:
-            raise DemoError(f"no plan: {error_name(response.error_code.val)}: {response.message}")
-        predicted_msg, base_msg = response.predicted_tip_path, response.predicted_base_path
-        planned_origin = _stamp(response.trajectory)
-        tree_msg = wait_for(lambda: client.latched_with_stamp("planning_tree", planned_origin), 20.0,
-                            "planning_tree of the plan", launcher)
-        execution, result, arrivals = execute_task_plan(client, response.trajectory, say,
-                                                        start_delay=args.start_delay)
-        time.sleep(0.5)          # the last poses of the motion
-        plan_ended = time.perf_counter()
-        comparison = compare_execution(client, predicted_msg, execution)
-        rtf = real_time_factor(client, plan_began, plan_ended)
-        controller = execution.final_status
-        gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
-        report["execution"] = {
-            "delivery": "execute_task_trajectory action (aerial_cap_interfaces/ExecuteTaskTrajectory)",
-            "result": {"error_code": result.name, "message": result.message,
-                       "max_tracking_error_m": result.max_tracking_error,
-                       "executed_duration_s": result.executed_duration},
-            "feedback": {"messages": result.feedbacks,
-                         "rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0,
-                         "max_gap_s": max(gaps) if gaps else None},
-            "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
-            "wall_time_s": execution.wall_time,
-            "executed_vs_predicted_tip": {k: comparison[k] for k in (
-                "max_m", "rms_m", "mean_m", "final_m", "samples", "span_s", "coverage")},
-            "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
-            "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
-                                                                   "reference_duration")}),
-            "simulator_real_time_factor": rtf,
-        }
-        say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, "
-            f"rms {comparison['rms_m'] * 1000:.2f} mm, "
-            f"final {comparison['final_m'] * 1000:.2f} mm over {comparison['samples']} poses "
-            f"({comparison['span_s']:.2f} s; target max 10 mm: {'met' if comparison['max_m'] <= 0.01 else 'MISSED'})")
-        say(f"controller: max tracking error {float(controller.get('max_tracking_error', 'nan')) * 1000:.2f} mm at "
-            f"{controller.get('rate')} Hz; simulator real-time factor {rtf['overall']:.3f} "
-            f"(1 s windows: min {rtf['window_min']:.3f})")
-        report["files"] = _figures(out, scenario, client, comparison, execution, response, predicted_msg, base_msg,
-                                   tree_msg)
+        response, tree_msg = _request(args, client, launcher, goal, report)
+        execution, comparison = _execute(args, client, response, plan_began, report)
+        report["files"] = _figures(out, scenario, client, comparison, execution, response,
+                                   response.predicted_tip_path, response.predicted_base_path, tree_msg)
         report["success"] = True
         status = 0
     except DemoError as exc:
@@ -198,6 +128,90 @@ def _demo(args, scenario, goal, env) -> int:
         write_json(path, report)
         say(f"wrote {path}" + (f", {', '.join(report['files'].values())}" if report.get("files") else ""))
     return status
+
+
+def _launch(args, launcher):
+    """The three node processes, a client node, and the robot resting at the start with the controller holding."""
+    from aerial_cap_planner.ros.client import DemoClient, wait_for, wait_ready
+    planner_parameters = _node_parameters(args, DEMO_PLANNER, PLANNER)
+    for executable, parameters in (("simulator_node", simulator_parameters(args)), ("controller_node", {}),
+                                   ("planner_node", planner_parameters)):
+        node = launcher.start(executable, parameters)
+        say(f"started {executable} (pid {node.pid})")
+    client = DemoClient()
+    try:
+        ready = wait_ready(client, launcher, args.startup_timeout, say)
+        say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan services and "
+            f"execute_task_trajectory ready")
+        # The robot rests at the scenario's start with the controller holding it: the simulator's fail-safe
+        # released (it flaps while a CPU-starved controller starts) and a few simulated seconds behind it.
+        wait_for(lambda: (client.last_status("simulator_status") or {}).get("failsafe") == "inactive"
+                 and (client.sim_now() or 0.0) > 3.0, 60.0, "the controller holding the robot", launcher)
+    except BaseException:
+        client.close()
+        raise
+    return client
+
+
+def _request(args, client, launcher, goal, report):
+    """PlanTaskTrajectory from the current state; the response and the plan's search tree."""
+    from aerial_cap_interfaces.msg import ErrorCode
+
+    from aerial_cap_planner.ros.client import request_task_plan, wait_for
+    from aerial_cap_planner.ros.conversions import error_name, statistics_values
+    from aerial_cap_planner.ros.launcher import DemoError
+    tip = client.tip_now()
+    say(f"planning from the current state (tip at {[round(float(x), 3) for x in tip]}) to {goal} ...")
+    response, response_time = request_task_plan(client, launcher, goal, args.time_limit + 60.0, say)
+    plan_status = statistics_values(response.statistics)
+    plan_status.update(error_code=error_name(response.error_code.val), message=response.message,
+                       outcome="success" if response.error_code.val == ErrorCode.SUCCESS else "failed",
+                       trajectory_points=len(response.trajectory.points))
+    report["planning"] = _numbers(plan_status)
+    report["planning"]["response_time_s"] = response_time
+    _print_planning(plan_status, response_time)
+    if response.error_code.val != ErrorCode.SUCCESS:
+        raise DemoError(f"no plan: {error_name(response.error_code.val)}: {response.message}")
+    planned_origin = _stamp(response.trajectory)
+    tree_msg = wait_for(lambda: client.latched_with_stamp("planning_tree", planned_origin), 20.0,
+                        "planning_tree of the plan", launcher)
+    return response, tree_msg
+
+
+def _execute(args, client, response, plan_began, report):
+    """ExecuteTaskTrajectory with its feedback, then the executed tip against the prediction."""
+    from aerial_cap_planner.ros.client import compare_execution, execute_task_plan, real_time_factor
+    execution, result, arrivals = execute_task_plan(client, response.trajectory, say, start_delay=args.start_delay)
+    time.sleep(0.5)          # the last poses of the motion
+    comparison = compare_execution(client, response.predicted_tip_path, execution)
+    rtf = real_time_factor(client, plan_began, time.perf_counter())
+    controller = execution.final_status
+    gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
+    report["execution"] = {
+        "delivery": "execute_task_trajectory action (aerial_cap_interfaces/ExecuteTaskTrajectory)",
+        "result": {"error_code": result.name, "message": result.message,
+                   "max_tracking_error_m": result.max_tracking_error,
+                   "executed_duration_s": result.executed_duration},
+        "feedback": {"messages": result.feedbacks,
+                     "rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0,
+                     "max_gap_s": max(gaps) if gaps else None},
+        "origin_sim_s": execution.origin, "duration_s": execution.duration, "points": len(execution.message.points),
+        "wall_time_s": execution.wall_time,
+        "executed_vs_predicted_tip": {k: comparison[k] for k in (
+            "max_m", "rms_m", "mean_m", "final_m", "samples", "span_s", "coverage")},
+        "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
+        "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
+                                                               "reference_duration")}),
+        "simulator_real_time_factor": rtf,
+    }
+    say(f"executed vs predicted tip: max {comparison['max_m'] * 1000:.2f} mm, "
+        f"rms {comparison['rms_m'] * 1000:.2f} mm, "
+        f"final {comparison['final_m'] * 1000:.2f} mm over {comparison['samples']} poses "
+        f"({comparison['span_s']:.2f} s; target max 10 mm: {'met' if comparison['max_m'] <= 0.01 else 'MISSED'})")
+    say(f"controller: max tracking error {float(controller.get('max_tracking_error', 'nan')) * 1000:.2f} mm at "
+        f"{controller.get('rate')} Hz; simulator real-time factor {rtf['overall']:.3f} "
+        f"(1 s windows: min {rtf['window_min']:.3f})")
+    return execution, comparison
 
 
 def _stamp(path_msg) -> float:

@@ -157,12 +157,23 @@ class PlannerNode(Node):
     def __init__(self, **kwargs):
         """kwargs go to rclpy.node.Node (context, parameter_overrides, ...), for in-process use."""
         super().__init__(self.NODE_NAME, **kwargs)
+        scenario = self._declare_parameters()
+        self._build(scenario)
+        self._create_interfaces()
+        self._start_workers(scenario)
+
+    def _declare_parameters(self):
+        """The scenario and the search parameters (ros/parameters.py); the scenario, validated later."""
         declare_scenario(self)
         declare_parameters(self, PLANNER, read_only=False)
         read_only = declare_parameters(self, PLANNER_READ_ONLY)
         self._lost_timeout = read_only["execution_lost_timeout"]
         self._search_niceness = read_only["search_niceness"]
         scenario = load_scenario_parameters(self)
+        return scenario
+
+    def _build(self, scenario) -> None:
+        """The closed loop of the scenario (validated), the request state and the search process."""
         self._scenario = scenario
         self._loop = ClosedLoop.build(scenario)
         self._robot = self._loop.plant_model
@@ -171,7 +182,6 @@ class PlannerNode(Node):
             self._loop.start_state()          # the scenario itself must be valid
         except StartStateError as exc:
             raise NodeConfigError(str(exc)) from exc
-
         self._state_lock = threading.Lock()
         self._odom = None
         self._joints = None
@@ -190,6 +200,8 @@ class PlannerNode(Node):
                                               daemon=True)
         self._publisher = threading.Thread(target=self._publisher_loop, name="planner-publisher", daemon=True)
 
+    def _create_interfaces(self) -> None:
+        """Topics, the plan services and the plan_and_execute action, the controller's action client."""
         self._pub_trajectory = self.create_publisher(MultiDOFJointTrajectory, "planned_trajectory", LATCHED)
         # Latched: a subscriber that joins after a request (`ros2 topic echo --once`) sees its outcome.
         self._pub_status = self.create_publisher(DiagnosticStatus, "planner_status", LATCHED)
@@ -218,6 +230,9 @@ class PlannerNode(Node):
             cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
         # The controller's action client on a node and thread of its own (`<name>_execution`).
         self._execution = TaskExecutionClient(self, self.resolve_service_name("execute_task_trajectory"))
+
+    def _start_workers(self, scenario) -> None:
+        """Run-time parameter checks, the start-up log, then the publisher, watcher and server threads."""
         self.add_on_set_parameters_callback(self._on_parameters)
         if not self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is false: with simulator_node set use_sim_time:=true (the "
@@ -337,28 +352,22 @@ class PlannerNode(Node):
             self._busy.release()
 
     def _serve(self, request: PlanRequest, rid: int, received: float, should_stop=None, progress=None) -> Outcome:
+        """check the request -> search in the search process -> the outcome, failed or successful."""
         values = {"request": rid}
         try:
-            settings = self._request_settings(request)
-            deadline = received + settings["time_limit"]
-            goal = self._goal(request.goal)
-            values.update(goal_x=goal[0], goal_y=goal[1], goal_z=goal[2])
-            tolerance = self._tolerance(request.tolerance, settings["goal_tolerance"])
-            config = PlannerConfig(time_limit=settings["time_limit"], max_iterations=settings["max_iterations"],
-                                   seed=settings["seed"], flexible=settings["flexible"], goal_tolerance=tolerance)
-            planner = ControlAwarePlanner(self._loop, config)
-            start, start_kind = self._start(request.start, planner, deadline)
+            settings, goal, config, planner, start, start_kind, deadline = self._prepare(request, values, received)
         except RequestError as exc:
             reason = f"rejected: {exc}"
             self.get_logger().warning(f"request {rid} {reason}")
             values.update(outcome="rejected", reason=str(exc), response_time_s=time.perf_counter() - received)
             self._publish_status(reason, "error", values)
             return Outcome(exc.code, reason, values)
-        values.update(start=start_kind, goal_tolerance=tolerance, seed=config.seed, time_limit=config.time_limit)
+        values.update(start=start_kind, goal_tolerance=config.goal_tolerance, seed=config.seed,
+                      time_limit=config.time_limit)
         # The budget counts from the request's arrival: time spent waiting for the state is part of it.
         budget = max(deadline - time.perf_counter(), 1e-3)
         config = PlannerConfig(time_limit=budget, max_iterations=config.max_iterations, seed=config.seed,
-                               flexible=config.flexible, goal_tolerance=tolerance)
+                               flexible=config.flexible, goal_tolerance=config.goal_tolerance)
         self.get_logger().info(f"request {rid}: planning from the {start_kind.replace('_', ' ')} to "
                                f"{np.round(goal, 3).tolist()} (budget {budget:.3g} s)")
         stop = self._stop.is_set if should_stop is None else (lambda: self._stop.is_set() or should_stop())
@@ -366,30 +375,52 @@ class PlannerNode(Node):
                                           time_budget=settings["shortcut_time_limit"], seed=settings["seed"])
                            if settings["shortcut_attempts"] > 0 else None)
         result = self._worker.search(SearchJob(start, goal, config, shortcut_config), stop, progress)
-        plan, search_time, core_time = result.plan, result.search_time_s, result.core_time_s
-        values.update(self._statistics(plan, search_time, core_time))
+        plan, core_time = result.plan, result.core_time_s
+        values.update(self._statistics(plan, result.search_time_s, core_time))
         now = self._now()
         origin = now + settings["execution_delay"] if settings["execution_delay"] > 0 else 0.0
         if not plan.success:
-            reason = plan.failure_reason or "planning failed"
-            # No tree: the core refused the goal before searching (GoalError), a request problem like the above.
-            searched = plan.tree_vertices is not None
-            if not searched:
-                code = ErrorCode.INVALID_GOAL
-            elif stop():
-                code = ErrorCode.PLANNING_FAILED
-                reason = f"interrupted ({'node shutting down' if self._stop.is_set() else 'canceled'}): {reason}"
-            elif plan.stats.iterations < config.max_iterations:
-                code = ErrorCode.TIMED_OUT
-            else:
-                code = ErrorCode.PLANNING_FAILED
-            outcome = "failed" if searched else "rejected"
-            if searched:
-                self._after_response(rid, self._publish_tree, plan, origin)
-            self.get_logger().warning(f"request {rid} {outcome}: {reason}")
-            values.update(outcome=outcome, reason=reason, response_time_s=time.perf_counter() - received)
-            self._publish_status(f"{outcome}: {reason}", "error", values)
-            return Outcome(code, f"{outcome}: {reason}", values)
+            return self._failed(plan, config, stop, rid, origin, values, received)
+        return self._succeeded(plan, planner, settings, rid, origin, core_time, values, received)
+
+    def _prepare(self, request: PlanRequest, values: dict, received: float):
+        """The request's settings, goal, planner configuration and start state; RequestError says why not."""
+        settings = self._request_settings(request)
+        deadline = received + settings["time_limit"]
+        goal = self._goal(request.goal)
+        values.update(goal_x=goal[0], goal_y=goal[1], goal_z=goal[2])
+        tolerance = self._tolerance(request.tolerance, settings["goal_tolerance"])
+        config = PlannerConfig(time_limit=settings["time_limit"], max_iterations=settings["max_iterations"],
+                               seed=settings["seed"], flexible=settings["flexible"], goal_tolerance=tolerance)
+        planner = ControlAwarePlanner(self._loop, config)
+        start, start_kind = self._start(request.start, planner, deadline)
+        return settings, goal, config, planner, start, start_kind, deadline
+
+    def _failed(self, plan, config, stop, rid: int, origin: float, values: dict, received: float) -> Outcome:
+        """A search without a plan: its error code (a goal refused before the search is INVALID_GOAL)."""
+        reason = plan.failure_reason or "planning failed"
+        # No tree: the core refused the goal before searching (GoalError), a request problem like the above.
+        searched = plan.tree_vertices is not None
+        if not searched:
+            code = ErrorCode.INVALID_GOAL
+        elif stop():
+            code = ErrorCode.PLANNING_FAILED
+            reason = f"interrupted ({'node shutting down' if self._stop.is_set() else 'canceled'}): {reason}"
+        elif plan.stats.iterations < config.max_iterations:
+            code = ErrorCode.TIMED_OUT
+        else:
+            code = ErrorCode.PLANNING_FAILED
+        outcome = "failed" if searched else "rejected"
+        if searched:
+            self._after_response(rid, self._publish_tree, plan, origin)
+        self.get_logger().warning(f"request {rid} {outcome}: {reason}")
+        values.update(outcome=outcome, reason=reason, response_time_s=time.perf_counter() - received)
+        self._publish_status(f"{outcome}: {reason}", "error", values)
+        return Outcome(code, f"{outcome}: {reason}", values)
+
+    def _succeeded(self, plan, planner, settings: dict, rid: int, origin: float, core_time: float, values: dict,
+                   received: float) -> Outcome:
+        """A plan: its Path, its reference in the controller's format and the statistics."""
         t0 = float(plan.trajectory.t[0])
         offset = origin - t0
         path = C.planned_path(plan.trajectory, self._scenario.pointing, offset, settings["path_period"])

@@ -124,35 +124,62 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
                  lower: np.ndarray, upper: np.ndarray, config: GuideConfig = GuideConfig(),
                  budget: float = math.inf) -> Lead | None:
     """A* from the start's cell to the goal's over the free cells of the task region; None if there is none, or
-    if it takes longer than `budget` seconds (the search then samples uniformly).
-
-    A move out of a cell next to a blocked one costs `wall_penalty` times more, so that the lead keeps off the
-    walls where there is room: the closed loop tracks a lead through the middle of a corridor more easily."""
-    deadline = time.perf_counter() + budget
+    if it takes longer than `budget` seconds (the search then samples uniformly)."""
     surface = loop.scenario.tip_surface
-    step = _grid_step(surface, config, lower, upper)
-    shape = np.maximum(1, np.ceil((upper - lower) / step).astype(int))
-    footprint = _Footprint(loop, start_q, start_s, step[1])
-    metric = np.array([1.0, surface.radius if isinstance(surface, CylinderSurface) else 1.0])
-
-    def cell_of(s):
-        return tuple(int(v) for v in np.clip(np.floor((np.asarray(s) - lower) / step), 0, shape - 1))
-
-    def centre(c):
-        return lower + (np.asarray(c) + 0.5) * step
-
+    grid = _Grid(surface, config, lower, upper)
+    footprint = _Footprint(loop, start_q, start_s, grid.step[1])
     free: dict[tuple[int, int], bool] = {}
 
     def is_free(c) -> bool:
         if c not in free:
-            free[c] = footprint.free(centre(c))
+            free[c] = footprint.free(grid.centre(c))
         return free[c]
 
-    start_c, goal_c = cell_of(start_s), cell_of(goal_s)
+    start_c, goal_c = grid.cell_of(start_s), grid.cell_of(goal_s)
     free[start_c] = free[goal_c] = True        # start and goal states are validated elsewhere
+    parent = _astar(grid, start_c, goal_c, is_free, config.wall_penalty, time.perf_counter() + budget)
+    if parent is None:
+        return None
+    cells = []
+    c = goal_c
+    while c is not None:
+        cells.append(c)
+        c = parent[c]
+    points = np.array([grid.centre(c) for c in reversed(cells)])
+    points[0], points[-1] = start_s, goal_s
+    tips = surface.point(points)
+    return Lead(points=points, tips=tips, length_m=float(np.sum(np.linalg.norm(np.diff(tips, axis=0), axis=1))),
+                free_cells=sum(free.values()), checked_cells=len(free))
 
+
+class _Grid:
+    """The cells of the task region in surface coordinates, with the surface's metric (arc length on a cylinder)."""
+
+    def __init__(self, surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarray):
+        self.lower = lower
+        self.step = _grid_step(surface, config, lower, upper)
+        self.shape = np.maximum(1, np.ceil((upper - lower) / self.step).astype(int))
+        self.metric = np.array([1.0, surface.radius if isinstance(surface, CylinderSurface) else 1.0])
+
+    def cell_of(self, s) -> tuple[int, int]:
+        return tuple(int(v) for v in np.clip(np.floor((np.asarray(s) - self.lower) / self.step), 0, self.shape - 1))
+
+    def centre(self, c) -> np.ndarray:
+        return self.lower + (np.asarray(c) + 0.5) * self.step
+
+    def inside(self, i: int, j: int) -> bool:
+        return 0 <= i < self.shape[0] and 0 <= j < self.shape[1]
+
+    def length(self, di: int, dj: int) -> float:
+        return float(np.hypot(di * self.step[0] * self.metric[0], dj * self.step[1] * self.metric[1]))
+
+
+def _astar(grid: _Grid, start_c, goal_c, is_free, wall_penalty: float, deadline: float) -> dict | None:
+    """Parents of the cells on the shortest path (8-connected) to the goal's cell, or None (no path, or past the
+    deadline). A move out of a cell next to a blocked one costs `wall_penalty` times more, so that the lead keeps
+    off the walls where there is room: the closed loop tracks a lead through the middle of a corridor more easily."""
     def h(c):
-        return float(np.linalg.norm((np.asarray(c) - goal_c) * step * metric))
+        return float(np.linalg.norm((np.asarray(c) - goal_c) * grid.step * grid.metric))
 
     moves = [(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
     cost = {start_c: 0.0}
@@ -164,32 +191,19 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
         if c in closed:
             continue
         if c == goal_c:
-            break
+            return parent
         if time.perf_counter() > deadline:
             return None
         closed.add(c)
-        neighbours = [(c[0] + di, c[1] + dj, di, dj) for di, dj in moves]
-        inside = [(i, j, di, dj) for i, j, di, dj in neighbours if 0 <= i < shape[0] and 0 <= j < shape[1]]
-        walled = any(not is_free((i, j)) for i, j, _, _ in inside)
-        factor = config.wall_penalty if walled else 1.0
+        inside = [(c[0] + di, c[1] + dj, di, dj) for di, dj in moves if grid.inside(c[0] + di, c[1] + dj)]
+        factor = wall_penalty if any(not is_free((i, j)) for i, j, _, _ in inside) else 1.0
         for i, j, di, dj in inside:
             n = (i, j)
             if n in closed or not is_free(n):
                 continue
-            g = cost[c] + factor * float(np.hypot(di * step[0] * metric[0], dj * step[1] * metric[1]))
+            g = cost[c] + factor * grid.length(di, dj)
             if g < cost.get(n, math.inf):
                 cost[n] = g
                 parent[n] = c
                 heapq.heappush(heap, (g + h(n), n))
-    if goal_c not in parent:
-        return None
-    cells = []
-    c = goal_c
-    while c is not None:
-        cells.append(c)
-        c = parent[c]
-    points = np.array([centre(c) for c in reversed(cells)])
-    points[0], points[-1] = start_s, goal_s
-    tips = surface.point(points)
-    return Lead(points=points, tips=tips, length_m=float(np.sum(np.linalg.norm(np.diff(tips, axis=0), axis=1))),
-                free_cells=sum(free.values()), checked_cells=len(free))
+    return None
