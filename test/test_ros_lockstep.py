@@ -23,27 +23,12 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
-from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
-from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop  # noqa: E402
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from ros_helpers import (REPO, Processes, Recorder, executed_error, ros_env, seconds, status_of,  # noqa: E402
                          surface_move, tip_position, wait_for_subscribers, wait_until)
 
 STARTUP = 90.0
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-@pytest.fixture(scope="module")
-def loop():
-    return ClosedLoop.build(load_scenario("pipe"))
-
-
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def recorder_for(context, name: str) -> Recorder:
