@@ -17,7 +17,7 @@ class Progress:
     def __init__(self, total: int, label: str, stream=sys.stderr):
         from tqdm import tqdm
         self._bar = tqdm(total=total, desc=label, file=stream, dynamic_ncols=True, smoothing=0.0,
-                         bar_format="{desc} {bar} {n_fmt}/{total_fmt} [{elapsed}<{remaining}] {postfix}")
+                         bar_format="{desc} [{bar}] {n_fmt}/{total_fmt} {elapsed}<{remaining} {postfix}")
 
     @property
     def done(self) -> int:

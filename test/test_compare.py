@@ -15,7 +15,10 @@ def test_compare_writes_a_complete_report(tmp_path):
     scenarios = ["u_trap", "cluttered", "pipe"]
     argv = ["compare", "--runs", "2", "--out", str(tmp_path), "--scenarios", *scenarios, "--processes", "2",
             "--kinodynamic-runs", "1", "--kinodynamic-budget", "1", "--planner-max-iterations", "300",
-            "--shortcut", "3", "--kinematic-budget", "3", "--nsb-duration", "3", "--no-nsb-sweep"]
+            "--shortcut", "3", "--kinematic-budget", "3", "--nsb-duration", "3", "--no-nsb-sweep",
+            # The methods' mechanics on this small budget, without the safety margin (with it the pipe's valve
+            # passage needs more than 300 iterations: docs/planner.md).
+            "--clearance", "0"]
     result = subprocess.run([sys.executable, "-m", "aerial_cap_planner.cli", *argv], capture_output=True, text=True,
                             timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]

@@ -51,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("budgets")
     add_parameter_arguments(group, _planner_parameters()[:2], defaults={"time_limit": 60.0}, prefix="planner_")
     add_parameter_arguments(group, _planner_parameters()[2:])
+    group.add_argument("--clearance", type=float, default=None, metavar="M",
+                       help="safety margin every robot shape keeps from the obstacles [m], for every method's plans "
+                            "and executions; default: each scenario's task.clearance (0.05 when it gives none)")
     group.add_argument("--kinematic-budget", type=float, default=30.0, help="RRTConnect budget [s]")
     group.add_argument("--kinematic-margin", type=float, default=0.02,
                        help="obstacle clearance the kinematic planner keeps [m]")
@@ -71,6 +74,8 @@ def _command(args) -> list[str]:
     for name in ("planner_time_limit", "planner_max_iterations", "shortcut", "kinematic_budget", "kinematic_margin",
                  "kinodynamic_runs", "kinodynamic_budget", "nsb_duration", "force", "torque"):
         parts.append(f"--{name.replace('_', '-')} {getattr(args, name):g}")
+    if args.clearance is not None:
+        parts.append(f"--clearance {args.clearance:g}")
     if args.no_nsb_sweep:
         parts.append("--no-nsb-sweep")
     return parts
@@ -85,10 +90,10 @@ def run(args) -> int:
     parameter_values(args, _planner_parameters()[:2], prefix="planner_")
     parameter_values(args, _planner_parameters()[2:])
     args.argv = _command(args)
-    scenarios = _load_scenarios(args.scenarios)
+    scenarios = _load_scenarios(args.scenarios, args.clearance)
     options = {k: getattr(args, k) for k in ("planner_time_limit", "planner_max_iterations", "shortcut",
                                              "kinematic_budget", "kinematic_margin", "kinodynamic_budget",
-                                             "nsb_duration", "force", "torque")}
+                                             "nsb_duration", "force", "torque", "clearance")}
     began = time.perf_counter()
     results = run_parallel(runs.jobs(args), runs.init_worker, (options,), runs.work, "compare", note=runs.note,
                            processes=args.processes)
@@ -112,14 +117,15 @@ def run(args) -> int:
     return 0
 
 
-def _load_scenarios(names: list[str]) -> dict:
-    """The scenarios by name, each with a default goal; a clear error otherwise."""
+def _load_scenarios(names: list[str], clearance: float | None) -> dict:
+    """The scenarios by name (with `--clearance` in force), each with a default goal; a clear error otherwise."""
+    from aerial_cap_planner.commands.plan import apply_clearance
     from aerial_cap_planner.core.config import ConfigError
     from aerial_cap_planner.core.scene.scenario import load_scenario
     scenarios = {}
     for name in names:
         try:
-            scenarios[name] = load_scenario(name)
+            scenarios[name] = apply_clearance(load_scenario(name), clearance)
         except ConfigError as exc:
             fail(f"invalid scenario: {exc}")
         if scenarios[name].goal is None:

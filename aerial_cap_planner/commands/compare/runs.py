@@ -31,7 +31,10 @@ def _scenario(name: str):
     from aerial_cap_planner.core.scene.scenario import load_scenario
     cache = _WORKER["scenarios"]
     if name not in cache:
-        cache[name] = load_scenario(name)
+        from dataclasses import replace
+        scenario = load_scenario(name)
+        clearance = _WORKER["options"]["clearance"]
+        cache[name] = scenario if clearance is None else replace(scenario, clearance=float(clearance))
     return cache[name]
 
 
