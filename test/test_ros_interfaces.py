@@ -134,8 +134,10 @@ def system(context, tmp_path_factory):
     processes = Processes(tmp_path_factory.mktemp("interface_nodes"))
     recorder = None
     try:
+        # The interfaces' mechanics, without the safety margin: with it the scenario's goal past the valve is a
+        # search of minutes, not seconds (docs/planner.md), and the busy test needs one that succeeds.
         for executable in ("simulator_node", "controller_node", "planner_node"):
-            processes.start(executable, name=executable.split("_")[0])
+            processes.start(executable, {"clearance": 0.0}, name=executable.split("_")[0])
         recorder = Recorder(context, "interfaces_recorder")
         recorder.record(PoseStamped, "end_effector_pose")
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -211,7 +213,7 @@ class TestPlanTaskTrajectory:
             duration = seconds(trajectory.points[-1].time_from_start)
             assert stats.trajectory_time <= duration + 1e-6
             shares = [stats.time_share_steering, stats.time_share_collision, stats.time_share_neighbor,
-                      stats.time_share_path]
+                      stats.time_share_path, stats.time_share_guide]
             assert abs(sum(shares) - 1.0) < 1e-6
 
     def test_each_error_code_from_a_bad_request(self, system):

@@ -206,7 +206,8 @@ def latched(recorder: Recorder, msg_type, topic: str, stamp: float, timeout: flo
 
 
 STATISTICS = ("planning_time_s", "accepted_nodes", "rejected_nodes", "trajectory_time_s", "path_length_m",
-              "time_share_steering", "time_share_collision", "time_share_neighbor", "time_share_path", "core_time_s")
+              "time_share_steering", "time_share_collision", "time_share_neighbor", "time_share_path",
+              "time_share_guide", "core_time_s")
 
 
 def bad_cases():

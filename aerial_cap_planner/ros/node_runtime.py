@@ -108,15 +108,18 @@ def declare_scenario(node) -> None:
 
 
 def load_scenario_parameters(node):
-    """The scenario named by the node's `scenario` / `scenario_file` parameters."""
+    """The scenario named by the node's `scenario` / `scenario_file` parameters, with its `clearance` in force."""
     from aerial_cap_planner.core.config import ConfigError
     from aerial_cap_planner.core.scene.scenario import load_scenario
+    from dataclasses import replace
     path = node.get_parameter("scenario_file").value
     name = node.get_parameter("scenario").value
+    clearance = float(node.get_parameter("clearance").value)
     try:
-        return load_scenario(path=path) if path else load_scenario(name)
+        scenario = load_scenario(path=path) if path else load_scenario(name)
     except (ConfigError, OSError) as exc:
         raise NodeConfigError(f"invalid scenario: {exc}") from exc
+    return scenario if clearance < 0 else replace(scenario, clearance=clearance)
 
 
 def make_executor(kind: str):

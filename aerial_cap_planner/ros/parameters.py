@@ -10,7 +10,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from aerial_cap_planner.core.model.robot import ModelError
-from aerial_cap_planner.core.parameters import at_least, declared, non_negative, one_of, param, positive, within
+from aerial_cap_planner.core.parameters import (
+    Check,
+    at_least,
+    declared,
+    non_negative,
+    one_of,
+    param,
+    positive,
+    within,
+)
 from aerial_cap_planner.core.planning.planner import PlannerConfig
 from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
 from aerial_cap_planner.core.simulation.simulator import SimulationConfig
@@ -28,6 +37,10 @@ class ScenarioParameters:
         help="path of a scenario YAML file; overrides `scenario` when not empty"))
     executor: str = field(default="events", metadata=param(
         help="executor of the executable's main (events = rclpy's EventsExecutor)", check=one_of(*EXECUTORS)))
+    clearance: float = field(default=-1.0, metadata=param(
+        unit="m", help="safety margin every robot shape keeps from the obstacles (the CLI's --clearance); "
+                       "-1: the scenario's task.clearance (0.05 when it gives none)",
+        check=Check(lambda v: v == -1.0 or v >= 0.0, ">= 0, or -1 for the scenario's")))
 
 
 # ---------------------------------------------------------------------------- simulator_node

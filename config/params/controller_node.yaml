@@ -6,6 +6,7 @@
     # The control rate is the robot's controller.rate (config/robot/*.yaml), the planner's closed loop's too.
     scenario: pipe               # must be the simulator's scenario
     scenario_file: ""
+    clearance: -1.0             # m: safety margin; -1 = the scenario's task.clearance (0.05 default)
     max_start_deviation: 0.05    # m: reject a reference whose first tip position is farther from the tip
     max_start_angle: 0.3         # rad: same for the first pointing axis (pointing tasks)
     continuity_tolerance: 0.002  # keep the controller state when a reference starts this close to the hold

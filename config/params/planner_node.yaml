@@ -7,6 +7,7 @@
     use_sim_time: true           # the simulator's /clock: state ages and plan stamps on the controller's clock
     scenario: pipe               # must be the simulator's and the controller's scenario
     scenario_file: ""
+    clearance: -1.0             # m: safety margin; -1 = the scenario's task.clearance (0.05 default)
     executor: events             # of the `planner` node (state, /clock, parameters); the service has its own
     search_niceness: 10          # the search process runs this much nicer (0: as the node): the simulator and
                                  # the controller keep their CPU share while a plan is computed

@@ -5,6 +5,7 @@
   ros__parameters:
     scenario: pipe               # shipped scenario (config/scenarios/NAME.yaml)
     scenario_file: ""            # any scenario YAML; overrides `scenario` when not empty
+    clearance: -1.0             # m: safety margin; -1 = the scenario's task.clearance (0.05 default)
     rate: 1000.0                 # integration rate [Hz]: plant step 1 ms of simulated time
     real_time_factor: 1.0        # simulated s per wall-clock s (changeable at run time); 0 with lockstep:
                                  # as fast as possible

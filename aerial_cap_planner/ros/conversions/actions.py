@@ -16,7 +16,8 @@ _STATISTICS = {
     "partial_extensions": "partial_extensions", "trajectory_time": "trajectory_time_s",
     "path_length": "path_length_m", "time_share_steering": "time_share_steering",
     "time_share_collision": "time_share_collision", "time_share_neighbor": "time_share_neighbor",
-    "time_share_path": "time_share_path", "closest_goal_distance": "closest_goal_distance_m",
+    "time_share_path": "time_share_path", "time_share_guide": "time_share_guide",
+    "closest_goal_distance": "closest_goal_distance_m",
     "rejections": "rejections", "enlargements": "enlargements", "shortcut_attempts": "shortcut_attempts",
     "shortcut_accepted": "shortcut_accepted",
 }

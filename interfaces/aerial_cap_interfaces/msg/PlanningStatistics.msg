@@ -13,6 +13,7 @@ float64 time_share_steering
 float64 time_share_collision
 float64 time_share_neighbor
 float64 time_share_path
+float64 time_share_guide       # the geometric lead (core/planning/guide.py), 0 with guide off
 float64 closest_goal_distance  # m, NaN before the first extension
 string rejections              # violation=count, comma separated
 string enlargements            # flexible task: +components@iteration, semicolon separated
