@@ -194,8 +194,10 @@ class PlannerNode(Node):
         self._stop = threading.Event()
         self._jobs: queue.Queue = queue.Queue()
         # The search process builds its planner and loads the kernels while the node starts (search_worker.py).
-        self._worker = SearchWorker(ScenarioSource(scenario.name, self.get_parameter("scenario_file").value),
-                                    self._search_niceness)
+        clearance = float(self.get_parameter("clearance").value)
+        source = ScenarioSource(scenario.name, self.get_parameter("scenario_file").value,
+                                clearance if clearance >= 0 else None)
+        self._worker = SearchWorker(source, self._search_niceness)
         self._worker_watch = threading.Thread(target=self._report_worker_ready, name="planner-worker-ready",
                                               daemon=True)
         self._publisher = threading.Thread(target=self._publisher_loop, name="planner-publisher", daemon=True)

@@ -70,13 +70,18 @@ def run_search(planner: ControlAwarePlanner, job: SearchJob, should_stop=None) -
 
 @dataclass(frozen=True)
 class ScenarioSource:
-    """What load_scenario needs in the worker: a file path, else a shipped name."""
+    """What load_scenario needs in the worker: a file path, else a shipped name; and the node's clearance
+    (None: the scenario's), so that the worker plans in the scenario the node serves."""
     name: str
     path: str = ""
+    clearance: float | None = None
 
     def load(self):
+        from dataclasses import replace
+
         from aerial_cap_planner.core.scene.scenario import load_scenario
-        return load_scenario(path=self.path) if self.path else load_scenario(self.name)
+        scenario = load_scenario(path=self.path) if self.path else load_scenario(self.name)
+        return scenario if self.clearance is None else replace(scenario, clearance=self.clearance)
 
 
 def _die_with_parent() -> None:
