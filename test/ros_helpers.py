@@ -260,6 +260,12 @@ def status_of(msg) -> dict:
     return values
 
 
+def latest_status(recorder, topic: str) -> dict:
+    """The values of the last DiagnosticStatus recorded on `topic`; {} before the first one (for wait_until)."""
+    msg = recorder.last(topic)
+    return status_of(msg) if msg is not None else {}
+
+
 def rate_over(records: list, window: float) -> float:
     """Messages per wall-clock second over the last `window` s of (wall, msg) records."""
     if len(records) < 2:

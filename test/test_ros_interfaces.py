@@ -29,8 +29,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from aerial_cap_planner.ros.node_runtime import call_on_executor  # noqa: E402
-from ros_helpers import (ExecutorThread, Processes, Recorder, seconds, status_of, surface_move,  # noqa: E402
-                         tip_position, wait_until)
+from ros_helpers import (ExecutorThread, Processes, Recorder, latest_status, seconds, status_of,  # noqa: E402
+                         surface_move, tip_position, wait_until)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -152,7 +152,7 @@ def system(context, tmp_path_factory):
             for client in system.plan_clients:
                 assert client.wait_for_service(timeout_sec=STARTUP)
             # the controller holding (a state published after its start), before the first plan from the state
-            wait_until(lambda: status_of(recorder.last("controller_status"))["message"] == "idle", STARTUP,
+            wait_until(lambda: latest_status(recorder, "controller_status").get("message") == "idle", STARTUP,
                        what="the controller holding")
             # the planner has the current state (a one-iteration request that is not answered NO_STATE)
             wait_until(lambda: system.plan(system.tip(), max_iterations=1).error_code.val != ErrorCode.NO_STATE,

@@ -24,8 +24,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
-from ros_helpers import (REPO, Processes, Recorder, executed_error, ros_env, seconds, status_of,  # noqa: E402
-                         surface_move, tip_position, wait_for_subscribers, wait_until)
+from ros_helpers import (REPO, Processes, Recorder, executed_error, latest_status, ros_env, seconds,  # noqa: E402
+                         status_of, surface_move, tip_position, wait_for_subscribers, wait_until)
 
 STARTUP = 90.0
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -150,8 +150,8 @@ class TestLockstep:
                 publisher = recorder.publisher(MultiDOFJointTrajectory, "reference_trajectory")
                 wait_for_subscribers(publisher)
                 send_move(recorder, publisher, loop, (0.5, 0.0), 3.0)
-                wait_until(lambda: status_of(recorder.last("controller_status"))["message"] == "executing"
-                           and float(status_of(recorder.last("controller_status"))["elapsed"]) > 1.0, 60.0,
+                wait_until(lambda: latest_status(recorder, "controller_status").get("message") == "executing"
+                           and float(latest_status(recorder, "controller_status")["elapsed"]) > 1.0, 60.0,
                            what="the execution under way")
                 resets = int(sim_status(recorder)["resets"])
                 processes.started[1].kill()

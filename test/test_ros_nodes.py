@@ -31,8 +31,9 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop  # noqa: E402
 from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
-from ros_helpers import (ExecutorThread, Processes, Recorder, executed_error, rate_over, seconds,  # noqa: E402
-                         status_of, stop_in_process, surface_move, tip_position, wait_for_subscribers, wait_until)
+from ros_helpers import (ExecutorThread, Processes, Recorder, executed_error, latest_status, rate_over,  # noqa: E402
+                         seconds, status_of, stop_in_process, surface_move, tip_position, wait_for_subscribers,
+                         wait_until)
 
 pytestmark = pytest.mark.ros
 
@@ -390,7 +391,7 @@ class TestProcessRestart:
                 sent = time.perf_counter()
                 publisher.publish(C.reference_to_msg(reference, loop.task_space.controller_task()))
                 wait_status(recorder, sent, "executing")
-                wait_until(lambda: float(status_of(recorder.last("controller_status"))["elapsed"]) > 1.0, 30.0,
+                wait_until(lambda: float(latest_status(recorder, "controller_status").get("elapsed", 0.0)) > 1.0, 30.0,
                            what="the execution under way")
                 processes.started[1].kill()
                 killed = time.perf_counter()
