@@ -109,10 +109,15 @@ def _run_suite(args, config) -> int:
     return 0 if all(t["successes"] == t["runs"] for t in tables.values()) else 1
 
 
+def _guide(config) -> str:
+    return config.guide + (" (narrow off)" if config.guide == "lead" and config.guide_narrow == "off" else "")
+
+
 def _variant(config) -> str:
     """File-name suffix of a non-default configuration (the ablations)."""
     parts = [f"_flexible_{config.flexible}" if config.flexible != "global" else "",
              f"_guide_{config.guide}" if config.guide != "lead" else "",
+             "_guide_narrow_off" if config.guide == "lead" and config.guide_narrow == "off" else "",
              "_partial_edges_off" if not config.keep_valid_prefix else ""]
     return "".join(parts)
 
@@ -161,7 +166,7 @@ def suite_markdown(suite: str, config, runs: int, tables: dict[str, dict]) -> st
     """One row per scenario: successes, planning time mean ± σ beside median, p90 and max (failures count their
     whole budget), the time split."""
     lines = [f"### Suite `{suite}`: {runs} runs per scenario (time limit {config.time_limit:g} s, "
-             f"flexible {config.flexible}, guide {config.guide}, "
+             f"flexible {config.flexible}, guide {_guide(config)}, "
              f"partial edges {'on' if config.keep_valid_prefix else 'off'}, seeds {config.seed}..)", "",
              "| scenario | successes | planning time mean ± σ [s] | median | p90 | max | min clearance smallest / "
              "median [m] | steering / collision / neighbour / path / lead [%] |", "|---|---|---|---|---|---|---|---|"]
@@ -214,7 +219,7 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
             ("Accepted nodes #", "accepted_nodes", 1), ("Trajectory time [s]", "trajectory_time_s", 2),
             ("Path length [m]", "path_length_m", 2)]
     lines = [f"### `{name}`: {t['successes']}/{t['runs']} runs succeeded "
-             f"(time limit {config.time_limit:g} s, flexible {config.flexible}, guide {config.guide}, "
+             f"(time limit {config.time_limit:g} s, flexible {config.flexible}, guide {_guide(config)}, "
              f"partial edges {'on' if config.keep_valid_prefix else 'off'}, seeds {config.seed}..)",
              "", "| | " + " | ".join(c[0] for c in cols) + " |", "|---|" + "---|" * len(cols)]
     for row, key in (("mean", "mean"), ("σ", "std"), ("median", "median"), ("p90", "p90"), ("max", "max")):

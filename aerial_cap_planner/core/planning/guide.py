@@ -35,10 +35,11 @@ class GuideConfig:
     cell_size: float = 0.2         # m along the surface (a cylinder's angle cells: cell_size / radius)
     bias: float = 0.5              # fraction of the non-goal samples drawn along the lead
     lookahead: float = 1.2         # m: samples fall this far ahead of the tree's progress along the lead, at most
-    spread: float = 0.25           # m: standard deviation of a sample around its lead point
-    reach: float = 0.4             # m: a lead point is reached once a vertex's tip is this close to it
+    spread: float = 0.25           # m: standard deviation of a sample around its lead point, at most
+    reach: float = 0.4             # m: a lead point is reached once a vertex's tip is this close to it, at most
+    narrow: str = "on"             # on: spread and reach shrink with the free width around each lead point
     max_cells: int = 40000         # a finer grid than this is coarsened
-    min_cells_per_axis: int = 16
+    min_cells_per_axis: int = 32
     wall_penalty: float = 3.0      # cost factor of moves out of a cell next to a blocked one
     budget_fraction: float = 0.2   # of the search's time limit, at most, for the lead
 
@@ -52,21 +53,35 @@ class Lead:
     length_m: float
     free_cells: int
     checked_cells: int
+    spread: np.ndarray             # (k,) m: standard deviation of the samples around each point
+    reach: np.ndarray              # (k,) m: a vertex this close to a point has reached it
+    width: np.ndarray              # (k,) m: distance from each point to the nearest blocked cell (inf: none near)
     progress: int = 0              # index of the farthest lead point the tree has reached
     reached: list[int] = field(default_factory=list)
 
-    def update(self, tip: np.ndarray, reach: float) -> None:
+    def update(self, tip: np.ndarray) -> None:
         """Advance the progress when a new vertex's tip reaches lead points beyond it."""
-        ahead = self.tips[self.progress:]
-        close = np.flatnonzero(np.linalg.norm(ahead - tip, axis=1) <= reach)
+        ahead = slice(self.progress, None)
+        close = np.flatnonzero(np.linalg.norm(self.tips[ahead] - tip, axis=1) <= self.reach[ahead])
         if close.size:
             self.progress += int(close[-1])
 
-    def sample(self, rng: np.random.Generator, config: GuideConfig, cell_m: float) -> np.ndarray:
-        """Surface coordinates of a sample a little ahead of the progress along the lead."""
-        steps = max(1, int(round(config.lookahead / cell_m)))
-        j = min(len(self.points) - 1, self.progress + int(rng.integers(0, steps + 1)))
-        return self.points[j].copy(), j
+    def sample(self, rng: np.random.Generator, config: GuideConfig) -> int:
+        """Index of a lead point a little ahead of the progress (at most `lookahead` metres along the lead)."""
+        ahead = np.cumsum(np.linalg.norm(np.diff(self.tips[self.progress:], axis=0), axis=1))
+        steps = 1 + int(np.searchsorted(ahead, config.lookahead))
+        return min(len(self.points) - 1, self.progress + int(rng.integers(0, steps + 1)))
+
+    def narrow(self, j: int, config: GuideConfig) -> bool:
+        """Whether lead point j lies in a passage narrower than the spread (config.narrow on)."""
+        return config.narrow == "on" and self.width[j] < config.spread
+
+    def direction(self, j: int, metric: np.ndarray) -> np.ndarray:
+        """Unit tangent of the lead at point j, in surface coordinates scaled by `metric` (m per unit)."""
+        k = min(j, len(self.points) - 2)
+        d = (self.points[k + 1] - self.points[k]) * metric
+        norm = np.linalg.norm(d)
+        return d / norm if norm > 0 else d
 
 
 class _Footprint:
@@ -148,8 +163,30 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
     points = np.array([grid.centre(c) for c in reversed(cells)])
     points[0], points[-1] = start_s, goal_s
     tips = surface.point(points)
+    width = np.array([_free_width(grid, c, is_free, config.spread) for c in reversed(cells)])
+    spread, reach = np.full(len(cells), config.spread), np.full(len(cells), config.reach)
+    if config.narrow == "on":
+        # In a passage narrower than the spread, samples around the lead would mostly fall on the walls, and a
+        # vertex beside the passage would count as having passed it: both scale with the free width there.
+        cell = float(np.min(grid.step * grid.metric))
+        spread = np.clip(0.5 * width, 0.5 * cell, config.spread)
+        reach = np.clip(width, cell, config.reach)
     return Lead(points=points, tips=tips, length_m=float(np.sum(np.linalg.norm(np.diff(tips, axis=0), axis=1))),
-                free_cells=sum(free.values()), checked_cells=len(free))
+                free_cells=sum(free.values()), checked_cells=len(free), spread=spread, reach=reach, width=width)
+
+
+def _free_width(grid: "_Grid", c: tuple[int, int], is_free, radius: float) -> float:
+    """Distance [m, surface metric] from cell c's centre to the nearest blocked cell's edge within `radius` of
+    it (inf when there is none: the region's border does not count, the task region bounds the samples)."""
+    reach = np.ceil(radius / (grid.step * grid.metric)).astype(int)
+    best = math.inf
+    for i in range(c[0] - reach[0], c[0] + reach[0] + 1):
+        for j in range(c[1] - reach[1], c[1] + reach[1] + 1):
+            if (i, j) == c or not grid.inside(i, j) or is_free((i, j)):
+                continue
+            gap = np.maximum(np.abs(np.array([i - c[0], j - c[1]])) - 0.5, 0.0) * grid.step * grid.metric
+            best = min(best, float(np.linalg.norm(gap)))
+    return best
 
 
 class _Grid:

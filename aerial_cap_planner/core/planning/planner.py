@@ -79,6 +79,9 @@ class PlannerConfig:
              "(core/planning/guide.py); off: the paper's uniform sampling", check=one_of("off", "lead")))
     guide_bias: float = field(default=0.5, metadata=param(
         help="fraction of the non-goal samples drawn along the lead", check=within(0.0, 1.0)))
+    guide_narrow: str = field(default="on", metadata=param(
+        help="on: in a passage narrower than the lead's spread, samples stay within its free width and move along "
+             "the lead; off: the same spread and uniform velocities everywhere", check=one_of("on", "off")))
 
     def __post_init__(self):
         check_fields(self)
@@ -216,7 +219,7 @@ class _Search:
         self.stats = stats
         self.should_stop = should_stop
         self.rng = np.random.default_rng(self.cfg.seed)
-        self.guide_config = GuideConfig(bias=self.cfg.guide_bias)
+        self.guide_config = GuideConfig(bias=self.cfg.guide_bias, narrow=self.cfg.guide_narrow)
         self.goal_s = goal_s
         self.goal_tip = self.loop.scenario.tip_surface.point(goal_s)
         D = self.space.dim
@@ -323,7 +326,7 @@ class _Search:
                 continue
             self._update_progress(new)
             if self.lead is not None:
-                self.lead.update(self.tip[new], self.guide_config.reach)
+                self.lead.update(self.tip[new])
             if self._at_goal(new):
                 hold = self._hold_at_goal(new)
                 if hold is not None:
@@ -350,20 +353,26 @@ class _Search:
             x[:2] = self.goal_s
             return x, self._level_at(self.goal_tip, goal=True), True
         y = self.rng.uniform(space.lower, space.upper)
-        if self.lead is not None and self.rng.random() < self.guide_config.bias:
-            y[:2] = self._sample_along_lead()
         v_max = np.array([lim.v_max for lim in space.limits])
         yd = self.rng.uniform(-1.0, 1.0, D) * cfg.velocity_fraction * v_max
+        if self.lead is not None and self.rng.random() < self.guide_config.bias:
+            y[:2], yd[:2] = self._sample_along_lead(yd[:2], v_max[:2])
         x = np.concatenate([y, yd, np.zeros(D)])
         return x, self._level_at(space.base.surface.point(y[:2])), False
 
-    def _sample_along_lead(self) -> np.ndarray:
-        """Surface coordinates near the lead, a little ahead of the tree's progress along it."""
+    def _sample_along_lead(self, yd: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Surface coordinates near the lead, a little ahead of the tree's progress along it, and their rates: in
+        a passage narrower than the spread the sampled velocity follows the lead (a random sideways velocity would
+        carry the local trajectory into the walls), elsewhere it is the uniform one."""
         surface = self.loop.scenario.tip_surface
         metric = np.array([1.0, surface.radius if isinstance(surface, CylinderSurface) else 1.0])
-        s, _ = self.lead.sample(self.rng, self.guide_config, self.guide_config.cell_size)
-        s = s + self.rng.normal(0.0, self.guide_config.spread, 2) / metric
-        return np.clip(s, self.space.lower[:2], self.space.upper[:2])
+        j = self.lead.sample(self.rng, self.guide_config)
+        s = self.lead.points[j] + self.rng.normal(0.0, self.lead.spread[j], 2) / metric
+        tangent = self.lead.direction(j, metric) / metric
+        if self.lead.narrow(j, self.guide_config) and np.any(tangent):
+            speed = self.rng.uniform(0.0, self.cfg.velocity_fraction) / np.max(np.abs(tangent) / v_max)
+            yd = speed * tangent
+        return np.clip(s, self.space.lower[:2], self.space.upper[:2]), yd
 
     def _level_at(self, tip: np.ndarray, goal: bool = False) -> int:
         """Search level of a sample at this tip position (flexible task, Sec. IV)."""
