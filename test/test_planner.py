@@ -33,6 +33,7 @@ def test_pipe_plan_reaches_the_goal_on_the_surface(pipe, scenarios):
     assert np.abs(scenarios["pipe"].tip_surface.signed_distance(plan.trajectory.tip)).max() < 1e-9
     # the last link stays normal to the surface: pointing reference is -n
     assert plan.trajectory.components[:2] == ("tip_position", "tip_pointing")
+    assert_ends_at_rest(plan, BUDGET)
 
 
 def test_predicted_motion_is_valid_and_reproduced_by_the_controller(pipe, scenarios):
@@ -197,8 +198,24 @@ def test_flexible_task_passes_under_the_beam_and_shrinks_back(low_passage):
     planner = ControlAwarePlanner(loop, config)
     assert replay(loop, plan.start, plan.trajectory, planner.space).valid
     assert loop.controller.task.names == ("tip_position",)
-    shortcut(planner, plan, ShortcutConfig(attempts=3, time_budget=120.0))
+    shortened = shortcut(planner, plan, ShortcutConfig(attempts=3, time_budget=120.0))
     assert loop.controller.task.names == ("tip_position",)
+    for p in (plan, shortened):
+        assert_ends_at_rest(p, config)
+
+
+def assert_ends_at_rest(plan, config):
+    """The plan's last state has the whole robot at rest, the reference holds the goal after the arrival, and the
+    settle time is where the speed last exceeded the threshold."""
+    assert plan.stats.settle_time_s is not None and 0.0 <= plan.stats.settle_time_s <= config.settle_limit + 0.5
+    speeds = np.abs(plan.motion.v).max(axis=1)
+    assert speeds[-1] <= config.rest_speed and plan.stats.final_speed == pytest.approx(speeds[-1])
+    after = plan.motion.t >= plan.arrival_time + plan.stats.settle_time_s - 1e-9
+    assert speeds[after].max() <= config.rest_speed
+    if plan.stats.settle_time_s > 0:
+        assert speeds[plan.motion.t < plan.arrival_time + plan.stats.settle_time_s - 1e-9].max() > config.rest_speed
+    held = plan.trajectory.t >= plan.arrival_time
+    assert np.nanmax(np.ptp(plan.trajectory.y[held], axis=0)) < 1e-12 and np.nanmax(np.abs(plan.trajectory.yd[held])) < 1e-12
 
 
 def test_without_the_flexible_task_the_beam_blocks_the_search(low_passage):

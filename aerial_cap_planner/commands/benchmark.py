@@ -192,6 +192,10 @@ def table_one(records: list[dict]) -> dict:
         "trajectory_time_s": summarize(r["stats"]["trajectory_time_s"] for r in ok),
         "path_length_m": summarize(r["stats"]["path_length_m"] for r in ok),
         "min_clearance_m": summarize(r["stats"]["min_clearance_m"] for r in ok),
+        "settle_time_s": summarize(r["stats"].get("settle_time_s") for r in ok
+                                   if r["stats"].get("settle_time_s") is not None),
+        "settled": sum(r["stats"].get("settle_time_s") is not None for r in ok),
+        "final_speed": summarize(r["stats"].get("final_speed") for r in ok if r["stats"].get("final_speed") is not None),
         "clearance_m": stats[0]["clearance_m"] if stats else None,
         "time_share": {k: summarize(s["time_share"][k] for s in stats)["mean"] for k in TIME_PARTS},
     }
@@ -246,8 +250,13 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
                      f"{_fmt(t['path_length_m']['mean'])} m (means).")
     if "replay_max_tip_deviation_m" in t:
         lines.append(f"Re-execution of every plan from its 10 ms samples: max tip deviation from the prediction "
-                     f"{1000 * t['replay_max_tip_deviation_m']:.3f} mm, "
+                     f"{t['replay_max_tip_deviation_m']:.1e} m, "
                      f"{'all valid (collision-free, within bounds)' if t['replay_all_valid'] else 'NOT all valid'}.")
+    if t["successes"] and t["final_speed"]["n"]:
+        settle = t["settle_time_s"]
+        lines.append(f"End of the plans: {t['settled']}/{t['successes']} end with the whole robot at rest (no "
+                     f"velocity above {config.rest_speed:g} m/s or rad/s; largest final {t['final_speed']['max']:.1e}); it rests "
+                     f"{_fmt(settle['median'])} s (median; max {_fmt(settle['max'])} s) after the tip arrives.")
     if t["failures"]:
         lines.append("Failures: " + ", ".join(f"{k} ({v})" for k, v in t["failures"].items()) + ".")
     return "\n".join(lines) + "\n"

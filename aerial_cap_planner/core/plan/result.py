@@ -115,6 +115,8 @@ class PlanStats:
     min_clearance_m: float | None = None                # smallest obstacle distance along the planned motion
     min_clearance_pair: str | None = None               # "shape-obstacle" attaining it
     clearance_m: float = 0.0                            # the safety margin the plan was planned with
+    settle_time_s: float | None = None                  # from the arrival until the whole robot rests (None: not)
+    final_speed: float | None = None                    # largest generalized velocity at the plan's end
 
     @property
     def time_share(self) -> dict:
@@ -134,6 +136,7 @@ class PlanStats:
             "shortcut": self.shortcut, "guide": self.guide,
             "clearance_m": self.clearance_m,
             "min_clearance_m": self.min_clearance_m, "min_clearance_pair": self.min_clearance_pair,
+            "settle_time_s": self.settle_time_s, "final_speed": self.final_speed,
         }
 
 

@@ -62,6 +62,8 @@ class PlannerConfig:
     max_extension_time: float = 2.0      # s: local trajectories are cut to this duration (the RRT step)
     velocity_fraction: float = 0.5       # sampled task velocities within +-fraction * v_max
     hold_at_goal: float = 0.5            # s held at the goal to confirm the robot stays valid at rest
+    rest_speed: float = 1e-3             # m/s, rad/s: the whole robot rests when no velocity exceeds this
+    settle_limit: float = 10.0           # s: the final hold is extended until the robot rests, this long at most
     partial_edges: str = field(default="on", metadata=param(
         help="on: an invalid extension keeps its valid part (RRT 'extend'); off: the paper's rule, a vertex only "
              "when the whole extension is valid", check=one_of("on", "off")))   # the valid part ...
@@ -168,6 +170,11 @@ class ControlAwarePlanner:
                 return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
             plan = _Search(self, start, goal_s, stats, should_stop).run(began)
         plan.goal = np.asarray(goal_tip, dtype=float)
+        if plan.success:
+            t0 = time.perf_counter()
+            settle_at_goal(self, plan)
+            stats.time_s["path"] += time.perf_counter() - t0
+            stats.planning_time_s = time.perf_counter() - began
         record_min_clearance(self.loop.checker, plan)
         return plan
 
@@ -509,18 +516,13 @@ class _Search:
     def _hold_at_goal(self, i: int) -> Edge | None:
         """Hold the goal for `hold_at_goal` s: the robot must stay valid and settle within tolerance."""
         level = int(self.level[i])
-        start = self.states[i]
-        n = max(1, int(round(self.cfg.hold_at_goal / self.dt)))
-        t_local = np.arange(n + 1) * self.dt
-        x = np.tile(self.X[i][self.space.coordinates(level)], (n + 1, 1))
-        zeros = np.zeros_like(x)
-        reference = self.space.task_space(level).reference(start.t + t_local, x, zeros, zeros)
-        t0 = time.perf_counter()
-        motion = self._simulate(level, start, reference)
-        self.stats.time_s["steering"] += time.perf_counter() - t0
-        if not motion.valid or motion.tip_error[-1] > self.cfg.goal_tolerance:
+        edge = hold_edge(self.p, level, self.states[i], self.X[i][self.space.coordinates(level)],
+                         self.cfg.hold_at_goal)
+        self.controller_level = level
+        self.stats.time_s["steering"] += edge.motion.timing.get("wall", 0.0)
+        if not edge.motion.valid or edge.motion.tip_error[-1] > self.cfg.goal_tolerance:
             return None
-        return Edge(level, start.t + t_local, x, zeros, zeros, reference, motion)
+        return edge
 
     # ------------------------------------------------------------------ flexible task
     def _maybe_enlarge(self) -> None:
@@ -572,6 +574,73 @@ class _Search:
         self.stats.trajectory_time_s = plan.arrival_time - float(plan.trajectory.t[0])
         self.stats.path_length_m = path_length(plan.trajectory.tip)
         return plan
+
+
+def hold_edge(planner: ControlAwarePlanner, level: int, start: ClosedLoopState, x_goal: np.ndarray,
+              duration: float) -> Edge:
+    """The closed loop holding the task state x_goal (planned coordinates of `level`, at rest) for `duration`
+    from `start`; the motion's timing holds its wall time under "wall"."""
+    t0 = time.perf_counter()
+    n = max(1, int(round(duration / planner.dt)))
+    t_local = np.arange(n + 1) * planner.dt
+    x = np.tile(x_goal, (n + 1, 1))
+    zeros = np.zeros_like(x)
+    reference = planner.space.task_space(level).reference(start.t + t_local, x, zeros, zeros)
+    planner.loop.set_task_space(planner.space.task_space(level))
+    motion = planner.loop.simulator.run(start, reference)
+    motion.timing["wall"] = time.perf_counter() - t0
+    return Edge(level, start.t + t_local, x, zeros, zeros, reference, motion)
+
+
+def settle_at_goal(planner: ControlAwarePlanner, plan: Plan) -> Plan:
+    """Extend the final hold of a successful plan until the whole robot rests (no generalized velocity above
+    `rest_speed`) or `settle_limit` has passed: the tip rests at the goal before the vehicle and arm do, as the
+    null space (Sec. V) brings them to rest after it. Records the settle time (from the arrival) and the final
+    speed in the plan's stats; an extension that would be invalid is not taken (the plan then ends unsettled)."""
+    if not plan.success or not plan.edges:
+        return plan
+    cfg = planner.config
+    hold = confirmation_hold(planner, plan.edges[-1])
+    with planner.loop.switching_task_space(planner.space.task_space(0)):
+        while _speed(hold.motion.final.v) > cfg.rest_speed and hold.t[-1] - hold.t[0] < cfg.hold_at_goal + cfg.settle_limit:
+            more = hold_edge(planner, hold.level, hold.motion.final, hold.x[-1], cfg.hold_at_goal)
+            if not more.motion.valid:
+                break
+            hold = _joined(hold, more)
+    plan.edges[-1] = hold
+    plan.trajectory, plan.motion = stitch(plan.edges, planner.space)
+    speeds = np.max(np.abs(hold.motion.v), axis=1)
+    moving = np.flatnonzero(speeds > cfg.rest_speed)
+    rests = moving.size == 0 or moving[-1] < speeds.shape[0] - 1
+    plan.stats.settle_time_s = (float(hold.motion.t[moving[-1] + 1] - hold.t[0]) if moving.size else 0.0) if rests else None
+    plan.stats.final_speed = float(speeds[-1])
+    return plan
+
+
+def _speed(v: np.ndarray) -> float:
+    return float(np.max(np.abs(v)))
+
+
+def confirmation_hold(planner: ControlAwarePlanner, edge: Edge) -> Edge:
+    """The first `hold_at_goal` seconds of a final hold (the part the search validated), its motion cut at the
+    same instant: what the shortcut re-simulates before the plan is settled again."""
+    n = int(round(planner.config.hold_at_goal / planner.dt)) + 1
+    if edge.t.shape[0] <= n:
+        return edge
+    t_end = edge.t[n - 1]
+    k = int(np.searchsorted(edge.motion.t, t_end + 1e-9)) - 1
+    ref = edge.reference
+    return Edge(edge.level, edge.t[:n], edge.x[:n], edge.xd[:n], edge.xdd[:n],
+                TaskReference(ref.t[:n], ref.y[:n], ref.yd[:n], ref.ydd[:n]), edge.motion.truncated(k))
+
+
+def _joined(a: Edge, b: Edge) -> Edge:
+    """Two consecutive edges as one (b starts where a ends)."""
+    ra, rb = a.reference, b.reference
+    reference = TaskReference(np.concatenate([ra.t, rb.t[1:]]), np.vstack([ra.y, rb.y[1:]]),
+                              np.vstack([ra.yd, rb.yd[1:]]), np.vstack([ra.ydd, rb.ydd[1:]]))
+    return Edge(a.level, reference.t, np.vstack([a.x, b.x[1:]]), np.vstack([a.xd, b.xd[1:]]),
+                np.vstack([a.xdd, b.xdd[1:]]), reference, concatenate_motions([a.motion, b.motion]))
 
 
 def record_min_clearance(checker: CollisionChecker, plan: Plan) -> None:

@@ -13,7 +13,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, Edge, record_min_clearance, stitch
+from aerial_cap_planner.core.planning.planner import (
+    ControlAwarePlanner,
+    Edge,
+    confirmation_hold,
+    record_min_clearance,
+    settle_at_goal,
+    stitch,
+)
 from aerial_cap_planner.core.plan.result import Plan, path_length
 from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.parameters import check_fields, non_negative, param, positive
@@ -47,7 +54,8 @@ def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = 
 def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig) -> Plan:
     began = time.perf_counter()
     rng = np.random.default_rng(config.seed)
-    edges = list(plan.edges)                     # path edges, the last one the hold at the goal
+    edges = list(plan.edges)                     # path edges, the last one the hold at the goal ...
+    edges[-1] = confirmation_hold(planner, edges[-1])   # ... without its settling (done again at the end)
     states = plan.path_states.copy()             # search state of each path vertex (index 0 = start)
     before_time = _arrival(edges) - float(edges[0].t[0])
     before_length = path_length(stitch(edges, planner.space)[0].tip)
@@ -77,6 +85,7 @@ def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig) 
     shortened = Plan(True, None, plan.goal, stats, start=plan.start, trajectory=trajectory, motion=motion,
                      arrival_time=_arrival(edges), path_states=states, edges=edges, tree_vertices=plan.tree_vertices,
                      tree_parents=plan.tree_parents, tree_edges=plan.tree_edges)
+    settle_at_goal(planner, shortened)
     record_min_clearance(planner.loop.checker, shortened)
     return shortened
 
