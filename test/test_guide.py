@@ -60,22 +60,62 @@ def test_the_lead_goes_through_the_door_and_every_point_fits(door):
     assert lead.length_m > np.linalg.norm(lead.tips[-1] - lead.tips[0]) + 0.5
 
 
-def test_no_lead_where_the_nominal_posture_does_not_pass():
-    """low_passage: the vehicle passes under the beam only by lowering itself (flexible task): no lead."""
+def test_where_the_nominal_posture_does_not_pass_the_lead_is_the_tips():
+    """low_passage: the vehicle passes under the beam only by lowering itself (flexible task): the robot's
+    footprint finds no lead, so the lead is the one of the tip alone, which the beam does not block."""
     scenario = load_scenario("low_passage")
     loop = ClosedLoop.build(scenario)
-    assert _lead(loop, loop.start_state(), scenario.goal) is None
+    lead = _lead(loop, loop.start_state(), scenario.goal)
+    assert lead is not None and lead.footprint == "tip"
+    beam = next(o for o in scenario.obstacles if o.name == "beam")
+    under = np.abs(lead.tips[:, 0] - beam.placement.translation[0]) < 0.5 * beam.size[0]
+    assert under.any()
+    # the robot at its nominal posture does not fit there: that is why the robot footprint found no lead
+    problems = [loop.state_problem(loop.rest_state(tip).q) for tip in lead.tips[under]]
+    assert all(p is not None for p in problems)
+
+
+def test_in_a_narrow_passage_the_samples_stay_within_it():
+    """pipe with the default margin: past the valve the robot fits only in a band of the angle a few cm wide; the
+    lead's spread and reach there shrink to that width, and the samples drawn there move along the lead."""
+    from aerial_cap_planner.core.planning.guide import GuideConfig
+    scenario = load_scenario("pipe")
+    assert scenario.clearance == pytest.approx(0.05)
+    loop = ClosedLoop.build(scenario)
+    lead = _lead(loop, loop.start_state(), scenario.goal)
+    assert lead is not None and lead.footprint == "robot"
+    config = GuideConfig()
+    at_valve = np.abs(lead.points[:, 0]) < 0.1
+    assert at_valve.any() and np.all(lead.width[at_valve] < 0.05)
+    assert np.all(lead.spread[at_valve] < 0.02) and np.all(lead.reach[at_valve] < 0.05)
+    assert lead.spread.max() <= config.spread and lead.spread.max() > 0.05
+    assert all(lead.narrow(int(j), config) for j in np.flatnonzero(at_valve))
+    # every lead point by the valve is a valid rest state of the real closed loop
+    for tip in lead.tips[at_valve]:
+        assert loop.state_problem(loop.rest_state(tip).q) is None
+    # with narrow off, the spread is the configured one everywhere
+    from dataclasses import replace
+    planner = ControlAwarePlanner(loop)
+    s0 = loop.task_space.coordinates(loop.plant_model.end_effector(loop.plant_model.create_data(),
+                                                                   loop.start_state().q).position)
+    wide = compute_lead(loop, loop.start_state().q, s0, planner.goal_point(scenario.goal), planner.space.lower[:2],
+                        planner.space.upper[:2], replace(config, narrow="off"))
+    assert np.all(wide.spread == config.spread) and not any(wide.narrow(j, replace(config, narrow="off"))
+                                                            for j in range(len(wide.points)))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("guide", ["lead", "off"])
+@pytest.mark.parametrize("guide", ["lead", "lazy", "off"])
 def test_guided_and_uniform_search_both_find_valid_plans(door, guide):
     scenario, loop, start = door
     planner = ControlAwarePlanner(loop, PlannerConfig(seed=1, time_limit=120.0, guide=guide))
     planner.warm_up(start)      # numba compiles outside the budget (minutes on a loaded machine)
     plan = planner.solve(start, scenario.goal)
     assert plan.success, plan.failure_reason
-    assert (plan.stats.guide is not None) == (guide == "lead")
+    assert (plan.stats.guide is None) == (guide == "off")
+    if guide == "lazy":
+        # computed only once the search had stalled for guide_stall iterations (the door stalls it)
+        assert plan.stats.guide["iteration"] >= PlannerConfig().guide_stall
     # Vertices are only ever created by the closed-loop steering: the plan re-executes as predicted.
     replay = replay_from_file_samples(loop, plan)
     assert replay["valid"] and replay["max_tip_deviation_m"] < 1e-6

@@ -107,3 +107,31 @@ def test_is_a_quasi_metric_not_symmetric():
 def test_rejects_bad_shapes():
     with pytest.raises(ValueError):
         quasi_metric_many(np.zeros((4, 6)), np.zeros(9), PLANNER_LIMITS)
+
+
+@pytest.mark.parametrize("axes", [2, 4])
+def test_pruned_nearest_is_the_full_scan_argmin(axes):
+    """The pruned neighbour search returns the argmin of the full scan (the lower bounds never prune the best
+    vertex) on trees of admissible states, computing fewer estimates."""
+    from aerial_cap_planner.core.planning.metric import DISTANCE_BOUND_SCALE, nearest
+    rng = np.random.default_rng(axes)
+    limits = LimitsArray.of([AxisLimits(0.5, 1.0, 4.0, 20.0), AxisLimits(1.5, 3.0, 12.0, 60.0)] * (axes // 2))
+    wrap = (False, True) * (axes // 2)
+    V, A = limits.v_max, limits.a_max
+    saved = 0
+    for spread in (0.05, 0.5, 3.0):
+        n = 3000
+        X = np.hstack([rng.uniform(-spread, spread, (n, axes)), rng.uniform(-1, 1, (n, axes)) * V,
+                       rng.uniform(-1, 1, (n, axes)) * A])
+        for _ in range(100):
+            x = np.concatenate([rng.uniform(-spread, spread, axes), rng.uniform(-0.5, 0.5, axes) * V, np.zeros(axes)])
+            row, evaluated = nearest(X, x, limits, wrap)
+            full = quasi_metric_many(X, x, limits, wrap)
+            assert row == int(np.argmin(full))
+            saved += n - evaluated
+            # the bounds are below every estimate, which is what makes the pruning exact
+            d = x[:axes] - X[:, :axes]
+            d = np.where(wrap, d - 2 * np.pi * np.round(d / (2 * np.pi)), d)
+            bound = np.maximum(DISTANCE_BOUND_SCALE * np.abs(d) / V, np.abs(x[axes:2 * axes] - X[:, axes:2 * axes]) / A)
+            assert np.all(bound.max(axis=1) <= full + 1e-12)
+    assert saved > 0

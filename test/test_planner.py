@@ -83,6 +83,16 @@ def test_identical_seed_gives_an_identical_plan(pipe, scenarios, start_states):
     assert plan.stats.accepted_nodes == again.stats.accepted_nodes
 
 
+def test_pruned_neighbour_search_grows_the_same_tree_as_the_full_scan(pipe, scenarios, start_states):
+    from dataclasses import replace
+    loop, planner, plan = pipe
+    scan = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), replace(BUDGET, nearest="scan"))
+    again = scan.solve(start_states["pipe"], scenarios["pipe"].goal)
+    assert np.array_equal(plan.tree_parents, again.tree_parents)
+    assert np.array_equal(plan.motion.q, again.motion.q)
+    assert again.stats.metric_evaluations == 0 < plan.stats.metric_evaluations
+
+
 def test_warm_up_leaves_the_next_plan_unchanged(pipe, scenarios, start_states):
     loop, planner, plan = pipe
     fresh = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), BUDGET)
@@ -215,7 +225,8 @@ def assert_ends_at_rest(plan, config):
     if plan.stats.settle_time_s > 0:
         assert speeds[plan.motion.t < plan.arrival_time + plan.stats.settle_time_s - 1e-9].max() > config.rest_speed
     held = plan.trajectory.t >= plan.arrival_time
-    assert np.nanmax(np.ptp(plan.trajectory.y[held], axis=0)) < 1e-12 and np.nanmax(np.abs(plan.trajectory.yd[held])) < 1e-12
+    assert np.nanmax(np.ptp(plan.trajectory.y[held], axis=0)) < 1e-12
+    assert np.nanmax(np.abs(plan.trajectory.yd[held])) < 1e-12
 
 
 def test_without_the_flexible_task_the_beam_blocks_the_search(low_passage):

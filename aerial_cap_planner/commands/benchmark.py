@@ -118,7 +118,8 @@ def _variant(config) -> str:
     parts = [f"_flexible_{config.flexible}" if config.flexible != "global" else "",
              f"_guide_{config.guide}" if config.guide != "lead" else "",
              "_guide_narrow_off" if config.guide == "lead" and config.guide_narrow == "off" else "",
-             "_partial_edges_off" if not config.keep_valid_prefix else ""]
+             "_partial_edges_off" if not config.keep_valid_prefix else "",
+             "_nearest_scan" if config.nearest == "scan" else ""]
     return "".join(parts)
 
 
@@ -195,7 +196,8 @@ def table_one(records: list[dict]) -> dict:
         "settle_time_s": summarize(r["stats"].get("settle_time_s") for r in ok
                                    if r["stats"].get("settle_time_s") is not None),
         "settled": sum(r["stats"].get("settle_time_s") is not None for r in ok),
-        "final_speed": summarize(r["stats"].get("final_speed") for r in ok if r["stats"].get("final_speed") is not None),
+        "final_speed": summarize(r["stats"].get("final_speed") for r in ok
+                                 if r["stats"].get("final_speed") is not None),
         "clearance_m": stats[0]["clearance_m"] if stats else None,
         "time_share": {k: summarize(s["time_share"][k] for s in stats)["mean"] for k in TIME_PARTS},
     }
@@ -255,7 +257,8 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
     if t["successes"] and t["final_speed"]["n"]:
         settle = t["settle_time_s"]
         lines.append(f"End of the plans: {t['settled']}/{t['successes']} end with the whole robot at rest (no "
-                     f"velocity above {config.rest_speed:g} m/s or rad/s; largest final {t['final_speed']['max']:.1e}); it rests "
+                     f"velocity above {config.rest_speed:g} m/s or rad/s; largest final "
+                     f"{t['final_speed']['max']:.1e}); it rests "
                      f"{_fmt(settle['median'])} s (median; max {_fmt(settle['max'])} s) after the tip arrives.")
     if t["failures"]:
         lines.append("Failures: " + ", ".join(f"{k} ({v})" for k, v in t["failures"].items()) + ".")

@@ -104,6 +104,7 @@ class PlanStats:
     accepted_nodes: int = 0
     rejected_nodes: int = 0
     partial_extensions: int = 0                         # accepted up to shortly before a violation
+    metric_evaluations: int = 0                         # quasi-metric estimates computed by the neighbour searches
     rejections: dict = field(default_factory=dict)      # violation or reason -> count (partial ones included)
     trajectory_time_s: float = 0.0                      # until the tip rests at the goal
     path_length_m: float = 0.0                          # of the desired tip path
@@ -128,6 +129,7 @@ class PlanStats:
             "planning_time_s": self.planning_time_s, "iterations": self.iterations,
             "accepted_nodes": self.accepted_nodes, "rejected_nodes": self.rejected_nodes,
             "partial_extensions": self.partial_extensions, "rejections": dict(self.rejections),
+            "metric_evaluations": self.metric_evaluations,
             "trajectory_time_s": self.trajectory_time_s,
             "path_length_m": self.path_length_m, "time_share": self.time_share, "time_s": dict(self.time_s),
             "enlargements": list(self.enlargements),

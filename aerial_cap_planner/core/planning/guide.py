@@ -11,7 +11,7 @@ The lead is a shortest path (A*, 8-connected) over a grid of the inspection surf
 free when the robot at rest with its tip at the cell's centre is valid (collision-free, joint limits,
 manipulability): the rest configuration of the start, moved rigidly with the surface's symmetry (a plane: the
 translation between the two tip points; a cylinder: the axial translation, with one rest configuration solved
-per angle bin), so that most cells cost one collision check instead of an inverse-kinematics solve. The
+per grid column of angle), so that most cells cost one collision check instead of an inverse-kinematics solve. The
 footprint is that of the robot at its nominal posture: a passage the robot passes only by changing posture
 (the flexible task, Sec. IV) has no lead, and the search then samples uniformly.
 """
@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from aerial_cap_planner.core.scene.collision import tip_obstruction
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface, PlaneSurface
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 
@@ -56,6 +57,7 @@ class Lead:
     spread: np.ndarray             # (k,) m: standard deviation of the samples around each point
     reach: np.ndarray              # (k,) m: a vertex this close to a point has reached it
     width: np.ndarray              # (k,) m: distance from each point to the nearest blocked cell (inf: none near)
+    footprint: str = "robot"       # what a free cell holds: the robot at its nominal posture, or the tip alone
     progress: int = 0              # index of the farthest lead point the tree has reached
     reached: list[int] = field(default_factory=list)
 
@@ -84,26 +86,38 @@ class Lead:
         return d / norm if norm > 0 else d
 
 
+class _TipFootprint:
+    """Validity of the tip sphere alone (with the safety margin) at surface coordinates s: the fallback lead where
+    the robot's nominal posture does not pass and a posture change, found by the closed-loop search, may."""
+
+    def __init__(self, loop: ClosedLoop):
+        self.loop = loop
+        self.surface = loop.scenario.tip_surface
+
+    def free(self, s: np.ndarray) -> bool:
+        return tip_obstruction(self.loop.scenario, self.surface.point(s), self.loop.checker.margin) is None
+
+
 class _Footprint:
     """Validity of the robot at rest with its tip at surface coordinates s, from rigidly moved rest states."""
 
-    def __init__(self, loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, angle_bin: float):
+    def __init__(self, loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray):
         self.loop = loop
         self.surface = loop.scenario.tip_surface
         self.start_q = start_q
         self.start_s = start_s
-        self.angle_bin = angle_bin
         self._templates: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
 
     def _template(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """A rest configuration and its surface coordinates, valid to move rigidly to s."""
+        """A rest configuration and its surface coordinates, valid to move rigidly to s: on a cylinder one per
+        angle (the cells of a grid column share theirs), solved at that angle."""
         if isinstance(self.surface, PlaneSurface):
             return self.start_q, self.start_s
-        key = int(round((s[1] - self.start_s[1]) / self.angle_bin))
+        key = int(round(s[1] / 1e-9))
         if key not in self._templates:
-            s_ref = np.array([self.start_s[0], self.start_s[1] + key * self.angle_bin])
+            s_ref = np.array([self.start_s[0], s[1]])
             try:
-                q = self.loop.rest_state(self.surface.point(s_ref)).q if key else self.start_q
+                q = self.loop.rest_state(self.surface.point(s_ref)).q
                 self._templates[key] = (q, s_ref)
             except StartStateError:
                 self._templates[key] = None
@@ -138,11 +152,29 @@ def _grid_step(surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarra
 def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goal_s: np.ndarray,
                  lower: np.ndarray, upper: np.ndarray, config: GuideConfig = GuideConfig(),
                  budget: float = math.inf) -> Lead | None:
-    """A* from the start's cell to the goal's over the free cells of the task region; None if there is none, or
-    if it takes longer than `budget` seconds (the search then samples uniformly)."""
+    """A* from the start's cell to the goal's over the free cells of the task region, free for the robot at its
+    nominal posture or, where that finds no path, for the tip alone; None if there is no path, or if it takes
+    longer than `budget` seconds (the search then samples uniformly)."""
     surface = loop.scenario.tip_surface
     grid = _Grid(surface, config, lower, upper)
-    footprint = _Footprint(loop, start_q, start_s, grid.step[1])
+    deadline = time.perf_counter() + budget
+    checked = 0
+    for name, footprint in (("robot", _Footprint(loop, start_q, start_s)), ("tip", _TipFootprint(loop))):
+        lead = _lead_over(grid, footprint, start_s, goal_s, config, deadline)
+        if isinstance(lead, Lead):
+            lead.footprint = name
+            lead.checked_cells += checked
+            return lead
+        checked += lead
+        if time.perf_counter() > deadline:
+            return None
+    return None
+
+
+def _lead_over(grid: "_Grid", footprint, start_s: np.ndarray, goal_s: np.ndarray, config: GuideConfig,
+               deadline: float) -> "Lead | int":
+    """The lead over the cells `footprint` holds free, or the number of cells checked when there is none."""
+    surface = grid.surface
     free: dict[tuple[int, int], bool] = {}
 
     def is_free(c) -> bool:
@@ -152,9 +184,9 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
 
     start_c, goal_c = grid.cell_of(start_s), grid.cell_of(goal_s)
     free[start_c] = free[goal_c] = True        # start and goal states are validated elsewhere
-    parent = _astar(grid, start_c, goal_c, is_free, config.wall_penalty, time.perf_counter() + budget)
+    parent = _astar(grid, start_c, goal_c, is_free, config.wall_penalty, deadline)
     if parent is None:
-        return None
+        return len(free)
     cells = []
     c = goal_c
     while c is not None:
@@ -193,6 +225,7 @@ class _Grid:
     """The cells of the task region in surface coordinates, with the surface's metric (arc length on a cylinder)."""
 
     def __init__(self, surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarray):
+        self.surface = surface
         self.lower = lower
         self.step = _grid_step(surface, config, lower, upper)
         self.shape = np.maximum(1, np.ceil((upper - lower) / self.step).astype(int))

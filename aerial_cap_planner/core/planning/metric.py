@@ -121,29 +121,95 @@ def _axis_estimate(p0, v0, a0, p1, v1, a1, k, i):
 
 
 @njit(cache=True)
+def _row_estimate(X0, r, columns, x1, constants, wrap, cutoff):
+    """max over axes of _axis_estimate from row r of X0 to x1; stops early (returning a value > cutoff) once
+    an axis exceeds `cutoff`."""
+    m = x1.shape[0] // 3
+    two_pi = 2.0 * math.pi
+    equal = True
+    worst = 0.0
+    for i in range(m):
+        p0, v0, a0 = X0[r, columns[i]], X0[r, columns[m + i]], X0[r, columns[2 * m + i]]
+        p1, v1, a1 = x1[i], x1[m + i], x1[2 * m + i]
+        if wrap[i]:
+            # As the generator: a wrapped target is replaced by its equivalent nearest to the start.
+            d = p1 - p0
+            delta = d - two_pi * np.round(d / two_pi)
+            roundoff = 8.0 * 2.220446049250313e-16 * (abs(p0) + abs(p1) + two_pi)
+            p1 = p0 + (0.0 if abs(delta) <= roundoff else delta)
+        if p0 != p1 or v0 != v1 or a0 != a1:
+            equal = False
+        worst = max(worst, _axis_estimate(p0, v0, a0, p1, v1, a1, constants, i))
+        if worst > cutoff:
+            return worst
+    # Equal states are connected by the zero-duration trajectory.
+    return 0.0 if equal else worst
+
+
+@njit(cache=True)
 def _estimates(X0, columns, x1, constants, wrap):
     """max over axes of _axis_estimate for every row of X0 (columns select [y, yd, ydd] of the m axes)."""
-    m = x1.shape[0] // 3
     out = np.zeros(X0.shape[0])
-    two_pi = 2.0 * math.pi
     for r in range(X0.shape[0]):
-        equal = True
-        worst = 0.0
-        for i in range(m):
-            p0, v0, a0 = X0[r, columns[i]], X0[r, columns[m + i]], X0[r, columns[2 * m + i]]
-            p1, v1, a1 = x1[i], x1[m + i], x1[2 * m + i]
-            if wrap[i]:
-                # As the generator: a wrapped target is replaced by its equivalent nearest to the start.
-                d = p1 - p0
-                delta = d - two_pi * np.round(d / two_pi)
-                roundoff = 8.0 * 2.220446049250313e-16 * (abs(p0) + abs(p1) + two_pi)
-                p1 = p0 + (0.0 if abs(delta) <= roundoff else delta)
-            if p0 != p1 or v0 != v1 or a0 != a1:
-                equal = False
-            worst = max(worst, _axis_estimate(p0, v0, a0, p1, v1, a1, constants, i))
-        # Equal states are connected by the zero-duration trajectory.
-        out[r] = 0.0 if equal else worst
+        out[r] = _row_estimate(X0, r, columns, x1, constants, wrap, np.inf)
     return out
+
+
+# Lower bounds of the estimate that prune the nearest-vertex scan. Velocity: every axis estimate contains
+# t0 + t1 + |c1 - c0| / A >= |v1 - v0| / A when |a| <= A (c = v -+ a t / 2), so that bound is exact. Distance:
+# |p1 - p0| / V is what any trajectory within the velocity limit needs, but the estimate undercuts it slightly
+# when the end accelerations are large (worst ratio 0.93 over 4 million random pairs of admissible states, 2-4
+# axes, moves of 5 cm to 3 m): it enters scaled by DISTANCE_BOUND_SCALE. test_metric checks the pruned search
+# against the full scan.
+DISTANCE_BOUND_SCALE = 0.8
+
+
+@njit(cache=True)
+def _nearest(X0, columns, x1, constants, wrap, distance_scale):
+    """Index of the row of X0 with the smallest estimate to x1 and the number of rows whose estimate was
+    computed: a row is skipped when its lower bound (velocity change / A, distance / V scaled) already
+    exceeds the best estimate found (the row with the smallest bound is evaluated first)."""
+    n = X0.shape[0]
+    m = x1.shape[0] // 3
+    two_pi = 2.0 * math.pi
+    bound = np.zeros(n)
+    first = 0
+    for r in range(n):
+        b = 0.0
+        for i in range(m):
+            d = x1[i] - X0[r, columns[i]]
+            if wrap[i]:
+                d = d - two_pi * np.round(d / two_pi)
+            b = max(b, distance_scale * abs(d) / constants[i, 0],
+                    abs(x1[m + i] - X0[r, columns[m + i]]) / constants[i, 1])
+        bound[r] = b
+        if b < bound[first]:
+            first = r
+    best = _row_estimate(X0, first, columns, x1, constants, wrap, np.inf)
+    best_row = first
+    evaluated = 1
+    for r in range(n):
+        if r == first or bound[r] > best:
+            continue
+        value = _row_estimate(X0, r, columns, x1, constants, wrap, best)
+        evaluated += 1
+        if value < best or (value == best and r < best_row):
+            best, best_row = value, r
+    return best_row, evaluated
+
+
+def nearest(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> tuple[int, int]:
+    """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones) without computing every estimate,
+    and how many were computed."""
+    lim = LimitsArray.of(limits)
+    m = lim.dim
+    columns = np.arange(3 * m) if columns is None else np.asarray(columns, dtype=np.int64)
+    mask = np.zeros(m, dtype=np.bool_) if wrap is None else np.asarray(wrap, dtype=np.bool_).reshape(-1)
+    x1 = np.asarray(x1, dtype=float).reshape(-1)
+    if X0.shape[0] == 0:
+        raise ValueError("nearest: X0 has no rows")
+    row, evaluated = _nearest(np.asarray(X0, dtype=float), columns, x1, lim.constants, mask, DISTANCE_BOUND_SCALE)
+    return int(row), int(evaluated)
 
 
 def quasi_metric_many(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> np.ndarray:

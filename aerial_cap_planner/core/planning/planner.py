@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aerial_cap_planner.core.scene.collision import CollisionChecker
+from aerial_cap_planner.core.scene.collision import CollisionChecker, tip_obstruction
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
-from aerial_cap_planner.core.planning.metric import LimitsArray, quasi_metric_many
+from aerial_cap_planner.core.planning.metric import LimitsArray, nearest, quasi_metric_many
 from aerial_cap_planner.core.planning.guide import GuideConfig, Lead, compute_lead
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
@@ -78,9 +78,17 @@ class PlannerConfig:
     record_tree: bool = True
     guide: str = field(default="lead", metadata=param(
         help="lead: bias part of the samples along a geometric lead through the free task region "
-             "(core/planning/guide.py); off: the paper's uniform sampling", check=one_of("off", "lead")))
+             "(core/planning/guide.py), computed first; lazy: the same lead, computed only once the search "
+             "stalls (guide_stall iterations without getting closer to the goal); off: the paper's uniform "
+             "sampling", check=one_of("off", "lead", "lazy")))
+    guide_stall: int = field(default=30, metadata=param(
+        help="guide lazy: iterations without progress towards the goal before the lead is computed",
+        check=positive))
     guide_bias: float = field(default=0.5, metadata=param(
         help="fraction of the non-goal samples drawn along the lead", check=within(0.0, 1.0)))
+    nearest: str = field(default="pruned", metadata=param(
+        help="pruned: the nearest-vertex scan skips vertices whose lower bound exceeds the best estimate found "
+             "(core/planning/metric.py); scan: every vertex's estimate", check=one_of("pruned", "scan")))
     guide_narrow: str = field(default="on", metadata=param(
         help="on: in a passage narrower than the lead's spread, samples stay within its free width and move along "
              "the lead; off: the same spread and uniform velocities everywhere", check=one_of("on", "off")))
@@ -139,7 +147,7 @@ class ControlAwarePlanner:
         if np.any(tip < self.space.workspace_min) or np.any(tip > self.space.workspace_max):
             raise GoalError(f"the goal {np.round(tip, 3).tolist()} is outside the workspace "
                             f"{self.space.workspace_min.tolist()} .. {self.space.workspace_max.tolist()}")
-        blocked = _tip_obstruction(scenario, tip)
+        blocked = tip_obstruction(scenario, tip)
         if blocked:
             raise GoalError(f"the goal is inside obstacle {blocked!r}")
         return s
@@ -197,22 +205,6 @@ class ControlAwarePlanner:
             raise GoalError(f"the robot cannot rest at the goal: {problem}")
 
 
-def _tip_obstruction(scenario, tip: np.ndarray) -> str | None:
-    """Name of an obstacle (other than the inspection surface) containing the tip sphere at `tip`."""
-    import coal
-    sphere = coal.Sphere(max(scenario.tip_radius, 1e-3))
-    placement = coal.Transform3s(np.eye(3), np.asarray(tip, dtype=float))
-    for obstacle in scenario.obstacles:
-        if obstacle.inspection:
-            continue
-        request, result = coal.CollisionRequest(), coal.CollisionResult()
-        request.enable_contact = True
-        pose = coal.Transform3s(obstacle.placement.rotation, obstacle.placement.translation)
-        if coal.collide(sphere, placement, obstacle.geometry(), pose, request, result):
-            return obstacle.name
-    return None
-
-
 class _Search:
     """One planning query: the tree and the loop of Algorithm 1."""
 
@@ -248,6 +240,7 @@ class _Search:
                              self.space.axis_wrap(lvl)) for lvl in range(self.space.levels)]
         self._add_root(start)
         self.lead = self._compute_lead(start) if self.cfg.guide == "lead" else None
+        self.lead_pending = self.cfg.guide == "lazy"
 
     # ------------------------------------------------------------------ tree
     def _grow(self):
@@ -296,6 +289,17 @@ class _Search:
         self._add_vertex(self._lifted_state(x, 0, start), 0, start.copy(), -1, None, tip)
         self._update_progress(0)
 
+    def _maybe_lead(self) -> None:
+        """guide lazy: the lead once the search has stalled, from the root; the vertices grown so far advance its
+        progress."""
+        if self.lead_pending and self.stats.iterations - self.last_progress >= self.cfg.guide_stall:
+            self.lead_pending = False
+            self.lead = self._compute_lead(self.states[0])
+            if self.lead is not None:
+                for i in range(self.n):
+                    self.lead.update(self.tip[i])
+            self.stats.guide["iteration"] = self.stats.iterations
+
     def _compute_lead(self, start: ClosedLoopState) -> Lead | None:
         """The geometric lead from the root's tip to the goal (its cost is part of the planning time)."""
         t0 = time.perf_counter()
@@ -307,7 +311,7 @@ class _Search:
             self.stats.guide = {"lead": False, "time_s": self.stats.time_s["guide"], "budget_s": budget}
         else:
             self.stats.guide = {"lead": True, "time_s": self.stats.time_s["guide"], "length_m": lead.length_m,
-                                "points": len(lead.points), "free_cells": lead.free_cells,
+                                "points": len(lead.points), "footprint": lead.footprint, "free_cells": lead.free_cells,
                                 "checked_cells": lead.checked_cells}
         return lead
 
@@ -339,6 +343,7 @@ class _Search:
                 if hold is not None:
                     solution = new
                     break
+            self._maybe_lead()
             self._maybe_enlarge()
         stats.planning_time_s = time.perf_counter() - began
         if solution is None:
@@ -394,9 +399,13 @@ class _Search:
         return level
 
     def _nearest(self, x_rand: np.ndarray, level: int) -> int:
+        """The vertex with the smallest quasi-metric to x_rand (Sec. VI-B): the pruned scan, or the full one."""
         cols, limits, wrap = self.metric_args[level]
-        distances = quasi_metric_many(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
-        return int(np.argmin(distances))
+        if self.cfg.nearest == "scan":
+            return int(np.argmin(quasi_metric_many(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)))
+        row, evaluated = nearest(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
+        self.stats.metric_evaluations += evaluated
+        return row
 
     def _extend(self, near: int, x_rand: np.ndarray, level: int) -> int | None:
         """Steering method (Sec. VI-A): steer (local trajectory), propagate (closed-loop simulation), accept
@@ -602,7 +611,8 @@ def settle_at_goal(planner: ControlAwarePlanner, plan: Plan) -> Plan:
     cfg = planner.config
     hold = confirmation_hold(planner, plan.edges[-1])
     with planner.loop.switching_task_space(planner.space.task_space(0)):
-        while _speed(hold.motion.final.v) > cfg.rest_speed and hold.t[-1] - hold.t[0] < cfg.hold_at_goal + cfg.settle_limit:
+        limit = cfg.hold_at_goal + cfg.settle_limit
+        while _speed(hold.motion.final.v) > cfg.rest_speed and hold.t[-1] - hold.t[0] < limit:
             more = hold_edge(planner, hold.level, hold.motion.final, hold.x[-1], cfg.hold_at_goal)
             if not more.motion.valid:
                 break
@@ -612,7 +622,10 @@ def settle_at_goal(planner: ControlAwarePlanner, plan: Plan) -> Plan:
     speeds = np.max(np.abs(hold.motion.v), axis=1)
     moving = np.flatnonzero(speeds > cfg.rest_speed)
     rests = moving.size == 0 or moving[-1] < speeds.shape[0] - 1
-    plan.stats.settle_time_s = (float(hold.motion.t[moving[-1] + 1] - hold.t[0]) if moving.size else 0.0) if rests else None
+    if not rests:
+        plan.stats.settle_time_s = None
+    else:
+        plan.stats.settle_time_s = float(hold.motion.t[moving[-1] + 1] - hold.t[0]) if moving.size else 0.0
     plan.stats.final_speed = float(speeds[-1])
     return plan
 

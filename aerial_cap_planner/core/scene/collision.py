@@ -395,3 +395,18 @@ def _reach(robot: RobotModel, objects: list[pin.GeometryObject]) -> float:
         extent = float(np.linalg.norm(obj.placement.translation + obj.placement.rotation @ geometry.aabb_center))
         reach = max(reach, chain + extent + float(geometry.aabb_radius))
     return reach
+
+
+def tip_obstruction(scenario, tip: np.ndarray, margin: float = 0.0) -> str | None:
+    """Name of an obstacle (other than the inspection surface) that the tip sphere at `tip`, grown by `margin`,
+    touches; None when it touches none."""
+    sphere = coal.Sphere(max(scenario.tip_radius, 1e-3) + margin)
+    placement = coal.Transform3s(np.eye(3), np.asarray(tip, dtype=float))
+    for obstacle in scenario.obstacles:
+        if obstacle.inspection:
+            continue
+        request, result = coal.CollisionRequest(), coal.CollisionResult()
+        pose = coal.Transform3s(obstacle.placement.rotation, obstacle.placement.translation)
+        if coal.collide(sphere, placement, obstacle.geometry(), pose, request, result):
+            return obstacle.name
+    return None
