@@ -20,6 +20,8 @@ SUBCOMMANDS = {
     "bench-ros": ("bench_ros",
                   "ROS targets: executed vs predicted tip, real-time factor, plan service overhead, memory, "
                   "node vs CLI search time"),
+    "load-test": ("load_test", "a command (default: the demo) run N times beside CPU-bound processes and a "
+                               "compiling burst: how the nodes hold up on a loaded machine"),
     "warm-up": ("warm_up", "compile the numba kernels into their cache (make install runs it; colcon users too)"),
     "compare": ("compare",
                 "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),

@@ -195,7 +195,7 @@ def _lead_over(grid: "_Grid", footprint, start_s: np.ndarray, goal_s: np.ndarray
     points = np.array([grid.centre(c) for c in reversed(cells)])
     points[0], points[-1] = start_s, goal_s
     tips = surface.point(points)
-    width = np.array([_free_width(grid, c, is_free, config.spread) for c in reversed(cells)])
+    width = np.array([_free_width(grid, c, free, config.spread) for c in reversed(cells)])
     spread, reach = np.full(len(cells), config.spread), np.full(len(cells), config.reach)
     if config.narrow == "on":
         # In a passage narrower than the spread, samples around the lead would mostly fall on the walls, and a
@@ -207,14 +207,16 @@ def _lead_over(grid: "_Grid", footprint, start_s: np.ndarray, goal_s: np.ndarray
                 free_cells=sum(free.values()), checked_cells=len(free), spread=spread, reach=reach, width=width)
 
 
-def _free_width(grid: "_Grid", c: tuple[int, int], is_free, radius: float) -> float:
+def _free_width(grid: "_Grid", c: tuple[int, int], free: dict, radius: float) -> float:
     """Distance [m, surface metric] from cell c's centre to the nearest blocked cell's edge within `radius` of
-    it (inf when there is none: the region's border does not count, the task region bounds the samples)."""
+    it (inf when there is none: the region's border does not count, the task region bounds the samples). Only
+    the cells A* checked count: it checked every neighbour of the cells it expanded, so a passage's walls next
+    to the lead are known, and checking more cells would cost more than the lead itself on a fine grid."""
     reach = np.ceil(radius / (grid.step * grid.metric)).astype(int)
     best = math.inf
     for i in range(c[0] - reach[0], c[0] + reach[0] + 1):
         for j in range(c[1] - reach[1], c[1] + reach[1] + 1):
-            if (i, j) == c or not grid.inside(i, j) or is_free((i, j)):
+            if free.get((i, j), True):
                 continue
             gap = np.maximum(np.abs(np.array([i - c[0], j - c[1]])) - 0.5, 0.0) * grid.step * grid.metric
             best = min(best, float(np.linalg.norm(gap)))
