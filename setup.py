@@ -26,6 +26,8 @@ setup(
         *config_files(),
     ],
     install_requires=["setuptools"],
+    # `pip install '.[ray]'`: campaigns (benchmark, compare) on Ray with --backend ray.
+    extras_require={"ray": ["ray==2.61.0"]},
     zip_safe=True,
     maintainer="aerial_cap_planner developers",
     maintainer_email="dev@aerial-cap.invalid",

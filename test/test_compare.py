@@ -56,3 +56,10 @@ def test_compare_writes_a_complete_report(tmp_path):
         assert aware["nominal"]["collisions"] == 0 and aware["nominal"]["bound_violations"] == 0
     assert summary[("pipe", "control-aware")]["planned"] >= 1
     assert summary[("pipe", "control-aware")]["nominal"]["worst_tip_error_m"] < 0.01     # the 10 mm tracking bound
+    # Per scene, the control-aware planner's median planning time over the kinematic-joint one's, from the same run.
+    section = report.split("### Planning time: control-aware versus kinematic-joint, per scene")[1].split("###")[0]
+    for scenario in scenarios:
+        row = next(line for line in section.splitlines() if line.startswith(f"| `{scenario}` |"))
+        a = summary[(scenario, "control-aware")]["median_planning_time_s"]
+        b = summary[(scenario, "kinematic-joint")]["median_planning_time_s"]
+        assert row.split("|")[2].strip() == f"{a:.2f}" and row.split("|")[4].strip() == f"{a / b:.2f}"

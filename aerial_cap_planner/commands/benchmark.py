@@ -22,6 +22,7 @@ from aerial_cap_planner.commands.options import (
 )
 from aerial_cap_planner.commands.plan import add_planner_arguments, apply_clearance, planner_config_from_args
 from aerial_cap_planner.core.plan.result import TIME_PARTS
+from aerial_cap_planner.runs import add_backend_arguments
 
 _WORKER: dict = {}
 
@@ -30,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser, default=None, suites=True)
     add_planner_arguments(parser)
     parser.add_argument("--runs", type=int, default=20)
-    parser.add_argument("--processes", type=int, default=None, help="worker processes (default: one per core)")
+    add_backend_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output directory")
 
 
@@ -137,7 +138,7 @@ def benchmark_scenario(scenario, ref: tuple[str | None, str | None], config, arg
     records = run_parallel(seeds, _init, init_args, _work, f"benchmark {scenario.name}",
                            note=lambda r: f"seed {r['seed']}: {'ok' if r['success'] else 'failed'} "
                                           f"{r['stats']['planning_time_s']:.2f} s",
-                           processes=args.processes)
+                           processes=args.processes, backend=args.backend, address=args.address)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     table = table_one(records)

@@ -26,7 +26,14 @@ import time
 from pathlib import Path
 
 from aerial_cap_planner.commands.compare.selection import METHODS, OPTIONAL_METHODS, SCENARIOS
-from aerial_cap_planner.commands.options import add_parameter_arguments, fail, parameter_values, write_json
+from aerial_cap_planner.commands.options import (
+    add_parameter_arguments,
+    fail,
+    parameter_values,
+    suite_scenarios,
+    write_json,
+)
+from aerial_cap_planner.runs import add_backend_arguments
 
 __all__ = ["METHODS", "OPTIONAL_METHODS", "SCENARIOS", "add_arguments", "run"]
 
@@ -43,11 +50,14 @@ def _planner_parameters():
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=20, help="seeds per method and scenario (default 20)")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
-    parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), metavar="NAME")
+    parser.add_argument("--scenarios", nargs="+", default=None, metavar="NAME",
+                        help=f"shipped scenarios (default: {' '.join(SCENARIOS)})")
+    parser.add_argument("--suite", default=None, metavar="NAME",
+                        help="every scenario of a suite (config/suites/NAME.yaml: hard, shipped) instead")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS + OPTIONAL_METHODS,
                         metavar="METHOD", help=f"default: {' '.join(METHODS)}; also: {' '.join(OPTIONAL_METHODS)}")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
-    parser.add_argument("--processes", type=int, default=None, help="worker processes (default: one per core)")
+    add_backend_arguments(parser)
     group = parser.add_argument_group("budgets")
     add_parameter_arguments(group, _planner_parameters()[:2], defaults={"time_limit": 60.0}, prefix="planner_")
     add_parameter_arguments(group, _planner_parameters()[2:])
@@ -89,6 +99,10 @@ def run(args) -> int:
         fail("--runs must be > 0 and --kinodynamic-runs >= 0")
     parameter_values(args, _planner_parameters()[:2], prefix="planner_")
     parameter_values(args, _planner_parameters()[2:])
+    if args.suite is not None and args.scenarios is not None:
+        fail("give --scenarios or --suite, not both")
+    args.scenarios = (suite_scenarios(args.suite) if args.suite is not None
+                      else args.scenarios if args.scenarios is not None else list(SCENARIOS))
     args.argv = _command(args)
     scenarios = _load_scenarios(args.scenarios, args.clearance)
     options = {k: getattr(args, k) for k in ("planner_time_limit", "planner_max_iterations", "shortcut",
@@ -96,7 +110,7 @@ def run(args) -> int:
                                              "nsb_duration", "force", "torque", "clearance")}
     began = time.perf_counter()
     results = run_parallel(runs.jobs(args), runs.init_worker, (options,), runs.work, "compare", note=runs.note,
-                           processes=args.processes)
+                           processes=args.processes, backend=args.backend, address=args.address)
     wall = time.perf_counter() - began
     records = [r for res in results for r in res["records"] if r["method"] != "nsb-sweep"]
     sweep = [r for res in results for r in res["records"] if r["method"] == "nsb-sweep"]

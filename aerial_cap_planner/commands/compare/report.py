@@ -189,6 +189,27 @@ def _verdict_kinodynamic(totals: _Totals, kd: list[str], args) -> str:
                "some did: NOT what the paper reports."))
 
 
+def _planning_time_ratio(summaries: list[dict], args) -> list[str]:
+    """Per scene: the control-aware planner's median planning time over the kinematic-joint planner's, in the
+    same run (below 1: control awareness costs no planning time)."""
+    by = {(s["method"], s["scenario"]): s for s in summaries}
+    rows = [(name, by[("control-aware", name)], by[("kinematic-joint", name)]) for name in args.scenarios
+            if ("control-aware", name) in by and ("kinematic-joint", name) in by]
+    if not rows:
+        return []
+    lines = ["", "### Planning time: control-aware versus kinematic-joint, per scene", "",
+             "Medians over all runs (a failed query counts its budget), measured in this run.", "",
+             "| scene | control-aware [s] | kinematic-joint [s] | ratio "
+             "| plans found (control-aware / kinematic-joint) |",
+             "|---|---|---|---|---|"]
+    for name, ca, kj in rows:
+        a, b = ca["median_planning_time_s"], kj["median_planning_time_s"]
+        ratio = a / b if a is not None and b else None
+        lines.append(f"| `{name}` | {fmt(a)} | {fmt(b)} | {fmt(ratio)} | {ca['planned']}/{ca['runs']} / "
+                     f"{kj['planned']}/{kj['runs']} |")
+    return lines + [""]
+
+
 def sweep_table(sweep: list[dict]) -> str:
     head = ("| Influence d_inf [m] | Safety d_s [m] | Obstacle gain [1/s] | Composition | Outcome "
             "| Final tip distance [m] | Valid |")
@@ -221,6 +242,7 @@ def write_report(out: Path, args, summaries, records, sweep, figures, wall_s: fl
         "## Results, nominal plant", "", nominal_table(summaries),
         "## Results, model error + disturbance", "", perturbed_table(summaries)]
     lines += _claims(summaries, sweep, args)
+    lines += _planning_time_ratio(summaries, args)
     if sweep:
         lines += ["### NSB parameter sweep on `u_trap` (nominal plant)", "", sweep_table(sweep)]
     lines += _failures(summaries)

@@ -154,7 +154,7 @@ class ControlAwarePlanner:
 
     def warm_up(self, start: ClosedLoopState) -> None:
         """Compile (or load from numba's cache) the kernels a search runs, outside any planning budget: 20 ms
-        of the closed loop holding the start, and one quasi-metric evaluation."""
+        of the closed loop holding the start, and one quasi-metric evaluation and neighbour search."""
         with self.loop.switching_task_space(self.space.task_space(0)):
             tip = self.loop.plant_model.end_effector(self.loop.plant_model.create_data(), start.q).position
             t = start.t + np.arange(21) * self.loop.simulator.config.dt
@@ -162,6 +162,11 @@ class ControlAwarePlanner:
         top = self.space.levels - 1
         n = 3 * (2 + top)
         quasi_metric_many(np.zeros((1, n)), np.ones(n), self.space.axis_limits(top), self.space.axis_wrap(top))
+        for level in range(self.space.levels):
+            k = 3 * (2 + level)
+            columns = self.space.columns(level).astype(np.int64)
+            nearest(np.zeros((2, 3 * (2 + top))), np.ones(k), LimitsArray.of(self.space.axis_limits(level)),
+                    self.space.axis_wrap(level), columns=columns)
 
     # ------------------------------------------------------------------ the search
     def solve(self, start: ClosedLoopState, goal_tip: np.ndarray, should_stop=None) -> Plan:
