@@ -76,18 +76,21 @@ class ClosedLoop:
             extra.append(q[2] if name == "base_height" else _yaw(q))
         return np.concatenate([s, extra])
 
-    def rest_state(self, tip: np.ndarray, yaw: float | None = None) -> ClosedLoopState:
-        """The closed loop at rest with the tip in contact at (the surface projection of) `tip`."""
+    def rest_state(self, tip: np.ndarray, yaw: float | None = None, guess: np.ndarray | None = None,
+                   speed_tolerance: float = 1e-8) -> ClosedLoopState:
+        """The closed loop at rest with the tip in contact at (the surface projection of) `tip`; `guess` (a
+        configuration near the answer) and a looser `speed_tolerance` of the settling make it cheaper."""
         robot = self.plant_model
         yaw = self.scenario.base_yaw if yaw is None else yaw
         x = self.search_point(tip, robot.configuration([0, 0, 0], [0, 0, yaw]))
         y_hold = self.task_space.hold(np.zeros(1), x).y[0]
         q_zero = self.controller.robot.configuration([0.0, 0.0, 0.0], [0.0, 0.0, yaw])
         offset = self.controller.robot.end_effector(self.controller.robot.create_data(), q_zero).position
-        guess = q_zero.copy()
-        guess[:3] = y_hold[:3] - offset
+        if guess is None:
+            guess = q_zero.copy()
+            guess[:3] = y_hold[:3] - offset
         try:
-            q = settle(self.controller, y_hold, guess)
+            q = settle(self.controller, y_hold, guess, speed_tolerance=speed_tolerance)
         except RuntimeError as exc:
             raise StartStateError(f"no rest configuration with the tip at {np.round(tip, 3).tolist()}: {exc}") from exc
         return ClosedLoopState.at_rest(q)
