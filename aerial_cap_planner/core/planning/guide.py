@@ -117,11 +117,13 @@ class _Footprint:
         if key not in self._templates:
             s_ref = np.array([self.start_s[0], s[1]])
             # From the solved angle nearest to this one, settled to 1e-4 (m/s, rad/s) rather than 1e-8: a
-            # footprint does not need the start state's precision, and this is most of the lead's cost.
+            # footprint does not need the start state's precision, and this is most of the lead's cost. The
+            # first one from the default guess, not from the start configuration: the lead then does not depend
+            # on how exactly the start was measured (a node's start comes from odom and joint_states).
             solved = [(abs(k * 1e-9 - s[1]), t[0]) for k, t in self._templates.items() if t is not None]
-            guess = min(solved, key=lambda pair: pair[0])[1] if solved else self.start_q
+            guess = min(solved, key=lambda pair: pair[0])[1].copy() if solved else None
             try:
-                q = self.loop.rest_state(self.surface.point(s_ref), guess=guess.copy(), speed_tolerance=1e-4).q
+                q = self.loop.rest_state(self.surface.point(s_ref), guess=guess, speed_tolerance=1e-4).q
                 self._templates[key] = (q, s_ref)
             except StartStateError:
                 self._templates[key] = None
