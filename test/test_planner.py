@@ -191,7 +191,9 @@ def low_passage():
 
 def test_flexible_task_passes_under_the_beam_and_shrinks_back(low_passage):
     scenario, loop, start = low_passage
-    config = PlannerConfig(seed=14, time_limit=300.0, max_iterations=3000, flexible="global")
+    # The flexible task's mechanism on the paper's uniform sampling: the lead (here the tip's, docs/planner.md)
+    # changes which samples are drawn, and with it which seeds pass within this iteration budget.
+    config = PlannerConfig(seed=14, time_limit=300.0, max_iterations=3000, flexible="global", guide="off")
     plan = ControlAwarePlanner(loop, config).solve(start, scenario.goal)
     assert plan.success, plan.failure_reason
     assert [(e["kind"], e["level"]) for e in plan.stats.enlargements] == [("enlarge", 1), ("shrink", 0)]
