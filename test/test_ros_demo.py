@@ -65,10 +65,16 @@ def test_demo_runs_to_success_and_writes_its_report(tmp_path):
     assert all(gone(pid) for pid in started_pids(output).values()), output
 
 
-def test_demo_interrupted_stops_every_node(tmp_path):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_demo_interrupted_stops_every_node(tmp_path, inherited):
+    """Ctrl-C stops the demo and its nodes, also when the demo inherited SIGINT ignored (a background job of a
+    non-interactive shell does)."""
+    def disposition():
+        if inherited == "ignored":
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
     process = subprocess.Popen([str(BIN / "aerial-cap"), "demo", "--scenario", "pipe", "--goal", *NEAR_GOAL,
                                 "--out", str(tmp_path)], env=ros_env(), cwd=str(REPO), stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                               stderr=subprocess.STDOUT, text=True, start_new_session=True, preexec_fn=disposition)
     lines = []
     try:
         deadline = time.monotonic() + 120

@@ -72,15 +72,19 @@ def run(args) -> int:
     parameter_values(args, DEMO_PLANNER + DEMO_SIMULATOR)
     simulator_parameters(args)
     env = ros_environment()
-    # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out.
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out. SIGINT is set explicitly: a
+    # process started in the background by a non-interactive shell inherits SIGINT ignored, and Python then
+    # never raises KeyboardInterrupt (seen: `make test` run from a script with `&` failed the interrupt test).
+    previous = {sig: signal.signal(sig, handler) for sig, handler in
+                ((signal.SIGTERM, _raise_interrupt), (signal.SIGINT, signal.default_int_handler))}
     try:
         return _demo(args, scenario, [float(x) for x in goal], env)
     except KeyboardInterrupt:
         say("interrupted: the nodes were stopped")
         return 130
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _raise_interrupt(signum, frame):
