@@ -87,13 +87,19 @@ def tip_drift(recorder: Recorder, since: float) -> float:
 def execute(recorder: Recorder, publisher, loop, displacement, duration: float, hover: float = 0.2,
             settle: float = 0.3, delay: float = 0.5, timeout: float = 60.0):
     """Send a surface move from the current tip, starting `delay` s of sim time ahead; wait for `finished`.
-    Returns (reference, origin, the final status)."""
+    Returns (reference, origin, the final status); origin is the start the controller reports: a reference that
+    arrives after its stamp (this process starved on a loaded machine, its last pose old) starts on arrival."""
     reference = surface_move(loop, current_tip(recorder), displacement, hover, duration, settle)
     origin = sim_now(recorder) + delay
     sent = time.perf_counter()
     publisher.publish(C.reference_to_msg(reference, loop.task_space.controller_task(), stamp=origin))
-    wait_status(recorder, sent, "executing", timeout=30.0)
+    executing = wait_status(recorder, sent, "executing", timeout=30.0)
     final = wait_status(recorder, sent, "finished", timeout=timeout)
+    reported = float(executing.get("reference_origin", 0.0))
+    origin = reported if reported > 0.0 else origin
+    # The poses up to a little past the reference's end (executed_error's margin) may still be on their way.
+    wait_until(lambda: (sim_now(recorder) or 0.0) >= origin + reference.t[-1] + 0.25, timeout,
+               what="end_effector_pose past the reference's end")
     return reference, origin, final
 
 
