@@ -110,15 +110,20 @@ def _run_suite(args, config) -> int:
     return 0 if all(t["successes"] == t["runs"] for t in tables.values()) else 1
 
 
+def _narrow_off(config) -> bool:
+    """The lead's narrow-passage handling switched off (only meaningful with a lead)."""
+    return config.guide != "off" and config.guide_narrow == "off"
+
+
 def _guide(config) -> str:
-    return config.guide + (" (narrow off)" if config.guide == "lead" and config.guide_narrow == "off" else "")
+    return config.guide + (" (narrow off)" if _narrow_off(config) else "")
 
 
 def _variant(config) -> str:
     """File-name suffix of a non-default configuration (the ablations)."""
     parts = [f"_flexible_{config.flexible}" if config.flexible != "global" else "",
              f"_guide_{config.guide}" if config.guide != "lead" else "",
-             "_guide_narrow_off" if config.guide == "lead" and config.guide_narrow == "off" else "",
+             "_guide_narrow_off" if _narrow_off(config) else "",
              "_partial_edges_off" if not config.keep_valid_prefix else "",
              "_nearest_scan" if config.nearest == "scan" else ""]
     return "".join(parts)

@@ -106,21 +106,21 @@ class _Footprint:
         self.surface = loop.scenario.tip_surface
         self.start_q = start_q
         self.start_s = start_s
-        self._templates: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
+        self._templates: dict[float, tuple[np.ndarray, np.ndarray] | None] = {}   # by angle
 
     def _template(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """A rest configuration and its surface coordinates, valid to move rigidly to s: on a cylinder one per
         angle (the cells of a grid column share theirs), solved at that angle."""
         if isinstance(self.surface, PlaneSurface):
             return self.start_q, self.start_s
-        key = int(round(s[1] / 1e-9))
+        key = float(s[1])
         if key not in self._templates:
             s_ref = np.array([self.start_s[0], s[1]])
             # From the solved angle nearest to this one, settled to 1e-4 (m/s, rad/s) rather than 1e-8: a
             # footprint does not need the start state's precision, and this is most of the lead's cost. The
             # first one from the default guess, not from the start configuration: the lead then does not depend
             # on how exactly the start was measured (a node's start comes from odom and joint_states).
-            solved = [(abs(k * 1e-9 - s[1]), t[0]) for k, t in self._templates.items() if t is not None]
+            solved = [(abs(angle - key), t[0]) for angle, t in self._templates.items() if t is not None]
             guess = min(solved, key=lambda pair: pair[0])[1].copy() if solved else None
             try:
                 q = self.loop.rest_state(self.surface.point(s_ref), guess=guess, speed_tolerance=1e-4).q

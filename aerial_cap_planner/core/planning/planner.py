@@ -626,8 +626,7 @@ def settle_at_goal(planner: ControlAwarePlanner, plan: Plan) -> Plan:
     plan.trajectory, plan.motion = stitch(plan.edges, planner.space)
     speeds = np.max(np.abs(hold.motion.v), axis=1)
     moving = np.flatnonzero(speeds > cfg.rest_speed)
-    rests = moving.size == 0 or moving[-1] < speeds.shape[0] - 1
-    if not rests:
+    if speeds[-1] > cfg.rest_speed:
         plan.stats.settle_time_s = None
     else:
         plan.stats.settle_time_s = float(hold.motion.t[moving[-1] + 1] - hold.t[0]) if moving.size else 0.0
