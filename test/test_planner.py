@@ -226,9 +226,23 @@ def assert_ends_at_rest(plan, config):
     assert speeds[after].max() <= config.rest_speed
     if plan.stats.settle_time_s > 0:
         assert speeds[plan.motion.t < plan.arrival_time + plan.stats.settle_time_s - 1e-9].max() > config.rest_speed
-    held = plan.trajectory.t >= plan.arrival_time
+    # The sample at the arrival instant ends the last move: a flexible component planned there may still change
+    # at that instant, when the hold hands it back to the controller's null space.
+    held = plan.trajectory.t > plan.arrival_time + 1e-9
     assert np.nanmax(np.ptp(plan.trajectory.y[held], axis=0)) < 1e-12
     assert np.nanmax(np.abs(plan.trajectory.yd[held])) < 1e-12
+
+
+def test_partial_edges_switch_keeps_or_drops_the_valid_prefix(low_passage):
+    """`partial_edges on` keeps the valid part of an extension that hits the beam as a vertex; `off` (the paper's
+    rule) adds a vertex only for a wholly valid extension."""
+    scenario, loop, start = low_passage
+    stats = {}
+    for rule in ("on", "off"):
+        config = PlannerConfig(seed=14, time_limit=300.0, max_iterations=300, flexible="off", partial_edges=rule)
+        stats[rule] = ControlAwarePlanner(loop, config).solve(start, scenario.goal).stats
+    assert stats["on"].partial_extensions > 0
+    assert stats["off"].partial_extensions == 0 and stats["off"].rejections.get("collision", 0) > 0
 
 
 def test_without_the_flexible_task_the_beam_blocks_the_search(low_passage):

@@ -215,6 +215,9 @@ class TestPlanTaskTrajectory:
             shares = [stats.time_share_steering, stats.time_share_collision, stats.time_share_neighbor,
                       stats.time_share_path, stats.time_share_guide]
             assert abs(sum(shares) - 1.0) < 1e-6
+            # the plan keeps the margin (this system's: none) and ends with the whole robot at rest
+            assert stats.clearance == 0.0 and 0.0 <= stats.min_clearance < 5.0
+            assert 0.0 <= stats.settle_time < 10.0 and stats.final_speed <= 1e-3
 
     def test_each_error_code_from_a_bad_request(self, system):
         cases = [

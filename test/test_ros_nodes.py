@@ -389,6 +389,7 @@ class TestProcessRestart:
             processes.start("simulator_node", name="simulator")
             processes.start("controller_node", name="controller")
             recorder = record_all(Recorder(context, "restart_recorder"))
+            recorder.record(JointState, "actuator_commands_stamped")
             with processes.explain():
                 wait_running(recorder)
                 publisher = recorder.publisher(MultiDOFJointTrajectory, "reference_trajectory")
@@ -399,12 +400,13 @@ class TestProcessRestart:
                 wait_status(recorder, sent, "executing")
                 wait_until(lambda: float(latest_status(recorder, "controller_status").get("elapsed", 0.0)) > 1.0, 30.0,
                            what="the execution under way")
+                before_kill = time.perf_counter()
                 processes.started[1].kill()
                 killed = time.perf_counter()
-                tip_at_kill = current_tip(recorder)
                 # The simulator keeps running on its fail-safe.
                 wait_until(lambda: status_of(recorder.last("simulator_status"))["failsafe"] == "hold", 30.0,
                            what="the simulator's fail-safe")
+                engaged = float(status_of(recorder.last("simulator_status"))["failsafe_since"])
                 t0 = sim_now(recorder)
                 time.sleep(1.0)
                 assert sim_now(recorder) > t0 + 0.5 and rate_over(recorder.get("odom", killed), 1.0) >= 100.0
@@ -415,11 +417,20 @@ class TestProcessRestart:
                            what="the new controller's commands")
                 took_over = time.perf_counter()
                 time.sleep(3.0)
-                tips = np.array([tip_position(m) for _, m in recorder.get("end_effector_pose", killed)])
-                drift = np.linalg.norm(tips - tip_at_kill, axis=1).max()
+                # Where the tip was at the state the dead controller's last command was computed from, in
+                # simulated time (stamps): the test process's own latest pose lags it when the machine is loaded.
+                last_command = max(seconds(m.header.stamp) for _, m in
+                                   recorder.get("actuator_commands_stamped", before_kill - 5.0)
+                                   if seconds(m.header.stamp) <= engaged)
+                poses = [(seconds(m.header.stamp), tip_position(m))
+                         for _, m in recorder.get("end_effector_pose", before_kill - 5.0)]
+                tip_at_last_command = min(poses, key=lambda pose: abs(pose[0] - last_command))[1]
+                tips = np.array([tip for stamp, tip in poses if stamp >= last_command])
+                drift = np.linalg.norm(tips - tip_at_last_command, axis=1).max()
                 handover = tip_drift(recorder, took_over - 0.5)
-                print(f"\nrestart: tip within {drift * 1000:.1f} mm of where it was when the controller died "
-                      f"(moving); {handover * 1000:.2f} mm of motion across the handover")
+                print(f"\nrestart: tip within {drift * 1000:.1f} mm of where it was at the last command "
+                      f"(moving; fail-safe {engaged - last_command:.3f} s of simulated time later); "
+                      f"{handover * 1000:.2f} mm of motion across the handover")
                 # The robot was moving at ~0.3 m/s: the last command is held for command_timeout (0.1 s), then
                 # the fail-safe stops it; the new controller then holds it where it is.
                 assert drift < 0.06

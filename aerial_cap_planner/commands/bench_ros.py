@@ -131,7 +131,7 @@ def _bench(args, scenario, goal, env) -> dict:
         if not args.skip_execution:
             result.update(_plan_and_execute(args, client, launcher, goal, time_limit))
             result["search_speed"] = _search_speed(args, scenario, goal, result["executed_vs_predicted"]["plan"],
-                                                   time_limit)
+                                                   client, launcher, time_limit)
         if args.requests > 0:
             result.update(_request_series(args, scenario, client, launcher, planner, time_limit))
     except DemoError as exc:
@@ -201,18 +201,25 @@ def _plan_and_execute(args, client, launcher, goal, time_limit: float) -> dict:
 SUMMARY_LINE = re.compile(r"(success|FAILED) after ([0-9.]+) s, ([0-9]+) iterations")
 
 
-def _search_speed(args, scenario, goal, node_plan: dict, time_limit: float) -> dict:
-    """The same query (goal, seed; the CLI from the scenario's start, the node from the measured state there)
-    through `aerial-cap plan` in a process of its own while the nodes keep running: search time node / CLI."""
+def _search_speed(args, scenario, goal, node_plan: dict, client, launcher, time_limit: float) -> dict:
+    """The same query through `aerial-cap plan` in a process of its own while the nodes keep running: search
+    time node / CLI. Two node figures: part 1's plan from the measured state (a root off the CLI's by the
+    simulator's settling, hence another tree), and a request from the scenario's start tip (`start` given: the
+    node then builds the CLI's very root, so both grow the same tree and the ratio compares like with like)."""
     import subprocess
     import tempfile
 
+    from aerial_cap_planner.ros.client import request_plan
     from aerial_cap_planner.ros.launcher import DemoError
     where = (["--scenario-file", str(Path(args.scenario_file).resolve())] if args.scenario_file is not None
              else ["--scenario", scenario.name])
     command = [sys.executable, "-m", "aerial_cap_planner.cli", "plan", *where, "--goal", *map(str, goal),
                "--seed", str(node_plan["seed"]), "--time-limit", str(time_limit), "--shortcut", "0",
                "--out", tempfile.mkdtemp(prefix="bench_ros_cli_")]
+    say("search speed: the same query from the scenario's start through the node (not executed)")
+    response, _, status = request_plan(client, launcher, goal, time_limit + 60.0, say, start=scenario.start_tip)
+    same_start = {"planning_time_s": float(status["planning_time_s"]), "iterations": int(status["iterations"]),
+                  "success": bool(response.plan.poses)}
     say("search speed: the same query through `aerial-cap plan` (the nodes still running)")
     done = subprocess.run(command, capture_output=True, text=True, timeout=time_limit + 300)
     found = SUMMARY_LINE.search(done.stdout)
@@ -220,13 +227,23 @@ def _search_speed(args, scenario, goal, node_plan: dict, time_limit: float) -> d
         raise DemoError(f"aerial-cap plan printed no summary (exit {done.returncode}): {done.stderr[-800:]}")
     cli_time, cli_iterations = float(found.group(2)), int(found.group(3))
     node_time, node_iterations = node_plan["planning_time_s"], node_plan["iterations"]
-    ratio = node_time / cli_time
-    per_iteration = (node_time / node_iterations) / (cli_time / cli_iterations)
-    say(f"  search: node {node_time:.2f} s ({node_iterations} iterations), CLI {cli_time:.2f} s ({cli_iterations} "
-        f"iterations): node / CLI = {ratio:.2f} (per iteration {per_iteration:.2f}; target <= 1.3)")
-    return {"node_search_s": node_time, "node_iterations": node_iterations, "cli_search_s": cli_time,
-            "cli_iterations": cli_iterations, "cli_success": found.group(1) == "success",
-            "ratio": ratio, "ratio_per_iteration": per_iteration, "target": 1.3, "met": bool(ratio <= 1.3),
+    ratio = same_start["planning_time_s"] / cli_time
+    same_tree = same_start["iterations"] == cli_iterations
+    per_iteration = (same_start["planning_time_s"] / same_start["iterations"]) / (cli_time / cli_iterations)
+    measured_ratio = node_time / cli_time
+    say(f"  search from the scenario's start: node {same_start['planning_time_s']:.2f} s "
+        f"({same_start['iterations']} iterations), CLI {cli_time:.2f} s ({cli_iterations} iterations"
+        f"{', the same tree' if same_tree else ', ANOTHER TREE'}): node / CLI = {ratio:.2f} (per iteration "
+        f"{per_iteration:.2f}; target <= 1.3)")
+    say(f"  part 1's search from the measured state: node {node_time:.2f} s ({node_iterations} iterations): "
+        f"{measured_ratio:.2f} x the CLI's time")
+    return {"node_search_s": same_start["planning_time_s"], "node_iterations": same_start["iterations"],
+            "node_success": same_start["success"], "cli_search_s": cli_time, "cli_iterations": cli_iterations,
+            "cli_success": found.group(1) == "success", "same_tree": same_tree,
+            "ratio": ratio, "ratio_per_iteration": per_iteration, "target": 1.3,
+            "met": bool(same_tree and ratio <= 1.3),
+            "from_measured_state": {"node_search_s": node_time, "node_iterations": node_iterations,
+                                    "ratio_to_cli": measured_ratio},
             "cli_command": " ".join(command[1:])}
 
 

@@ -124,7 +124,7 @@ def _variant(config) -> str:
     parts = [f"_flexible_{config.flexible}" if config.flexible != "global" else "",
              f"_guide_{config.guide}" if config.guide != "lead" else "",
              "_guide_narrow_off" if _narrow_off(config) else "",
-             "_partial_edges_off" if not config.keep_valid_prefix else "",
+             "_partial_edges_on" if config.keep_valid_prefix else "",
              "_nearest_scan" if config.nearest == "scan" else ""]
     return "".join(parts)
 

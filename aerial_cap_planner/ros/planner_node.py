@@ -667,6 +667,10 @@ class PlannerNode(Node):
                                              else float("nan"))
         values["rejections"] = ", ".join(f"{k}={v}" for k, v in sorted(s.rejections.items()))
         values["enlargements"] = "; ".join(f"+{'+'.join(e['components'])}@{e['iteration']}" for e in s.enlargements)
+        values["clearance_m"] = s.clearance_m
+        for key in ("min_clearance_m", "settle_time_s", "final_speed"):
+            value = getattr(s, key)
+            values[key] = float("nan") if value is None else value
         if s.shortcut:
             values["shortcut_accepted"] = s.shortcut["accepted"]
             values["shortcut_attempts"] = s.shortcut["attempts"]

@@ -64,9 +64,9 @@ class PlannerConfig:
     hold_at_goal: float = 0.5            # s held at the goal to confirm the robot stays valid at rest
     rest_speed: float = 1e-3             # m/s, rad/s: the whole robot rests when no velocity exceeds this
     settle_limit: float = 10.0           # s: the final hold is extended until the robot rests, this long at most
-    partial_edges: str = field(default="on", metadata=param(
-        help="on: an invalid extension keeps its valid part (RRT 'extend'); off: the paper's rule, a vertex only "
-             "when the whole extension is valid", check=one_of("on", "off")))   # the valid part ...
+    partial_edges: str = field(default="off", metadata=param(
+        help="off: the paper's rule, a vertex only when the whole extension is valid; on: an invalid extension "
+             "keeps its valid part (RRT 'extend')", check=one_of("on", "off")))   # the valid part ...
     prefix_backoff: float = 0.2          # ... ending this long before the violation ...
     min_extension_time: float = 0.2      # ... if that part is at least this long
     flexible: str = field(default="global", metadata=param(
@@ -414,7 +414,7 @@ class _Search:
 
     def _extend(self, near: int, x_rand: np.ndarray, level: int) -> int | None:
         """Steering method (Sec. VI-A): steer (local trajectory), propagate (closed-loop simulation), accept
-        (validity, the valid prefix of an invalid motion); the new vertex or None."""
+        (validity; with partial_edges on, the valid prefix of an invalid motion); the new vertex or None."""
         t0 = time.perf_counter()
         steered = self._steer(near, x_rand, level, t0)
         if steered is None:
@@ -461,7 +461,8 @@ class _Search:
 
     def _accept(self, near: int, level: int, x, xd, xdd, reference: TaskReference,
                 motion: SimulationResult) -> int | None:
-        """Step 3: a valid motion becomes a vertex; an invalid one its valid prefix, if long enough."""
+        """Step 3: a valid motion becomes a vertex; an invalid one is rejected (the paper's rule, the default) or,
+        with partial_edges on, its valid prefix becomes one if long enough."""
         stats, start = self.stats, self.states[near]
         end = x.shape[0] - 1
         if not motion.valid:

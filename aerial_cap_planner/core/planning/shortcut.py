@@ -8,6 +8,7 @@ The result therefore stays a prediction of what the controller will do.
 """
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -43,7 +44,8 @@ class ShortcutConfig:
 
 
 def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = ShortcutConfig()) -> Plan:
-    """A shortened copy of a successful plan (the plan itself when nothing shorter is valid)."""
+    """A shortened copy of a successful plan with its own statistics (the search's, then the shortcut's, the
+    shortened motion's end and clearance); the plan itself when nothing shorter is valid."""
     if not plan.success or len(plan.edges) < 3:
         return plan
     # Re-simulated edges switch the shared loop's task level by level (flexible task).
@@ -73,7 +75,7 @@ def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig) 
             edges, states = candidate
             accepted += 1
     trajectory, motion = stitch(edges, planner.space)
-    stats = plan.stats
+    stats = copy.deepcopy(plan.stats)      # the plan given keeps figures that describe it
     after_time = _arrival(edges) - float(edges[0].t[0])
     stats.shortcut = {
         "attempts": attempts, "accepted": accepted, "time_s": time.perf_counter() - began,

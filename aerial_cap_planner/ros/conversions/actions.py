@@ -19,7 +19,8 @@ _STATISTICS = {
     "time_share_path": "time_share_path", "time_share_guide": "time_share_guide",
     "closest_goal_distance": "closest_goal_distance_m",
     "rejections": "rejections", "enlargements": "enlargements", "shortcut_attempts": "shortcut_attempts",
-    "shortcut_accepted": "shortcut_accepted",
+    "shortcut_accepted": "shortcut_accepted", "clearance": "clearance_m", "min_clearance": "min_clearance_m",
+    "settle_time": "settle_time_s", "final_speed": "final_speed",
 }
 
 

@@ -19,3 +19,7 @@ string rejections              # violation=count, comma separated
 string enlargements            # flexible task: +components@iteration, semicolon separated
 int64 shortcut_attempts
 int64 shortcut_accepted
+float64 clearance              # m, the safety margin the plan keeps from every obstacle
+float64 min_clearance          # m, smallest obstacle distance of a robot shape along the plan (NaN on failure)
+float64 settle_time            # s from the tip's arrival until the whole robot rests (NaN: not within the limit)
+float64 final_speed            # largest generalized velocity at the plan's end, m/s or rad/s (NaN on failure)
