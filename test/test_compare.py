@@ -62,4 +62,6 @@ def test_compare_writes_a_complete_report(tmp_path):
         row = next(line for line in section.splitlines() if line.startswith(f"| `{scenario}` |"))
         a = summary[(scenario, "control-aware")]["median_planning_time_s"]
         b = summary[(scenario, "kinematic-joint")]["median_planning_time_s"]
-        assert row.split("|")[2].strip() == f"{a:.2f}" and row.split("|")[4].strip() == f"{a / b:.2f}"
+        both = summary[(scenario, "control-aware")]["planned"] and summary[(scenario, "kinematic-joint")]["planned"]
+        assert row.split("|")[2].strip() == f"{a:.2f}"
+        assert row.split("|")[4].strip() == (f"{a / b:.2f}" if both else "—")     # no ratio without plans

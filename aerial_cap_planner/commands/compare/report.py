@@ -198,13 +198,16 @@ def _planning_time_ratio(summaries: list[dict], args) -> list[str]:
     if not rows:
         return []
     lines = ["", "### Planning time: control-aware versus kinematic-joint, per scene", "",
-             "Medians over all runs (a failed query counts its budget), measured in this run.", "",
+             "Medians over all runs (a failed query counts its budget), measured in this run; no ratio where either "
+             f"method found no plan. The kinematic planner keeps its own margin (--kinematic-margin "
+             f"{args.kinematic_margin:g} m) from the obstacles, the control-aware one the scenario's safety margin "
+             "(or --clearance).", "",
              "| scene | control-aware [s] | kinematic-joint [s] | ratio "
              "| plans found (control-aware / kinematic-joint) |",
              "|---|---|---|---|---|"]
     for name, ca, kj in rows:
         a, b = ca["median_planning_time_s"], kj["median_planning_time_s"]
-        ratio = a / b if a is not None and b else None
+        ratio = a / b if a is not None and b and ca["planned"] and kj["planned"] else None
         lines.append(f"| `{name}` | {fmt(a)} | {fmt(b)} | {fmt(ratio)} | {ca['planned']}/{ca['runs']} / "
                      f"{kj['planned']}/{kj['runs']} |")
     return lines + [""]
