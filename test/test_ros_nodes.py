@@ -400,7 +400,6 @@ class TestProcessRestart:
                 wait_status(recorder, sent, "executing")
                 wait_until(lambda: float(latest_status(recorder, "controller_status").get("elapsed", 0.0)) > 1.0, 30.0,
                            what="the execution under way")
-                before_kill = time.perf_counter()
                 processes.started[1].kill()
                 killed = time.perf_counter()
                 # The simulator keeps running on its fail-safe.
@@ -420,10 +419,10 @@ class TestProcessRestart:
                 # Where the tip was at the state the dead controller's last command was computed from, in
                 # simulated time (stamps): the test process's own latest pose lags it when the machine is loaded.
                 last_command = max(seconds(m.header.stamp) for _, m in
-                                   recorder.get("actuator_commands_stamped", before_kill - 5.0)
+                                   recorder.get("actuator_commands_stamped", killed - 5.0)
                                    if seconds(m.header.stamp) <= engaged)
                 poses = [(seconds(m.header.stamp), tip_position(m))
-                         for _, m in recorder.get("end_effector_pose", before_kill - 5.0)]
+                         for _, m in recorder.get("end_effector_pose", killed - 5.0)]
                 tip_at_last_command = min(poses, key=lambda pose: abs(pose[0] - last_command))[1]
                 tips = np.array([tip for stamp, tip in poses if stamp >= last_command])
                 drift = np.linalg.norm(tips - tip_at_last_command, axis=1).max()

@@ -40,22 +40,22 @@ def main() -> None:
     lim = scenario.limits
     axes = [np.arange(lim.region_min[k], lim.region_max[k] + 1e-9, args.step) for k in range(2)]
     q1s = np.arange(robot.arm.lower[0], robot.arm.upper[0] + 1e-9, args.step)
-    # The tip's offset from the base for each q1 at the start's attitude, computed once.
-    offsets = []
+    # One configuration per q1 at the start's attitude and last-link angle (q2 = -q1 + the start's q1 + q2), with
+    # the base at the origin, and its tip offset: a cell only moves the base.
+    postures = []
     for q1 in q1s:
         q = start.copy()
         q[:3] = 0.0
-        q[7], q[8] = q1, -q1 + (start[7] + start[8])      # the start's last-link angle relative to the vehicle
-        offsets.append(robot.end_effector(data, q).position)
+        q[7], q[8] = q1, -q1 + (start[7] + start[8])
+        postures.append((q, robot.end_effector(data, q).position))
     began = time.perf_counter()
     free = np.zeros((len(axes[0]), len(axes[1]), len(q1s)), dtype=bool)
     for i, a in enumerate(axes[0]):
         for j, b in enumerate(axes[1]):
             tip = surface.point(np.array([a, b]))
-            for k, q1 in enumerate(q1s):
-                q = start.copy()
-                q[7], q[8] = q1, -q1 + (start[7] + start[8])
-                q[:3] = tip - offsets[k]
+            for k, (posture, offset) in enumerate(postures):
+                q = posture.copy()
+                q[:3] = tip - offset
                 free[i, j, k] = loop.state_problem(q) is None
     print(f"{free.size} cells checked in {time.perf_counter() - began:.0f} s, {free.mean() * 100:.1f} % free")
     s_start = surface.coordinates(robot.end_effector(data, start).position)
