@@ -119,3 +119,60 @@ def test_guided_and_uniform_search_both_find_valid_plans(door, guide):
     # Vertices are only ever created by the closed-loop steering: the plan re-executes as predicted.
     replay = replay_from_file_samples(loop, plan)
     assert replay["valid"] and replay["max_tip_deviation_m"] < 1e-6
+
+
+def test_where_a_lowered_vehicle_passes_the_lead_holds_the_postures_that_fit():
+    """low_passage: the nominal posture does not pass under the beam; the posture footprint lowers the vehicle
+    (its flexible component) and the lead keeps, under the beam, a height range in which the real closed loop
+    rests validly, below the nominal height. With the posture footprint off the lead is the tip's."""
+    from dataclasses import replace
+    from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig
+    scenario = load_scenario("low_passage")
+    loop = ClosedLoop.build(scenario)
+    start = loop.start_state()
+    planner = ControlAwarePlanner(loop)
+    s0 = loop.task_space.coordinates(loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position)
+    component = scenario.flexible[0]
+    flexible = (FlexibleRange(component.name, component.minimum, component.maximum),)
+
+    def lead_with(config):
+        return compute_lead(loop, start.q, s0, planner.goal_point(scenario.goal), planner.space.lower[:2],
+                            planner.space.upper[:2], config, flexible=flexible)
+
+    lead = lead_with(GuideConfig())
+    assert lead is not None and lead.footprint == "posture" and lead.posture_level == 1
+    beam = next(o for o in scenario.obstacles if o.name == "beam")
+    under = np.abs(lead.tips[:, 0] - beam.placement.translation[0]) < 0.5 * beam.size[0]
+    assert under.any() and lead.needs_posture[under].all() and not lead.needs_posture[[0, -1]].any()
+    nominal_height = start.q[2]
+    extended = loop.task_space.with_extra(component.name)
+    with loop.switching_task_space(loop.task_space):
+        loop.set_task_space(extended)
+        for tip, (low, high) in zip(lead.tips[under], lead.posture_range[under, 0]):
+            assert component.minimum <= low <= high < nominal_height - 0.05
+            rest = loop.rest_state(tip, extras=np.array([0.5 * (low + high)]))
+            assert loop.state_problem(rest.q) is None
+    # where the nominal posture fits, the whole range is the search's to choose
+    free = ~lead.needs_posture
+    np.testing.assert_allclose(lead.posture_range[free, 0], [[component.minimum, component.maximum]] * free.sum())
+    assert lead_with(replace(GuideConfig(), posture="off")).footprint == "tip"
+
+
+def test_a_posture_lead_starts_the_search_with_the_flexible_components():
+    """guide_posture on: the search space has the vehicle height from iteration 0 (not after a stall); off (or the
+    flexible task off): it starts with the tip's coordinates only."""
+    scenario = load_scenario("low_passage")
+    loop = ClosedLoop.build(scenario)
+    start = loop.start_state()
+
+    def first_changes(**options):
+        plan = ControlAwarePlanner(loop, PlannerConfig(max_iterations=1, **options)).solve(start, scenario.goal)
+        return plan.stats.enlargements, plan.stats.guide
+
+    changes, guide = first_changes()
+    assert guide["footprint"] == "posture" and guide["posture_components"] == ["base_height"]
+    assert changes and changes[0]["kind"] == "lead" and changes[0]["iteration"] == 0
+    assert changes[0]["components"] == ["base_height"]
+    for options in ({"guide_posture": "off"}, {"flexible": "off"}):
+        changes, guide = first_changes(**options)
+        assert guide["footprint"] == "tip" and not changes

@@ -379,6 +379,32 @@ class TestProcesses:
             assert tip_drift(recorder, start) < 0.01
 
 
+def start_controller_that_takes_over(processes: Processes, recorder: Recorder, attempts: int = 2):
+    """A new controller process that reports itself idle and whose commands release the simulator's fail-safe.
+
+    One CI run (of every stop's) had the controller started after the SIGKILL receive nothing for 90 s: it
+    logged its start, then no status and no command ever came (Fast DDS 2.14.5, LOCALHOST discovery with its
+    shared-memory transport; a SIGKILLed participant leaves its shared-memory port behind). 60 kill-and-restart
+    cycles against one simulator all connected here, in 2.1-4.2 s. Another process is therefore started once
+    (printed, with the first one's log); a controller that never takes over still fails the test."""
+    def take_over(attempt: int):
+        process = processes.start("controller_node", name=f"controller-restarted-{attempt}")
+        started = time.perf_counter()
+        wait_status(recorder, started, "idle", timeout=STARTUP)
+        wait_until(lambda: status_of(recorder.last("simulator_status"))["failsafe"] == "inactive", 30.0,
+                   what="the new controller's commands")
+        return process
+
+    for attempt in range(1, attempts):
+        try:
+            return take_over(attempt)
+        except AssertionError as exc:
+            process = processes.started[-1]
+            print(f"\nrestart attempt {attempt} did not take over ({exc}); its log:\n{process.log()}")
+            process.stop()
+    return take_over(attempts)
+
+
 class TestProcessRestart:
     """A controller process killed and restarted while the simulator runs."""
 
@@ -409,11 +435,7 @@ class TestProcessRestart:
                 t0 = sim_now(recorder)
                 time.sleep(1.0)
                 assert sim_now(recorder) > t0 + 0.5 and rate_over(recorder.get("odom", killed), 1.0) >= 100.0
-                processes.start("controller_node", name="controller-restarted")
-                restarted = time.perf_counter()
-                wait_status(recorder, restarted, "idle", timeout=STARTUP)
-                wait_until(lambda: status_of(recorder.last("simulator_status"))["failsafe"] == "inactive", 30.0,
-                           what="the new controller's commands")
+                restarted = start_controller_that_takes_over(processes, recorder)
                 took_over = time.perf_counter()
                 time.sleep(3.0)
                 # Where the tip was at the state the dead controller's last command was computed from, in
@@ -435,7 +457,7 @@ class TestProcessRestart:
                 assert drift < 0.06
                 assert handover < 0.01
                 assert recorder.last("controller_status").message == "idle"
-                assert all(p.alive() for p in (processes.started[0], processes.started[2]))
+                assert processes.started[0].alive() and restarted.alive()
         finally:
             processes.stop_all()
             if recorder is not None:

@@ -19,7 +19,8 @@ def planner_parameters():
     from aerial_cap_planner.core.planning.planner import PlannerConfig
     from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
     return (declared(PlannerConfig, "seed", "time_limit", "max_iterations", "flexible", "guide",
-                     "guide_stall", "guide_narrow", "nearest", "partial_edges")
+                     "guide_stall", "guide_narrow", "guide_posture", "nearest",
+                     "partial_edges")
             + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
 
 
@@ -123,8 +124,7 @@ def summary(plan) -> str:
     if s.rejections:
         lines.append("violations met: " + ", ".join(f"{k} {v}" for k, v in sorted(s.rejections.items())))
     if s.enlargements:
-        lines.append("search space enlarged: " + "; ".join(
-            f"+{'+'.join(e['components'])} at iteration {e['iteration']}" for e in s.enlargements))
+        lines.append("search space: " + "; ".join(_space_change(e) for e in s.enlargements))
     if plan.success:
         lines.append(f"trajectory {s.trajectory_time_s:.2f} s, tip path {s.path_length_m:.2f} m")
         if s.shortcut:
@@ -133,3 +133,12 @@ def summary(plan) -> str:
                          f"trajectory {c['trajectory_time_before_s']:.2f} -> {c['trajectory_time_after_s']:.2f} s, "
                          f"path {c['path_length_before_m']:.2f} -> {c['path_length_after_m']:.2f} m")
     return "\n".join(lines)
+
+
+def _space_change(change: dict) -> str:
+    """One flexible-task change of the search space, as the plan summary prints it."""
+    if change["kind"] == "shrink":
+        return f"back to the original task at iteration {change['iteration']}"
+    added = "+".join(change["components"])
+    why = " (the lead's postures)" if change["kind"] == "lead" else ""
+    return f"+{added}{why} at iteration {change['iteration']}"

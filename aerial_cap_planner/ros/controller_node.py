@@ -77,6 +77,7 @@ from aerial_cap_planner.ros.node_runtime import (
     COMMAND,
     LATCHED,
     CompanionNode,
+    InputWatchdog,
     OneGoalAtATime,
     LATEST,
     STREAM,
@@ -182,6 +183,7 @@ class ControllerNode(Node):
         self.create_subscription(MultiDOFJointTrajectory, "reference_trajectory", self._on_reference, COMMAND)
         self.create_timer(self._period, self._tick)
         self.create_timer(1.0 / status_rate, self._publish_status)
+        self._watchdog = InputWatchdog(self, ("odom", "joint_states", "/clock"))
         # The action on a companion node with an executor and thread of its own: an execution waits (feedback
         # loop) without ever blocking the control timer. Its name is resolved here (remaps, namespace).
         self._action_name = self.resolve_service_name("execute_task_trajectory")
@@ -199,6 +201,7 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------------------ inputs
     def _on_odom(self, msg: Odometry) -> None:
+        self._watchdog.received()
         with self._lock:
             self._odom = msg
             self._control_if_ready()

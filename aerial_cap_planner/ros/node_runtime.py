@@ -175,6 +175,41 @@ def run(node_class, args=None) -> int:
     return status
 
 
+class InputWatchdog:
+    """Warns, on the wall clock, when a node has received none of its input streams for `silence` seconds since
+    it started or since the last one, naming how many publishers of each topic its graph shows: a node on the
+    simulated clock otherwise falls silent with its timers when /clock does not arrive (wrong ROS_DOMAIN_ID,
+    simulator not running, or a middleware that did not connect a restarted process)."""
+
+    def __init__(self, node, topics: tuple[str, ...], silence: float = 10.0):
+        import time
+        from rclpy.clock import Clock, ClockType
+        self._node = node
+        self._topics = topics
+        self._silence = silence
+        self._monotonic = time.monotonic
+        self._last = time.monotonic()
+        self._warned = False
+        node.create_timer(min(1.0, silence / 2.0), self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def received(self) -> None:
+        """An input arrived (cheap: called from the input callbacks)."""
+        self._last = self._monotonic()
+        if self._warned:
+            self._warned = False
+            self._node.get_logger().info("inputs arriving again")
+
+    def _check(self) -> None:
+        quiet = self._monotonic() - self._last
+        if quiet < self._silence or self._warned:
+            return
+        self._warned = True
+        seen = ", ".join(f"{t}: {self._node.count_publishers(t)}" for t in self._topics)
+        self._node.get_logger().warning(
+            f"no input for {quiet:.0f} s of wall clock (publishers seen: {seen}); is the simulator running with "
+            f"this ROS_DOMAIN_ID ({os.environ.get('ROS_DOMAIN_ID', 'unset')})?")
+
+
 class CompanionNode:
     """A node in the same context as its owner, spun by an executor of its own on a daemon thread, so that
     blocking callbacks there (a search, an execution being followed) never block the owner's executor."""

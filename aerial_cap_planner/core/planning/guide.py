@@ -11,13 +11,23 @@ The lead is a shortest path (A*, 8-connected) over a grid of the inspection surf
 free when the robot at rest with its tip at the cell's centre is valid (collision-free, joint limits,
 manipulability): the rest configuration of the start, moved rigidly with the surface's symmetry (a plane: the
 translation between the two tip points; a cylinder: the axial translation, with one rest configuration solved
-per grid column of angle), so that most cells cost one collision check instead of an inverse-kinematics solve. The
-footprint is that of the robot at its nominal posture: a passage the robot passes only by changing posture
-(the flexible task, Sec. IV) has no lead, and the search then samples uniformly.
+per grid column of angle), so that most cells cost one collision check instead of an inverse-kinematics solve.
+
+Footprints, tried in this order until one gives a path:
+1. "robot": the robot at its nominal posture.
+2. "posture" (the scenario has flexible components and `posture` is on): the robot at its nominal posture or
+   with the first L flexible components (vehicle height, then yaw; Sec. IV) held at one of a few values across
+   their ranges, L = 1, 2, ... A cell is free when one posture fits. Each lead point keeps the range of the
+   postures that fit there, so that the search samples those components within it along the lead (a vehicle
+   that must pass under a beam is sampled low there), and the search starts with those components in its space
+   instead of waiting for a stall to add them.
+3. "tip": the tip sphere alone, where no posture tried passes and a posture change found by the closed-loop
+   search may.
 """
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -43,6 +53,17 @@ class GuideConfig:
     min_cells_per_axis: int = 32
     wall_penalty: float = 3.0      # cost factor of moves out of a cell next to a blocked one
     budget_fraction: float = 0.2   # of the search's time limit, at most, for the lead
+    posture: str = "on"            # on: the "posture" footprint (flexible components) before the tip's
+    posture_values: int = 9        # values per flexible component across its range (plus the nominal posture)
+
+
+@dataclass(frozen=True)
+class FlexibleRange:
+    """A flexible task component (Sec. IV) and the range the search samples it in."""
+
+    name: str
+    lower: float
+    upper: float
 
 
 @dataclass
@@ -57,9 +78,18 @@ class Lead:
     spread: np.ndarray             # (k,) m: standard deviation of the samples around each point
     reach: np.ndarray              # (k,) m: a vertex this close to a point has reached it
     width: np.ndarray              # (k,) m: distance from each point to the nearest blocked cell (inf: none near)
-    footprint: str = "robot"       # what a free cell holds: the robot at its nominal posture, or the tip alone
+    footprint: str = "robot"       # what a free cell holds: "robot" (nominal posture), "posture" or "tip"
     progress: int = 0              # index of the farthest lead point the tree has reached
     reached: list[int] = field(default_factory=list)
+    # footprint "posture": how many flexible components it varied (L), the range [lower, upper] of each at every
+    # lead point in which a tried posture fits (k, L, 2), and where the nominal posture does not fit (k,)
+    posture_level: int = 0
+    posture_range: np.ndarray | None = None
+    needs_posture: np.ndarray | None = None
+
+    def flexible_range(self, j: int) -> np.ndarray | None:
+        """(L, 2) range of the flexible components to sample at lead point j, or None (no posture lead)."""
+        return None if self.posture_range is None else self.posture_range[j]
 
     def update(self, tip: np.ndarray) -> None:
         """Advance the progress when a new vertex's tip reaches lead points beyond it."""
@@ -98,38 +128,78 @@ class _TipFootprint:
         return tip_obstruction(self.loop.scenario, self.surface.point(s), self.loop.checker.margin) is None
 
 
-class _Footprint:
-    """Validity of the robot at rest with its tip at surface coordinates s, from rigidly moved rest states."""
+@dataclass(frozen=True)
+class _Posture:
+    """Flexible components held at fixed values (the controller's task space enlarged by them)."""
 
-    def __init__(self, loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray):
+    names: tuple[str, ...]
+    values: np.ndarray
+
+    def guess(self, q: np.ndarray) -> np.ndarray:
+        """q with the vehicle moved to the posture's height (the settling finds the arm and the rest)."""
+        q = q.copy()
+        for name, value in zip(self.names, self.values):
+            if name == "base_height":
+                q[2] = value
+        return q
+
+
+class _Footprint:
+    """Validity of the robot at rest with its tip at surface coordinates s, from rigidly moved rest states, at the
+    nominal posture (posture None) or with some flexible components held at given values."""
+
+    def __init__(self, loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, posture: _Posture | None = None):
         self.loop = loop
         self.surface = loop.scenario.tip_surface
         self.start_q = start_q
         self.start_s = start_s
-        self._templates: dict[float, tuple[np.ndarray, np.ndarray] | None] = {}   # by angle
+        self.posture = posture
+        self._templates: dict[float, tuple[np.ndarray, np.ndarray] | None] = {}   # by angle (a plane: one)
+        self._free: dict[tuple[float, float], bool] = {}
+
+    def _rest(self, s_ref: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
+        # Settled to 1e-4 (m/s, rad/s) rather than 1e-8: a footprint does not need the start state's precision,
+        # and this is most of the lead's cost.
+        tip = self.surface.point(s_ref)
+        if self.posture is None:
+            return self.loop.rest_state(tip, guess=guess, speed_tolerance=1e-4).q
+        space = self.loop.task_space
+        with self.loop.switching_task_space(space):
+            for name in self.posture.names:
+                space = space.with_extra(name)
+            self.loop.set_task_space(space)
+            return self.loop.rest_state(tip, guess=guess, speed_tolerance=1e-4, extras=self.posture.values).q
 
     def _template(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """A rest configuration and its surface coordinates, valid to move rigidly to s: on a cylinder one per
-        angle (the cells of a grid column share theirs), solved at that angle."""
-        if isinstance(self.surface, PlaneSurface):
+        """A rest configuration and its surface coordinates, valid to move rigidly to s: on a plane the start's
+        (at the nominal posture) or one solved there; on a cylinder one per angle (the cells of a grid column
+        share theirs), solved at that angle."""
+        plane = isinstance(self.surface, PlaneSurface)
+        if plane and self.posture is None:
             return self.start_q, self.start_s
-        key = float(s[1])
+        key = 0.0 if plane else float(s[1])
         if key not in self._templates:
-            s_ref = np.array([self.start_s[0], s[1]])
-            # From the solved angle nearest to this one, settled to 1e-4 (m/s, rad/s) rather than 1e-8: a
-            # footprint does not need the start state's precision, and this is most of the lead's cost. The
-            # first one from the default guess, not from the start configuration: the lead then does not depend
-            # on how exactly the start was measured (a node's start comes from odom and joint_states).
+            s_ref = self.start_s.copy() if plane else np.array([self.start_s[0], s[1]])
+            # From the solved angle nearest to this one. The first one from the default guess, not from the start
+            # configuration: the lead then does not depend on how exactly the start was measured (a node's start
+            # comes from odom and joint_states); a posture's first one from the start moved to that posture.
             solved = [(abs(angle - key), t[0]) for angle, t in self._templates.items() if t is not None]
             guess = min(solved, key=lambda pair: pair[0])[1].copy() if solved else None
+            if guess is None and self.posture is not None:
+                guess = self.posture.guess(self.start_q)
             try:
-                q = self.loop.rest_state(self.surface.point(s_ref), guess=guess, speed_tolerance=1e-4).q
-                self._templates[key] = (q, s_ref)
+                self._templates[key] = (self._rest(s_ref, guess), s_ref)
             except StartStateError:
                 self._templates[key] = None
         return self._templates[key]
 
     def free(self, s: np.ndarray) -> bool:
+        key = (float(s[0]), float(s[1]))
+        if key not in self._free:      # the posture footprint asks again where this one found no path
+            self._free[key] = self._check(s)
+        return self._free[key]
+
+    def _check(self, s: np.ndarray) -> bool:
         template = self._template(s)
         if template is None:
             return False
@@ -140,6 +210,40 @@ class _Footprint:
         else:
             q[:3] += self.surface.point(s) - self.surface.point(s_ref)
         return self.loop.state_problem(q) is None
+
+
+class _PostureFootprint:
+    """Validity of the robot at rest at s in its nominal posture or in one of a few postures of the first L
+    flexible components (values spanning their ranges, the nominal one first): a cell is free when one fits."""
+
+    def __init__(self, nominal: _Footprint, flexible: tuple[FlexibleRange, ...], values: int):
+        self.flexible = flexible
+        names = tuple(f.name for f in flexible)
+        grids = [np.linspace(f.lower, f.upper, values) for f in flexible]
+        self.values = np.array(list(itertools.product(*grids)))          # (P, L) the postures tried
+        self.nominal = nominal
+        loop, start_q, start_s = nominal.loop, nominal.start_q, nominal.start_s
+        self.footprints = [_Footprint(loop, start_q, start_s, _Posture(names, v)) for v in self.values]
+        self._masks: dict[tuple[float, float], np.ndarray] = {}
+
+    def free(self, s: np.ndarray) -> bool:
+        return self.nominal.free(s) or any(f.free(s) for f in self.footprints)
+
+    def nominal_free(self, s: np.ndarray) -> bool:
+        return self.nominal.free(s)
+
+    def range_at(self, s: np.ndarray) -> np.ndarray:
+        """(L, 2) span of the postures that fit at s; the whole ranges where the nominal posture fits (the search
+        is then free to choose) or nothing tried fits (the start and goal cells, validated elsewhere). Not wider
+        than the values that fit: the band that fits may end anywhere between a value that fits and the next one,
+        and a motion needs the margin inside it."""
+        lower = np.array([f.lower for f in self.flexible])
+        upper = np.array([f.upper for f in self.flexible])
+        mask = np.array([f.free(s) for f in self.footprints])
+        if self.nominal.free(s) or not mask.any():
+            return np.stack([lower, upper], axis=1)
+        fit = self.values[mask]
+        return np.stack([fit.min(axis=0), fit.max(axis=0)], axis=1)
 
 
 def _grid_step(surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -157,24 +261,40 @@ def _grid_step(surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarra
 
 def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goal_s: np.ndarray,
                  lower: np.ndarray, upper: np.ndarray, config: GuideConfig = GuideConfig(),
-                 budget: float = math.inf) -> Lead | None:
-    """A* from the start's cell to the goal's over the free cells of the task region, free for the robot at its
-    nominal posture or, where that finds no path, for the tip alone; None if there is no path, or if it takes
-    longer than `budget` seconds (the search then samples uniformly)."""
+                 budget: float = math.inf, flexible: tuple[FlexibleRange, ...] = ()) -> Lead | None:
+    """A* from the start's cell to the goal's over the free cells of the task region: free for the robot at its
+    nominal posture, or where that finds no path, in one of the postures of the `flexible` components the search
+    may vary (module docstring), or for the tip alone; None if there is no path, or if it takes longer than
+    `budget` seconds (the search then samples uniformly)."""
     surface = loop.scenario.tip_surface
     grid = _Grid(surface, config, lower, upper)
     deadline = time.perf_counter() + budget
+    nominal = _Footprint(loop, start_q, start_s)
+    footprints = [("robot", nominal)]
+    if config.posture == "on":
+        footprints += [("posture", _PostureFootprint(nominal, flexible[:level], config.posture_values))
+                       for level in range(1, len(flexible) + 1)]
+    footprints.append(("tip", _TipFootprint(loop)))
     checked = 0
-    for name, footprint in (("robot", _Footprint(loop, start_q, start_s)), ("tip", _TipFootprint(loop))):
+    for name, footprint in footprints:
         lead = _lead_over(grid, footprint, start_s, goal_s, config, deadline)
         if isinstance(lead, Lead):
             lead.footprint = name
             lead.checked_cells += checked
+            if name == "posture":
+                _add_postures(lead, footprint)
             return lead
         checked += lead
         if time.perf_counter() > deadline:
             return None
     return None
+
+
+def _add_postures(lead: Lead, footprint: _PostureFootprint) -> None:
+    lead.posture_level = len(footprint.flexible)
+    lead.posture_range = np.array([footprint.range_at(p) for p in lead.points])
+    lead.needs_posture = np.array([not footprint.nominal_free(p) for p in lead.points])
+    lead.needs_posture[[0, -1]] = False         # the start and the goal rest at their own postures
 
 
 def _lead_over(grid: "_Grid", footprint, start_s: np.ndarray, goal_s: np.ndarray, config: GuideConfig,

@@ -28,7 +28,7 @@ import numpy as np
 from aerial_cap_planner.core.scene.collision import CollisionChecker, tip_obstruction
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.planning.metric import LimitsArray, nearest, quasi_metric_many
-from aerial_cap_planner.core.planning.guide import GuideConfig, Lead, compute_lead
+from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig, Lead, compute_lead
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
@@ -92,6 +92,10 @@ class PlannerConfig:
     guide_narrow: str = field(default="on", metadata=param(
         help="on: in a passage narrower than the lead's spread, samples stay within its free width and move along "
              "the lead; off: the same spread and uniform velocities everywhere", check=one_of("on", "off")))
+    guide_posture: str = field(default="on", metadata=param(
+        help="on: where the robot's nominal posture does not pass, the lead tries postures of the flexible "
+             "components (vehicle lowered, ...), starts the search with them and samples them along the lead "
+             "within the postures that fit; off: such a passage gets the tip's lead", check=one_of("on", "off")))
 
     def __post_init__(self):
         check_fields(self)
@@ -223,7 +227,8 @@ class _Search:
         self.stats = stats
         self.should_stop = should_stop
         self.rng = np.random.default_rng(self.cfg.seed)
-        self.guide_config = GuideConfig(bias=self.cfg.guide_bias, narrow=self.cfg.guide_narrow)
+        self.guide_config = GuideConfig(bias=self.cfg.guide_bias, narrow=self.cfg.guide_narrow,
+                                        posture=self.cfg.guide_posture)
         self.goal_s = goal_s
         self.goal_tip = self.loop.scenario.tip_surface.point(goal_s)
         D = self.space.dim
@@ -246,6 +251,7 @@ class _Search:
         self._add_root(start)
         self.lead = self._compute_lead(start) if self.cfg.guide == "lead" else None
         self.lead_pending = self.cfg.guide == "lazy"
+        self._enlarge_for_lead()
 
     # ------------------------------------------------------------------ tree
     def _grow(self):
@@ -304,13 +310,17 @@ class _Search:
                 for i in range(self.n):
                     self.lead.update(self.tip[i])
             self.stats.guide["iteration"] = self.stats.iterations
+            self._enlarge_for_lead()
 
     def _compute_lead(self, start: ClosedLoopState) -> Lead | None:
         """The geometric lead from the root's tip to the goal (its cost is part of the planning time)."""
         t0 = time.perf_counter()
         budget = self.guide_config.budget_fraction * self.cfg.time_limit
+        # Only the components the search may add (flexible off: none) are postures the lead may use.
+        flexible = tuple(FlexibleRange(name, float(lo), float(hi)) for name, lo, hi in
+                         zip(self.space.names, self.space.lower[2:], self.space.upper[2:]))[:self.p._levels_allowed - 1]
         lead = compute_lead(self.loop, start.q, self.X[0, :2].copy(), self.goal_s, self.space.lower[:2],
-                            self.space.upper[:2], self.guide_config, budget)
+                            self.space.upper[:2], self.guide_config, budget, flexible)
         self.stats.time_s["guide"] = time.perf_counter() - t0
         if lead is None:
             self.stats.guide = {"lead": False, "time_s": self.stats.time_s["guide"], "budget_s": budget}
@@ -318,7 +328,26 @@ class _Search:
             self.stats.guide = {"lead": True, "time_s": self.stats.time_s["guide"], "length_m": lead.length_m,
                                 "points": len(lead.points), "footprint": lead.footprint, "free_cells": lead.free_cells,
                                 "checked_cells": lead.checked_cells}
+            if lead.footprint == "posture":
+                self.stats.guide["posture_components"] = list(self.space.names[:lead.posture_level])
         return lead
+
+    def _enlarge_for_lead(self) -> None:
+        """A lead through postures of the flexible components: the search has those components from the start
+        where the lead needs them (instead of after stall_iterations without progress), and shrinks back only
+        once shrink_distance past the last such lead point (global), or has them around those points (local)."""
+        lead = self.lead
+        if lead is None or lead.footprint != "posture" or not lead.needs_posture.any():
+            return
+        level, needed = lead.posture_level, lead.tips[lead.needs_posture]
+        if self.cfg.flexible == "global":
+            if level <= self.global_level:
+                return
+            self.global_level = level
+            self.enlarged_distance = float(np.min(np.linalg.norm(needed - self.goal_tip, axis=1)))
+        else:
+            self.enlargements.extend((level, tip.copy()) for tip in needed)
+        self._record_change("lead", level, needed[0])
 
     # ------------------------------------------------------------------ Algorithm 1
     def run(self, began: float) -> Plan:
@@ -373,14 +402,18 @@ class _Search:
         v_max = np.array([lim.v_max for lim in space.limits])
         yd = self.rng.uniform(-1.0, 1.0, D) * cfg.velocity_fraction * v_max
         if self.lead is not None and self.rng.random() < self.guide_config.bias:
-            y[:2], yd[:2] = self._sample_along_lead(yd[:2], v_max[:2])
+            y[:2], yd[:2], j = self._sample_along_lead(yd[:2], v_max[:2])
+            flexible = self.lead.flexible_range(j)
+            if flexible is not None:
+                # within the postures that fit at this lead point (guide_posture on)
+                y[2:2 + len(flexible)] = self.rng.uniform(flexible[:, 0], flexible[:, 1])
         x = np.concatenate([y, yd, np.zeros(D)])
         return x, self._level_at(space.base.surface.point(y[:2])), False
 
-    def _sample_along_lead(self, yd: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _sample_along_lead(self, yd: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """Surface coordinates near the lead, a little ahead of the tree's progress along it, and their rates: in
         a passage narrower than the spread the sampled velocity follows the lead (a random sideways velocity would
-        carry the local trajectory into the walls), elsewhere it is the uniform one."""
+        carry the local trajectory into the walls), elsewhere it is the uniform one; and the lead point's index."""
         surface = self.loop.scenario.tip_surface
         metric = np.array([1.0, surface.radius if isinstance(surface, CylinderSurface) else 1.0])
         j = self.lead.sample(self.rng, self.guide_config)
@@ -389,7 +422,7 @@ class _Search:
         if self.lead.narrow(j, self.guide_config) and np.any(tangent):
             speed = self.rng.uniform(0.0, self.cfg.velocity_fraction) / np.max(np.abs(tangent) / v_max)
             yd = speed * tangent
-        return np.clip(s, self.space.lower[:2], self.space.upper[:2]), yd
+        return np.clip(s, self.space.lower[:2], self.space.upper[:2]), yd, j
 
     def _level_at(self, tip: np.ndarray, goal: bool = False) -> int:
         """Search level of a sample at this tip position (flexible task, Sec. IV)."""

@@ -77,12 +77,18 @@ class ClosedLoop:
         return np.concatenate([s, extra])
 
     def rest_state(self, tip: np.ndarray, yaw: float | None = None, guess: np.ndarray | None = None,
-                   speed_tolerance: float = 1e-8) -> ClosedLoopState:
+                   speed_tolerance: float = 1e-8, extras: np.ndarray | None = None) -> ClosedLoopState:
         """The closed loop at rest with the tip in contact at (the surface projection of) `tip`; `guess` (a
-        configuration near the answer) and a looser `speed_tolerance` of the settling make it cheaper."""
+        configuration near the answer) and a looser `speed_tolerance` of the settling make it cheaper. `extras`:
+        the values at which the task space's extra components (flexible task, Sec. IV) are held."""
         robot = self.plant_model
         yaw = self.scenario.base_yaw if yaw is None else yaw
         x = self.search_point(tip, robot.configuration([0, 0, 0], [0, 0, yaw]))
+        if extras is not None:
+            if len(extras) != len(self.task_space.extra):
+                raise ValueError(f"rest_state: {len(extras)} extra values for the task space's "
+                                 f"{list(self.task_space.extra)}")
+            x[2:] = extras
         y_hold = self.task_space.hold(np.zeros(1), x).y[0]
         q_zero = self.controller.robot.configuration([0.0, 0.0, 0.0], [0.0, 0.0, yaw])
         offset = self.controller.robot.end_effector(self.controller.robot.create_data(), q_zero).position
