@@ -130,3 +130,18 @@ def test_warm_up_compiles_or_loads_every_kernel_group():
     for part in ("planner search", "plant step (euler)", "plant step (rk4)", "controller step"):
         assert part in out, out
     assert "kernels ready after" in out
+
+
+def test_every_ablation_names_its_benchmark_files_and_table():
+    """A benchmark with a non-default switch never overwrites the defaults' files, and its table says which."""
+    from aerial_cap_planner.commands.benchmark import _guide, _variant
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
+    assert _variant(PlannerConfig()) == "" and _guide(PlannerConfig()) == "lead"
+    ablations = {"guide": "off", "guide_narrow": "off", "guide_posture": "off", "partial_edges": "on",
+                 "nearest": "scan", "flexible": "local"}
+    suffixes = {_variant(PlannerConfig(**{name: value})) for name, value in ablations.items()}
+    assert "" not in suffixes and len(suffixes) == len(ablations)
+    assert _guide(PlannerConfig(guide_posture="off")) == "lead (posture off)"
+    assert _guide(PlannerConfig(guide_narrow="off", guide_posture="off")) == "lead (narrow, posture off)"
+    # without a lead the lead's switches change nothing, and are not named
+    assert _variant(PlannerConfig(guide="off", guide_posture="off")) == "_guide_off"

@@ -115,8 +115,14 @@ def _narrow_off(config) -> bool:
     return config.guide != "off" and config.guide_narrow == "off"
 
 
+def _posture_off(config) -> bool:
+    """The lead's flexible-component postures switched off (only meaningful with a lead)."""
+    return config.guide != "off" and config.guide_posture == "off"
+
+
 def _guide(config) -> str:
-    return config.guide + (" (narrow off)" if _narrow_off(config) else "")
+    off = [name for name, is_off in (("narrow", _narrow_off(config)), ("posture", _posture_off(config))) if is_off]
+    return config.guide + (f" ({', '.join(off)} off)" if off else "")
 
 
 def _variant(config) -> str:
@@ -124,6 +130,7 @@ def _variant(config) -> str:
     parts = [f"_flexible_{config.flexible}" if config.flexible != "global" else "",
              f"_guide_{config.guide}" if config.guide != "lead" else "",
              "_guide_narrow_off" if _narrow_off(config) else "",
+             "_guide_posture_off" if _posture_off(config) else "",
              "_partial_edges_on" if config.keep_valid_prefix else "",
              "_nearest_scan" if config.nearest == "scan" else ""]
     return "".join(parts)

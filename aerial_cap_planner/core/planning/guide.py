@@ -188,7 +188,9 @@ class _Footprint:
             if guess is None and self.posture is not None:
                 guess = self.posture.guess(self.start_q)
             try:
-                self._templates[key] = (self._rest(s_ref, guess), s_ref)
+                q = self._rest(s_ref, guess)
+                # A template outside the joint limits or near a singularity makes every cell it serves blocked.
+                self._templates[key] = (q, s_ref) if self.loop.arm_problem(q) is None else None
             except StartStateError:
                 self._templates[key] = None
         return self._templates[key]
@@ -209,7 +211,8 @@ class _Footprint:
             q[:3] += (s[0] - s_ref[0]) * self.surface.axis
         else:
             q[:3] += self.surface.point(s) - self.surface.point(s_ref)
-        return self.loop.state_problem(q) is None
+        # The rigid move keeps the template's joint limits and manipulability (checked with the template).
+        return self.loop.contact_problem(q) is None
 
 
 class _PostureFootprint:

@@ -10,6 +10,7 @@ surface offset outwards by the tip radius: `offset(r)` returns that surface.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -47,8 +48,9 @@ class PlaneSurface:
     kind = "plane"
     wrap = (False, False)
 
-    @property
+    @functools.cached_property
     def basis(self) -> tuple[np.ndarray, np.ndarray]:
+        # Cached: p(s) is evaluated for every sample, every local trajectory and every cell of the lead.
         if self.axes is not None:
             return self.axes
         return _orthonormal_basis(self.normal)
@@ -99,7 +101,7 @@ class CylinderSurface:
     kind = "cylinder"
     wrap = (False, True)
 
-    @property
+    @functools.cached_property
     def basis(self) -> tuple[np.ndarray, np.ndarray]:
         return _orthonormal_basis(self.axis)
 

@@ -111,16 +111,29 @@ class ClosedLoop:
 
     def state_problem(self, q: np.ndarray) -> str | None:
         """Why configuration q is not a valid rest state (limits, collision, clearance, manipulability), or None."""
+        return self._joint_limit_problem(q) or self.contact_problem(q) or self._manipulability_problem(q)
+
+    def arm_problem(self, q: np.ndarray) -> str | None:
+        """The part of state_problem that moving the whole robot rigidly does not change (joint limits, the arm's
+        manipulability: the tip's linear Jacobian is only rotated), or None."""
+        return self._joint_limit_problem(q) or self._manipulability_problem(q)
+
+    def contact_problem(self, q: np.ndarray) -> str | None:
+        """Collision or clearance violation of configuration q, or None."""
+        contact = self.checker.check(q)
+        return None if contact is None else str(contact)
+
+    def _joint_limit_problem(self, q: np.ndarray) -> str | None:
         robot = self.plant_model
         arm = robot.arm
-        qa = q[7:]
         margin = robot.limits.joint_limit_margin
-        for name, value, low, high in zip(robot.arm_joint_names, qa, arm.lower + margin, arm.upper - margin):
+        for name, value, low, high in zip(robot.arm_joint_names, q[7:], arm.lower + margin, arm.upper - margin):
             if not low <= value <= high:
                 return f"{name} = {value:.3f} rad outside [{low:.3f}, {high:.3f}]"
-        contact = self.checker.check(q)
-        if contact is not None:
-            return str(contact)
+        return None
+
+    def _manipulability_problem(self, q: np.ndarray) -> str | None:
+        robot = self.plant_model
         w = robot.arm_manipulability(robot.create_data(), q)
         if w < robot.limits.manipulability:
             return f"arm manipulability {w:.4f} below {robot.limits.manipulability}"
