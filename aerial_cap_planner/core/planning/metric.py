@@ -156,7 +156,9 @@ def _estimates(X0, columns, x1, constants, wrap):
 
 
 # Lower bounds of the estimate that prune the nearest-vertex scan. Velocity: every axis estimate contains
-# t0 + t1 + |c1 - c0| / A >= |v1 - v0| / A when |a| <= A (c = v -+ a t / 2), so that bound is exact. Distance:
+# t0 + t1 + |c1 - c0| / A >= |v1 - v0| / A when |a| <= A (c = v -+ a t / 2) and the two ramp overheads 2 K tau,
+# so |v1 - v0| / A + 2 K tau bounds it (worst estimate / bound 1.005 over 2 million random pairs of admissible
+# states, 2-4 axes, random limits; equal states, whose estimate is 0, are the best row anyway). Distance:
 # |p1 - p0| / V is what any trajectory within the velocity limit needs, but the estimate undercuts it slightly
 # when the end accelerations are large (worst ratio 0.93 over 4 million random pairs of admissible states, 2-4
 # axes, moves of 5 cm to 3 m): it enters scaled by DISTANCE_BOUND_SCALE. test_metric checks the pruned search
@@ -181,7 +183,7 @@ def _nearest(X0, columns, x1, constants, wrap, distance_scale):
             if wrap[i]:
                 d = d - two_pi * np.round(d / two_pi)
             b = max(b, distance_scale * abs(d) / constants[i, 0],
-                    abs(x1[m + i] - X0[r, columns[m + i]]) / constants[i, 1])
+                    abs(x1[m + i] - X0[r, columns[m + i]]) / constants[i, 1] + 2.0 * constants[i, 8])
         bound[r] = b
         if b < bound[first]:
             first = r
