@@ -176,3 +176,30 @@ def test_a_posture_lead_starts_the_search_with_the_flexible_components():
     for options in ({"guide_posture": "off"}, {"flexible": "off"}):
         changes, guide = first_changes(**options)
         assert guide["footprint"] == "tip" and not changes
+
+
+def test_along_a_posture_lead_the_flexible_components_are_sampled_within_the_postures_that_fit():
+    """Samples drawn along the lead where the nominal posture does not fit carry a vehicle height within the span
+    the lead found there and a zero height rate (held: a random rate would carry the vehicle out of the band);
+    elsewhere the height is drawn over its whole range."""
+    from aerial_cap_planner.core.plan.result import PlanStats
+    from aerial_cap_planner.core.planning.planner import _Search
+    scenario = load_scenario("low_passage")
+    loop = ClosedLoop.build(scenario)
+    planner = ControlAwarePlanner(loop, PlannerConfig(guide_bias=1.0, goal_bias=0.0))
+    with loop.switching_task_space(planner.space.task_space(0)):
+        search = _Search(planner, loop.start_state(), planner.goal_point(scenario.goal), PlanStats(), None)
+    lead, D = search.lead, planner.space.dim
+    assert lead.footprint == "posture"
+    component = scenario.flexible[0]
+    for j in (int(np.flatnonzero(lead.needs_posture)[2]), 3):
+        lead.sample = lambda rng, config, j=j: j            # every sample drawn around lead point j
+        samples = np.array([search._sample()[0] for _ in range(200)])
+        heights, rates = samples[:, 2], samples[:, D + 2]
+        if lead.needs_posture[j]:
+            low, high = lead.posture_range[j, 0]
+            assert high < loop.start_state().q[2] - 0.05
+            assert np.all((heights >= low) & (heights <= high)) and np.all(rates == 0.0)
+        else:
+            assert heights.min() < component.minimum + 0.05 and heights.max() > component.maximum - 0.05
+            assert np.abs(rates).max() > 0.0

@@ -405,8 +405,11 @@ class _Search:
             y[:2], yd[:2], j = self._sample_along_lead(yd[:2], v_max[:2])
             flexible = self.lead.flexible_range(j)
             if flexible is not None:
-                # within the postures that fit at this lead point (guide_posture on)
+                # within the postures that fit at this lead point (guide_posture on); where the nominal posture
+                # does not fit, held there (a random rate would carry the vehicle out of the band that fits)
                 y[2:2 + len(flexible)] = self.rng.uniform(flexible[:, 0], flexible[:, 1])
+                if self.lead.needs_posture[j]:
+                    yd[2:2 + len(flexible)] = 0.0
         x = np.concatenate([y, yd, np.zeros(D)])
         return x, self._level_at(space.base.surface.point(y[:2])), False
 
