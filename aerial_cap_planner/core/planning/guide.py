@@ -30,7 +30,7 @@ import heapq
 import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -80,7 +80,6 @@ class Lead:
     width: np.ndarray              # (k,) m: distance from each point to the nearest blocked cell (inf: none near)
     footprint: str = "robot"       # what a free cell holds: "robot" (nominal posture), "posture" or "tip"
     progress: int = 0              # index of the farthest lead point the tree has reached
-    reached: list[int] = field(default_factory=list)
     # footprint "posture": how many flexible components it varied (L), the range [lower, upper] of each at every
     # lead point in which a tried posture fits (k, L, 2), and where the nominal posture does not fit (k,)
     posture_level: int = 0
