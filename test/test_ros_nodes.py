@@ -464,6 +464,29 @@ class TestProcessRestart:
                 recorder.close()
 
 
+class TestInputWatchdog:
+    """A controller that receives nothing says so on the wall clock (its timers run on /clock, which never comes)."""
+
+    def test_a_controller_without_a_simulator_warns_naming_its_inputs(self, tmp_path):
+        processes = Processes(tmp_path)
+        try:
+            controller = processes.start("controller_node", name="lonely_controller")
+            with processes.explain():
+                wait_until(lambda: "holding the tip" in controller.log(), STARTUP, period=0.1,
+                           what="the controller's start")
+                started = time.perf_counter()
+                log = wait_until(lambda: "no input for" in controller.log() and controller.log(), 30.0, period=0.1,
+                                 what="the no-input warning")
+                warned = time.perf_counter()
+                line = next(x for x in log.splitlines() if "no input for" in x)
+                for topic in ("odom: ", "joint_states: ", "/clock: ", "ROS_DOMAIN_ID"):
+                    assert topic in line
+                assert warned - started > 5.0          # 10 s after the node's start (its log line came first)
+                assert controller.alive()
+        finally:
+            processes.stop_all()
+
+
 class TestProcessParameters:
     """Parameter files, overrides and bad values given to the executables."""
 
