@@ -8,6 +8,7 @@ simulators never share this session's ROS domain.
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 import pytest
@@ -386,7 +387,8 @@ def start_controller_that_takes_over(processes: Processes, recorder: Recorder, a
     logged its start, then no status and no command ever came (Fast DDS 2.14.5, LOCALHOST discovery with its
     shared-memory transport; a SIGKILLed participant leaves its shared-memory port behind). 60 kill-and-restart
     cycles against one simulator all connected here, in 2.1-4.2 s. Another process is therefore started once
-    (printed, with the first one's log); a controller that never takes over still fails the test."""
+    (a warning in the test summary, with the first one's log); a controller that never takes over still fails the
+    test."""
     def take_over(attempt: int):
         process = processes.start("controller_node", name=f"controller-restarted-{attempt}")
         started = time.perf_counter()
@@ -400,7 +402,8 @@ def start_controller_that_takes_over(processes: Processes, recorder: Recorder, a
             return take_over(attempt)
         except AssertionError as exc:
             process = processes.started[-1]
-            print(f"\nrestart attempt {attempt} did not take over ({exc}); its log:\n{process.log()}")
+            # a warning, not a print: the test summary shows it even when the second attempt passes
+            warnings.warn(f"restart attempt {attempt} did not take over ({exc}); its log:\n{process.log()}")
             process.stop()
     return take_over(attempts)
 
