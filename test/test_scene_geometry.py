@@ -364,3 +364,20 @@ def test_figures_draw_spheres_capsules_and_meshes_cut_to_the_view(tmp_path):
     points = np.concatenate([np.asarray(s) for s in collections[0]._segments3d])
     assert points[:, 1].max() <= 0.0 + 1e-12 and points[:, 1].min() == pytest.approx(-0.95)
     plt.close(fig)
+
+
+def test_the_obstacle_grid_finds_exactly_the_boxes_within_the_radius():
+    """ObstacleGrid.near against the brute force on random boxes and query points, including points on cell
+    borders and repeated queries from the same cell (its per-cell candidate lists are cached)."""
+    from aerial_cap_planner.core.scene.collision import ObstacleGrid
+    rng = np.random.default_rng(3)
+    centres = rng.uniform(-5.0, 5.0, (300, 3))
+    half = rng.uniform(0.02, 0.6, (300, 3))
+    lower, upper = centres - half, centres + half
+    grid = ObstacleGrid(lower, upper, 0.4)
+    points = np.concatenate([rng.uniform(-6.0, 6.0, (400, 3)), np.round(rng.uniform(-6.0, 6.0, (100, 3)) / 0.4) * 0.4])
+    for radius in (0.3, 0.4, 1.1):
+        for point in np.concatenate([points, points[:50] + 1e-3]):
+            gap = np.maximum(np.maximum(lower - point, point - upper), 0.0)
+            expected = tuple(np.flatnonzero(np.einsum("ij,ij->i", gap, gap) <= radius * radius).tolist())
+            assert grid.near(point, radius) == expected

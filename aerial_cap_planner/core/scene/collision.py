@@ -160,20 +160,30 @@ class ObstacleGrid:
         for i, (lo, hi) in enumerate(zip(self._index(self.lower), self._index(self.upper))):
             for key in _cell_range(lo, hi):
                 self.cells.setdefault(key, []).append(i)
+        # (cell of the query point, radius) -> sorted indices of the boxes in the cells a query from anywhere in
+        # that cell can reach: visiting the cells was a third of a planning query's time on `maze`.
+        self._around: dict[tuple[int, int, int, float], np.ndarray] = {}
 
     def _index(self, points: np.ndarray) -> np.ndarray:
         return np.floor(np.asarray(points) / self.cell).astype(np.int64)
 
     def near(self, point: np.ndarray, radius: float) -> tuple[int, ...]:
         """Indices (sorted) of the boxes within `radius` of `point`."""
-        found: set[int] = set()
-        for key in _cell_range(self._index(point - radius), self._index(point + radius)):
-            found.update(self.cells.get(key, ()))
-        if not found:
+        c = self._index(point)
+        key = (int(c[0]), int(c[1]), int(c[2]), float(radius))
+        candidates = self._around.get(key)
+        if candidates is None:
+            # A point in cell c reaches, within radius, only cells c - k .. c + k (k = ceil(radius / cell)).
+            k = math.ceil(radius / self.cell)
+            found: set[int] = set()
+            for cell in _cell_range(c - k, c + k):
+                found.update(self.cells.get(cell, ()))
+            candidates = np.array(sorted(found), dtype=np.int64)
+            self._around[key] = candidates
+        if candidates.size == 0:
             return ()
-        index = np.fromiter(found, dtype=np.int64, count=len(found))
-        gap = np.maximum(np.maximum(self.lower[index] - point, point - self.upper[index]), 0.0)
-        return tuple(sorted(index[np.einsum("ij,ij->i", gap, gap) <= radius * radius].tolist()))
+        gap = np.maximum(np.maximum(self.lower[candidates] - point, point - self.upper[candidates]), 0.0)
+        return tuple(candidates[np.einsum("ij,ij->i", gap, gap) <= radius * radius].tolist())
 
 
 def _cell_range(lo, hi):
