@@ -7,9 +7,11 @@ import os
 import signal
 import sys
 import threading
+import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter as RosParameter
@@ -182,25 +184,22 @@ class InputWatchdog:
     simulator not running, or a middleware that did not connect a restarted process)."""
 
     def __init__(self, node, topics: tuple[str, ...], silence: float = 10.0):
-        import time
-        from rclpy.clock import Clock, ClockType
         self._node = node
         self._topics = topics
         self._silence = silence
-        self._monotonic = time.monotonic
         self._last = time.monotonic()
         self._warned = False
         node.create_timer(min(1.0, silence / 2.0), self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def received(self) -> None:
         """An input arrived (cheap: called from the input callbacks)."""
-        self._last = self._monotonic()
+        self._last = time.monotonic()
         if self._warned:
             self._warned = False
             self._node.get_logger().info("inputs arriving again")
 
     def _check(self) -> None:
-        quiet = self._monotonic() - self._last
+        quiet = time.monotonic() - self._last
         if quiet < self._silence or self._warned:
             return
         self._warned = True

@@ -226,13 +226,9 @@ class _PostureFootprint:
         self.nominal = nominal
         loop, start_q, start_s = nominal.loop, nominal.start_q, nominal.start_s
         self.footprints = [_Footprint(loop, start_q, start_s, _Posture(names, v)) for v in self.values]
-        self._masks: dict[tuple[float, float], np.ndarray] = {}
 
     def free(self, s: np.ndarray) -> bool:
         return self.nominal.free(s) or any(f.free(s) for f in self.footprints)
-
-    def nominal_free(self, s: np.ndarray) -> bool:
-        return self.nominal.free(s)
 
     def range_at(self, s: np.ndarray) -> np.ndarray:
         """(L, 2) span of the postures that fit at s; the whole ranges where the nominal posture fits (the search
@@ -295,7 +291,7 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
 def _add_postures(lead: Lead, footprint: _PostureFootprint) -> None:
     lead.posture_level = len(footprint.flexible)
     lead.posture_range = np.array([footprint.range_at(p) for p in lead.points])
-    lead.needs_posture = np.array([not footprint.nominal_free(p) for p in lead.points])
+    lead.needs_posture = np.array([not footprint.nominal.free(p) for p in lead.points])
     lead.needs_posture[[0, -1]] = False         # the start and the goal rest at their own postures
 
 
