@@ -501,7 +501,10 @@ def system(context, tmp_path_factory):
     launcher = NodeLauncher(tmp_path_factory.mktemp("planner_nodes"), {"clearance": 0.0})
     recorder = None
     try:
-        launcher.start("simulator_node")
+        # Lockstep (as `make demo`): these tests check plans and their execution, not the wall-clock schedule,
+        # which a loaded machine breaks (a 58 ms stall of the simulator made the controller's state 0.165 s old,
+        # past its state_timeout, and it gave the execution up). Wall-clock mode is tested in test_ros_nodes.py.
+        launcher.start("simulator_node", parameters={"lockstep": True})
         launcher.start("controller_node")
         launcher.start("planner_node")
         launcher.start("planner_node", remaps={"__ns": EXEC_NS, "odom": "/odom", "joint_states": "/joint_states",
