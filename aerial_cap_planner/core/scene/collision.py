@@ -251,7 +251,7 @@ class CollisionChecker:
         self._always = tuple(sorted(always))
         self._query_radius = radius
         self._models: OrderedDict[tuple[int, ...], _LocalModel] = OrderedDict()
-        self._center: np.ndarray | None = None
+        self._center: tuple[float, float, float] | None = None
         self._local: _LocalModel = self._model(self._always)
         full = self._model(tuple(range(len(self.obstacles))))
         self.geometry_model = full.model       # every obstacle: drawing, replay tools, the pairwise reference
@@ -302,12 +302,15 @@ class CollisionChecker:
         return local
 
     def _local_model(self, q: np.ndarray) -> _LocalModel:
-        center = self._center
         if self._grid is None:
             return self._local
-        if center is None or math.dist(q[:3], center) > self.cache_radius:
-            self._center = center = np.array(q[:3], dtype=float)
-            self._local = self._model(self._candidates(center, self._query_radius))
+        # Plain floats: math.dist on numpy slices was a third of a check's cost (a check is ~6 us).
+        x, y, z = q[:3].tolist()
+        center = self._center
+        if (center is None
+                or (x - center[0]) ** 2 + (y - center[1]) ** 2 + (z - center[2]) ** 2 > self.cache_radius ** 2):
+            self._center = (x, y, z)
+            self._local = self._model(self._candidates(np.array(self._center), self._query_radius))
         return self._local
 
     # ------------------------------------------------------------------ queries
