@@ -315,6 +315,16 @@ class _Search:
         self._add_vertex(self._lifted_state(x, 0, start), 0, start.copy(), -1, None, tip)
         self._update_progress(0)
 
+    def _lead_hint(self) -> str:
+        """What the lead knew of a query the search did not solve: no path for the robot at rest (only for the tip
+        alone) hints that none exists at this clearance."""
+        if self.lead is None or self.lead.footprint != "tip":
+            return ""
+        tried = self.cfg.guide_posture == "on" and self.p._levels_allowed > 1
+        postures = " or in any posture of its flexible components tried" if tried else ""
+        return (f"; the lead found no free path for the robot at rest at its nominal posture{postures}, only for "
+                f"the tip alone: the query may have no solution at clearance {self.loop.checker.margin:.3f} m")
+
     def _maybe_lead(self) -> None:
         """guide lazy: the lead once the search has stalled, from the root; the vertices grown so far advance its
         progress."""
@@ -398,7 +408,7 @@ class _Search:
         if solution is None:
             reason = (f"no valid path within the budget ({stats.iterations} iterations, "
                       f"{stats.planning_time_s:.1f} s); closest approach to the goal "
-                      f"{stats.closest_goal_distance_m:.3f} m")
+                      f"{stats.closest_goal_distance_m:.3f} m{self._lead_hint()}")
             return self._plan(False, reason, None, None)
         t0 = time.perf_counter()
         plan = self._plan(True, None, solution, hold)

@@ -69,12 +69,15 @@ class PlaneSurface:
         e1, e2 = self.basis
         return np.stack([p @ e1, p @ e2], axis=-1)
 
+    @functools.cached_property
+    def _chart(self) -> tuple[np.ndarray, np.ndarray]:
+        """(E, o): p(s) = s E + o, E the (2, 3) stacked basis, o = offset n (the lead evaluates p for every cell)."""
+        return np.stack(self.basis, axis=0), self.offset * self.normal
+
     def point(self, s, sd=None, sdd=None):
         """p(s) and, when given s_dot and s_ddot, p_dot and p_ddot. Arrays of shape (..., 2) -> (..., 3)."""
-        e1, e2 = self.basis
-        s = np.asarray(s, dtype=float)
-        E = np.stack([e1, e2], axis=0)
-        p = s @ E + self.offset * self.normal
+        E, origin = self._chart
+        p = np.asarray(s, dtype=float) @ E + origin
         if sd is None:
             return p
         return p, np.asarray(sd) @ E, np.asarray(sdd) @ E
