@@ -61,6 +61,15 @@ def sim_now(recorder: Recorder) -> float:
     return seconds(recorder.last("/clock").clock)
 
 
+def observe(recorder: Recorder, duration: float, timeout: float = 60.0) -> float:
+    """Let `duration` s of simulated time pass (waits for the /clock that shows it, however long a loaded machine
+    takes) instead of sleeping; returns the wall time it began."""
+    began = time.perf_counter()
+    t0 = sim_now(recorder)
+    wait_until(lambda: sim_now(recorder) >= t0 + duration, timeout, what=f"{duration} s of simulated time")
+    return began
+
+
 def current_tip(recorder: Recorder) -> np.ndarray:
     return tip_position(recorder.last("end_effector_pose"))
 
@@ -126,8 +135,7 @@ class TestInProcess:
 
     def test_topics_rates_and_latched_messages(self, inprocess, loop):
         simulator, controller, recorder = inprocess
-        start = time.perf_counter()
-        time.sleep(3.0)
+        start = observe(recorder, 3.0)
         odom = recorder.get("odom", start)
         assert rate_over(odom, 2.5) >= 100.0
         assert rate_over(recorder.get("joint_states", start), 2.5) >= 100.0
@@ -152,8 +160,7 @@ class TestInProcess:
 
     def test_holds_without_reference(self, inprocess):
         _, _, recorder = inprocess
-        start = time.perf_counter()
-        time.sleep(3.0)
+        start = observe(recorder, 3.0)
         assert tip_drift(recorder, start) < 0.01
         assert recorder.last("controller_status").message == "idle"
 
@@ -174,7 +181,7 @@ class TestInProcess:
         wait_until(lambda: np.linalg.norm(current_tip(recorder) - start_tip) < 0.01, 30.0,
                    what="the tip back at the start")
         wait_status(recorder, after, "idle", reason="state jump")
-        time.sleep(2.0)
+        observe(recorder, 2.0)
         assert np.linalg.norm(current_tip(recorder) - start_tip) < 0.01
 
     def test_real_time_factor_changes_at_run_time(self, inprocess):
@@ -183,9 +190,8 @@ class TestInProcess:
         assert not refused.successful
         assert simulator.set_parameters([Parameter("real_time_factor", value=0.5)])[0].successful
         try:
-            time.sleep(0.5)
-            start = time.perf_counter()
-            time.sleep(3.0)
+            observe(recorder, 0.25)
+            start = observe(recorder, 1.5)               # 3 s of wall clock at 0.5
             clocks = recorder.get("/clock", start)
             (w0, c0), (w1, c1) = clocks[0], clocks[-1]
             assert 0.3 < (seconds(c1.clock) - seconds(c0.clock)) / (w1 - w0) < 0.7
@@ -227,7 +233,7 @@ class TestInProcessFlexibleTask:
             final = wait_status(recorder, sent, "finished", timeout=60.0)
             _, error = executed_error(recorder.get("end_effector_pose"), reference, origin)
             assert error.size > 50 and error.max() < 0.01 and float(final["max_tracking_error"]) < 0.01
-            time.sleep(1.0)
+            observe(recorder, 1.0)
             assert recorder.last("odom").pose.pose.position.z == pytest.approx(height - 0.12, abs=0.01)
         finally:
             stop_in_process(recorder, spinners, (controller, simulator))
@@ -257,8 +263,7 @@ class TestProcesses:
     def test_topic_types_rates_and_latched_description(self, system, loop):
         processes, recorder = system
         with processes.explain():
-            start = time.perf_counter()
-            time.sleep(3.0)
+            start = observe(recorder, 3.0)
             for topic in ("odom", "joint_states", "end_effector_pose"):
                 assert rate_over(recorder.get(topic, start), 2.5) >= 100.0, topic
             clocks = recorder.get("/clock", start)
@@ -280,8 +285,7 @@ class TestProcesses:
     def test_holds_still_without_reference(self, system):
         processes, recorder = system
         with processes.explain():
-            start = time.perf_counter()
-            time.sleep(3.0)
+            start = observe(recorder, 3.0)
             assert tip_drift(recorder, start) < 0.01
             assert recorder.last("controller_status").message == "idle"
             assert status_of(recorder.last("simulator_status"))["failsafe"] == "inactive"
@@ -342,7 +346,7 @@ class TestProcesses:
                 publisher.publish(msg)
                 status = wait_status(recorder, sent, "rejected", reason=reason)
                 assert status["state"] == "rejected"
-            time.sleep(1.0)
+            observe(recorder, 1.0)
             assert recorder.last("controller_status").message == "rejected"
             assert all(s["message"] != "executing" for s in statuses(recorder, "controller_status", start))
             assert tip_drift(recorder, start) < 0.01
@@ -374,9 +378,7 @@ class TestProcesses:
             assert "NaN" in sim["last_rejection"] or "expected 8 values" in sim["last_rejection"]
             assert "rotor_1" in sim["last_saturation"]
             assert all(p.alive() for p in processes.started)
-            t0 = sim_now(recorder)
-            time.sleep(1.0)
-            assert sim_now(recorder) > t0 + 0.5                                            # still integrating
+            observe(recorder, 1.0)                                                          # still integrating
             assert tip_drift(recorder, start) < 0.01
 
 
@@ -435,12 +437,10 @@ class TestProcessRestart:
                 wait_until(lambda: status_of(recorder.last("simulator_status"))["failsafe"] == "hold", 30.0,
                            what="the simulator's fail-safe")
                 engaged = float(status_of(recorder.last("simulator_status"))["failsafe_since"])
-                t0 = sim_now(recorder)
-                time.sleep(1.0)
-                assert sim_now(recorder) > t0 + 0.5 and rate_over(recorder.get("odom", killed), 1.0) >= 100.0
+                observe(recorder, 1.0)                          # the simulation goes on without a controller
+                assert rate_over(recorder.get("odom", killed), 1.0) >= 100.0
                 restarted = start_controller_that_takes_over(processes, recorder)
-                took_over = time.perf_counter()
-                time.sleep(3.0)
+                took_over = observe(recorder, 3.0)
                 # Where the tip was at the state the dead controller's last command was computed from, in
                 # simulated time (stamps): the test process's own latest pose lags it when the machine is loaded.
                 last_command = max(seconds(m.header.stamp) for _, m in
@@ -504,8 +504,7 @@ class TestProcessParameters:
             recorder.record(Odometry, "odom")
             with processes.explain():
                 wait_until(lambda: len(recorder.get("/clock")) > 10, STARTUP, what="/clock")
-                start = time.perf_counter()
-                time.sleep(3.0)
+                start = observe(recorder, 1.5)           # 3 s of wall clock at 0.5
                 clocks = recorder.get("/clock", start)
                 (w0, c0), (w1, c1) = clocks[0], clocks[-1]
                 assert 0.35 < (seconds(c1.clock) - seconds(c0.clock)) / (w1 - w0) < 0.65

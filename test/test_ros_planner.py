@@ -562,6 +562,9 @@ def controller_status_after(recorder: Recorder, since: float, message: str, time
 def executed_vs_predicted(recorder: Recorder, predicted: Path, shift: float) -> np.ndarray:
     t_pred, p_pred, _ = C.path_arrays(predicted)
     t_pred = t_pred + shift
+    # The poses up to the prediction's end may still be on their way when the controller reports `finished`.
+    wait_until(lambda: seconds(recorder.get("end_effector_pose")[-1][1].header.stamp) >= t_pred[-1], 30.0,
+               what="end_effector_pose past the predicted path's end")
     rows = [(seconds(m.header.stamp), tip_position(m)) for _, m in recorder.get("end_effector_pose")]
     rows = [(t, p) for t, p in rows if t_pred[0] <= t <= t_pred[-1]]
     assert len(rows) > 100, "too few end_effector_pose samples during the motion"
@@ -620,7 +623,6 @@ class TestProcesses:
             moving, moving_status, _ = call(recorder, plan_request(FAR_GOAL))
             assert not moving.plan.poses and "the robot is moving" in moving_status["reason"], moving_status
             final = controller_status_after(recorder, executing["_received"], "finished")
-            time.sleep(0.3)
             error = executed_vs_predicted(recorder, predicted, start - origin)
             print(f"\nrepublished plan: executed vs predicted tip max {error.max() * 1000:.2f} mm, rms "
                   f"{np.sqrt(np.mean(error ** 2)) * 1000:.2f} mm; response {elapsed:.2f} s "
@@ -642,7 +644,6 @@ class TestProcesses:
             assert float(executing["reference_origin"]) == pytest.approx(origin, abs=0.01)
             predicted = latched(recorder, Path, f"{EXEC_NS}/predicted_path", origin)
             controller_status_after(recorder, executing["_received"], "finished")
-            time.sleep(0.3)
             error = executed_vs_predicted(recorder, predicted, 0.0)
             print(f"\nremapped plan: executed vs predicted tip max {error.max() * 1000:.2f} mm")
             assert error.max() < 0.01
