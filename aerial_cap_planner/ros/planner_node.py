@@ -56,7 +56,7 @@ import queue
 import threading
 import time
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from aerial_cap_interfaces.action import PlanAndExecute
@@ -368,8 +368,7 @@ class PlannerNode(Node):
                       time_limit=config.time_limit)
         # The budget counts from the request's arrival: time spent waiting for the state is part of it.
         budget = max(deadline - time.perf_counter(), 1e-3)
-        config = PlannerConfig(time_limit=budget, max_iterations=config.max_iterations, seed=config.seed,
-                               flexible=config.flexible, goal_tolerance=config.goal_tolerance)
+        config = replace(config, time_limit=budget)
         self.get_logger().info(f"request {rid}: planning from the {start_kind.replace('_', ' ')} to "
                                f"{np.round(goal, 3).tolist()} (budget {budget:.3g} s)")
         stop = self._stop.is_set if should_stop is None else (lambda: self._stop.is_set() or should_stop())
