@@ -139,7 +139,6 @@ def test_every_ablation_names_its_benchmark_files_and_table():
     assert _variant(PlannerConfig()) == "" and _guide(PlannerConfig()) == "lead"
     ablations = {"guide": "off", "guide_narrow": "off", "guide_posture": "off", "partial_edges": "on",
                  "nearest": "scan", "flexible": "local"}
-    assert _variant(PlannerConfig(nearest="pruned")) == "_nearest_pruned"
     suffixes = {_variant(PlannerConfig(**{name: value})) for name, value in ablations.items()}
     assert "" not in suffixes and len(suffixes) == len(ablations)
     assert _guide(PlannerConfig(guide_posture="off")) == "lead (posture off)"

@@ -137,36 +137,22 @@ def test_pruned_nearest_is_the_full_scan_argmin(axes):
     assert saved > 0
 
 
-@pytest.mark.parametrize("wrap", [(False, False), (False, True), (False, False, False)])
-def test_grid_nearest_is_the_pruned_scan_answer(wrap):
-    """The grid search returns the pruned scan's row (the full scan's argmin, first of equal ones) on trees grown
-    into the grid one row at a time, with vertices and queries also outside the grid's region, duplicated rows
-    (ties) and a region coarsened to MAX_CELLS. (Its speed is a benchmark: docs/analysis/nearest_pruning.py.)"""
-    from aerial_cap_planner.core.planning.metric import VertexGrid, nearest
-    rng = np.random.default_rng(len(wrap) + wrap[1])
-    m = len(wrap)
-    limits = LimitsArray.of([AxisLimits(0.5, 1.0, 4.0, 20.0), AxisLimits(0.5, 1.0, 4.0, 20.0),
-                             AxisLimits(0.2, 0.5, 2.0, 10.0)][:m])
+def test_pruned_nearest_finds_an_equal_state_behind_a_near_one():
+    """A state equal to the query has estimate 0, below its bound (the ramp overheads). Behind an earlier row 1 mm
+    away with the same velocity (the same, smallest bound: evaluated first), the equal row is evaluated with that
+    row's small estimate as cutoff; the estimate's early exit must not skip it (an axis' own estimate of an equal
+    state with its acceleration is not 0). Of equal rows the first one is returned."""
+    from aerial_cap_planner.core.planning.metric import nearest
+    rng = np.random.default_rng(11)
+    limits = LimitsArray.of([AxisLimits(0.5, 1.0, 4.0, 20.0)] * 2)
     V, A = limits.v_max, limits.a_max
-    for size, region in ((4.0, 2.0), (300.0, 100.0)):       # the second: 1 200 x 1 200 cells before coarsening
-        grid = VertexGrid(np.full(m, -region), np.full(m, region), V, wrap, capacity=8)
-        assert grid.head.size <= VertexGrid.MAX_CELLS
-        n = 4000
-        X = np.hstack([rng.uniform(-size, size, (n, m)), rng.uniform(-1, 1, (n, m)) * V,
-                       rng.uniform(-1, 1, (n, m)) * A])
-        X[n // 2:n // 2 + 50] = X[:50]                        # equal rows: the first one must win
-        for r in range(n):
-            grid.insert(r, X[r])
-        for q in range(60):
-            x = np.concatenate([rng.uniform(-size, size, m), rng.uniform(-0.5, 0.5, m) * V, np.zeros(m)])
-            if q < 5:
-                x = X[q].copy()                                # a vertex itself: estimate 0, ties with its copy
-            k = n if q % 2 else int(rng.integers(1, n))        # a tree of k rows: the grid holds rows >= k too
-            sub = VertexGrid(np.full(m, -region), np.full(m, region), V, wrap)
-            for r in range(k):
-                sub.insert(r, X[r])
-            row, _ = nearest(X[:k], x, limits, wrap, grid=sub)
-            expected, _ = nearest(X[:k], x, limits, wrap)
-            assert row == expected == int(np.argmin(quasi_metric_many(X[:k], x, limits, wrap)))
-            if k == n:
-                assert nearest(X, x, limits, wrap, grid=grid)[0] == expected
+    n = 400
+    X = np.hstack([rng.uniform(-2, 2, (n, 2)), rng.uniform(-0.5, 0.5, (n, 2)) * V, rng.uniform(-0.5, 0.5, (n, 2)) * A])
+    for q in range(100, 150):
+        X[q - 100] = X[q] + np.array([1e-3, 0, 0, 0, 0, 0])      # earlier, near, the same velocity and acceleration
+    X[300:350] = X[100:150]                                        # later copies: the first one must win
+    for q in range(100, 150):
+        full = quasi_metric_many(X, X[q], limits)
+        assert full[q] == 0.0 < full[q - 100]
+        row, _ = nearest(X, X[q].copy(), limits)
+        assert row == q == int(np.argmin(full))

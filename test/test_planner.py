@@ -93,20 +93,6 @@ def test_pruned_neighbour_search_grows_the_same_tree_as_the_full_scan(pipe, scen
     assert again.stats.metric_evaluations == 0 < plan.stats.metric_evaluations
 
 
-def test_grid_neighbour_search_grows_the_same_tree_as_the_pruned_scan(pipe, scenarios, start_states, monkeypatch):
-    """--nearest grid from the first vertex on (its threshold lowered): the same tree, node for node."""
-    from dataclasses import replace
-
-    import aerial_cap_planner.core.planning.planner as planner_module
-    monkeypatch.setattr(planner_module, "GRID_MIN_VERTICES", 1)
-    loop, planner, plan = pipe
-    grid = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), replace(BUDGET, nearest="grid"))
-    again = grid.solve(start_states["pipe"], scenarios["pipe"].goal)
-    assert np.array_equal(plan.tree_parents, again.tree_parents)
-    assert np.array_equal(plan.motion.q, again.motion.q)
-    assert 0 < again.stats.metric_evaluations
-
-
 def test_warm_up_leaves_the_next_plan_unchanged(pipe, scenarios, start_states):
     loop, planner, plan = pipe
     fresh = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), BUDGET)

@@ -132,7 +132,7 @@ def _variant(config) -> str:
              "_guide_narrow_off" if _narrow_off(config) else "",
              "_guide_posture_off" if _posture_off(config) else "",
              "_partial_edges_on" if config.keep_valid_prefix else "",
-             f"_nearest_{config.nearest}" if config.nearest != "grid" else ""]
+             "_nearest_scan" if config.nearest == "scan" else ""]
     return "".join(parts)
 
 

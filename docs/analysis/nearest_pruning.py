@@ -5,9 +5,6 @@
    smallest estimate / bound ratio must stay >= 1.
 2. On random trees of 20 000 vertices (3 axes: the floor's two and the vehicle height of low_passage), the number
    of estimates `metric.nearest` computes per query, and whether it returns the full scan's argmin.
-3. The time per query of the pruned scan and of the grid search (`--nearest grid`, metric.nearest(grid=)) on
-   random trees of 1 000 - 20 000 vertices in the sampling regions of shipped scenes (positions uniform, velocities
-   within +-V/2, accelerations 0, like the samples the vertices are grown to), and whether both give one row.
 
     .venv/bin/python docs/analysis/nearest_pruning.py [--pairs-trials 40] [--queries 300]
 """
@@ -53,34 +50,6 @@ def evaluations(spread: float, queries: int, rng: np.random.Generator, n: int = 
     return np.array(counts), wrong, checked
 
 
-def grid_timing(name: str, n: int, queries: int, rng: np.random.Generator) -> tuple[float, float, bool]:
-    """Microseconds per query of metric.nearest and metric.nearest(grid=) on one random tree; same rows?"""
-    import time
-
-    from aerial_cap_planner.core.planning.planner import vertex_grid
-    from aerial_cap_planner.core.planning.search_space import SearchSpace
-    from aerial_cap_planner.core.scene.scenario import load_scenario
-    space = SearchSpace.of(load_scenario(name))
-    limits = metric.LimitsArray.of(space.axis_limits(0))
-    wrap, columns, D = space.axis_wrap(0), space.columns(0).astype(np.int64), space.dim
-    X = np.zeros((n, 3 * D))
-    X[:, :2] = rng.uniform(space.lower[:2], space.upper[:2], (n, 2))
-    X[:, D:D + 2] = rng.uniform(-0.5, 0.5, (n, 2)) * limits.v_max
-    grid = vertex_grid(space)
-    for r in range(n):
-        grid.insert(r, X[r])
-    Q = [np.concatenate([rng.uniform(space.lower[:2], space.upper[:2]), rng.uniform(-0.5, 0.5, 2) * limits.v_max,
-                         np.zeros(2)]) for _ in range(queries)]
-    timed = []
-    for search in (lambda q: metric.nearest(X, q, limits, wrap, columns=columns),
-                   lambda q: metric.nearest(X, q, limits, wrap, columns=columns, grid=grid)):
-        search(Q[0])                                   # compiled or loaded outside the clock
-        began = time.perf_counter()
-        rows = [search(q)[0] for q in Q]
-        timed.append(((time.perf_counter() - began) / queries * 1e6, rows))
-    return timed[0][0], timed[1][0], timed[0][1] == timed[1][1]
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs-trials", type=int, default=40, help="trials of 50 000 pairs each")
@@ -94,11 +63,6 @@ def main() -> None:
         print(f"random tree of 20000 vertices, spread {spread} m: estimates per query median {np.median(counts):.0f}, "
               f"mean {counts.mean():.0f} ({100 * counts.mean() / 20000:.1f} %); argmin differs from the full scan in "
               f"{wrong} of {checked} queries")
-    for name in ("low_passage", "maze", "large_plant", "pipe"):
-        for n in (1000, 5000, 20000):
-            pruned, grid, same = grid_timing(name, n, args.queries, rng)
-            print(f"{name}, random tree of {n} vertices: pruned scan {pruned:.0f} us, grid {grid:.0f} us per query "
-                  f"(ratio {grid / pruned:.2f}); {'the same rows' if same else 'ROWS DIFFER'}")
 
 
 if __name__ == "__main__":

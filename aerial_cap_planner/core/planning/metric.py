@@ -208,122 +208,17 @@ def _nearest(X0, columns, x1, constants, wrap, distance_scale):
     return best_row, evaluated
 
 
-@njit(cache=True)
-def _cell_of(value, origin, length, cells):
-    """Grid index of a coordinate, clamped into the grid (clamping never brings two points further apart, so
-    the ring bound below stays a bound for points outside the grid)."""
-    c = int(math.floor((value - origin) / length))
-    return min(max(c, 0), cells - 1)
-
-
-@njit(cache=True)
-def _visit_cell(cell, head, following, X0, columns, x1, constants, wrap, distance_scale, best, best_row, evaluated):
-    r = head[cell]
-    while r >= 0:
-        # An equal state's estimate is 0, below its bound: once one is found (best 0), equal rows of lower index
-        # (listed later in the cell) are evaluated too, the first one wins as in the scan.
-        if _row_bound(X0, r, columns, x1, constants, wrap, distance_scale) <= best or (best == 0.0 and r < best_row):
-            value = _row_estimate(X0, r, columns, x1, constants, wrap, best)
-            evaluated += 1
-            if value < best or (value == best and r < best_row):
-                best, best_row = value, r
-        r = following[r]
-    return best, best_row, evaluated
-
-
-@njit(cache=True)
-def _nearest_in_grid(X0, columns, x1, constants, wrap, distance_scale, axes, origin, length, shape, head,
-                     following, ring_time):
-    """_nearest's answer (the same row) from a VertexGrid: cells in rings of growing Chebyshev index k around
-    the query's cell. A vertex in ring k >= 1 is more than (k - 1) cells away along some gridded axis, hence more
-    than (k - 1) ring_time of travel at v_max: its bound exceeds distance_scale (k - 1) ring_time, and the rings
-    stop once that reaches the best estimate found. One or two gridded axes."""
-    g = axes.shape[0]
-    c0 = _cell_of(x1[axes[0]], origin[0], length[0], shape[0])
-    c1 = _cell_of(x1[axes[1]], origin[1], length[1], shape[1]) if g == 2 else 0
-    rows1 = shape[1] if g == 2 else 1
-    k_max = max(c0, shape[0] - 1 - c0, c1, rows1 - 1 - c1)
-    best, best_row, evaluated = np.inf, -1, 0
-    for k in range(k_max + 1):
-        if k >= 1 and distance_scale * (k - 1) * ring_time >= best:
-            break
-        for a in range(max(c0 - k, 0), min(c0 + k, shape[0] - 1) + 1):
-            if g == 1:
-                if abs(a - c0) == k:
-                    best, best_row, evaluated = _visit_cell(a, head, following, X0, columns, x1, constants, wrap,
-                                                            distance_scale, best, best_row, evaluated)
-                continue
-            if abs(a - c0) == k:          # a whole row of the ring
-                lo, hi, step = max(c1 - k, 0), min(c1 + k, rows1 - 1), 1
-            else:                         # its two ends only
-                lo, hi, step = c1 - k, c1 + k, max(2 * k, 1)
-            for b in range(lo, hi + 1, step):
-                if 0 <= b < rows1:
-                    best, best_row, evaluated = _visit_cell(a * rows1 + b, head, following, X0, columns, x1,
-                                                            constants, wrap, distance_scale, best, best_row,
-                                                            evaluated)
-    return best_row, evaluated
-
-
-class VertexGrid:
-    """The tree's vertices hashed on a uniform grid of their (unwrapped) surface coordinates, for a nearest-vertex
-    search that does not scan the whole tree: per cell a linked list of rows (`head`, `following`), cells
-    `ring_time` s of travel at v_max wide. The answer is the pruned scan's (nearest(..., grid=))."""
-
-    MAX_CELLS = 1 << 16
-
-    def __init__(self, lower: np.ndarray, upper: np.ndarray, v_max: np.ndarray, wrap: Sequence[bool],
-                 ring_time: float = 0.25, capacity: int = 1024):
-        axes = [i for i in range(2) if not wrap[i]]
-        if not axes:
-            raise ValueError("VertexGrid: no unwrapped surface coordinate to grid")
-        self.axes = np.array(axes, dtype=np.int64)
-        span = np.array([upper[i] - lower[i] for i in axes], dtype=float)
-        speed = np.array([v_max[i] for i in axes], dtype=float)
-        # Coarser cells where the region is large: at most MAX_CELLS cells.
-        cells_at = np.maximum(span / (speed * ring_time), 1.0)
-        ring_time *= max(1.0, float(np.prod(cells_at)) / self.MAX_CELLS) ** (1.0 / len(axes))
-        self.ring_time = float(ring_time)
-        self.length = speed * self.ring_time
-        self.origin = np.array([lower[i] for i in axes], dtype=float)
-        self.shape = np.maximum(np.ceil(span / self.length).astype(np.int64), 1)
-        self.head = np.full(int(np.prod(self.shape)), -1, dtype=np.int64)
-        self.following = np.full(capacity, -1, dtype=np.int64)
-
-    def cell(self, x: np.ndarray) -> int:
-        c = [min(max(int(math.floor((x[a] - o) / d)), 0), int(n) - 1)
-             for a, o, d, n in zip(self.axes, self.origin, self.length, self.shape)]
-        return c[0] * int(self.shape[1]) + c[1] if len(c) == 2 else c[0]
-
-    def insert(self, row: int, x: np.ndarray) -> None:
-        """Row `row` of the tree, whose state x holds its surface coordinates at indices 0 and 1."""
-        if row >= self.following.shape[0]:
-            self.following = np.concatenate([self.following, np.full(max(row + 1, self.following.shape[0]), -1,
-                                                                     dtype=np.int64)])
-        cell = self.cell(x)
-        self.following[row] = self.head[cell]
-        self.head[cell] = row
-
-
-def nearest(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None,
-            grid: VertexGrid | None = None) -> tuple[int, int]:
+def nearest(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> tuple[int, int]:
     """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones) without computing every estimate,
-    and how many were computed: the pruned scan, or with `grid` (holding every row of X0) its ring search (the
-    same row)."""
+    and how many were computed."""
     lim = LimitsArray.of(limits)
     m = lim.dim
     columns = np.arange(3 * m) if columns is None else np.asarray(columns, dtype=np.int64)
     mask = np.zeros(m, dtype=np.bool_) if wrap is None else np.asarray(wrap, dtype=np.bool_).reshape(-1)
     x1 = np.asarray(x1, dtype=float).reshape(-1)
-    X0 = np.asarray(X0, dtype=float)
     if X0.shape[0] == 0:
         raise ValueError("nearest: X0 has no rows")
-    if grid is None:
-        row, evaluated = _nearest(X0, columns, x1, lim.constants, mask, DISTANCE_BOUND_SCALE)
-    else:
-        row, evaluated = _nearest_in_grid(X0, columns, x1, lim.constants, mask, DISTANCE_BOUND_SCALE, grid.axes,
-                                          grid.origin, grid.length, grid.shape, grid.head, grid.following,
-                                          grid.ring_time)
+    row, evaluated = _nearest(np.asarray(X0, dtype=float), columns, x1, lim.constants, mask, DISTANCE_BOUND_SCALE)
     return int(row), int(evaluated)
 
 

@@ -27,12 +27,7 @@ import numpy as np
 
 from aerial_cap_planner.core.scene.collision import CollisionChecker, tip_obstruction
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
-from aerial_cap_planner.core.planning.metric import (
-    LimitsArray,
-    VertexGrid,
-    nearest,
-    quasi_metric_many,
-)
+from aerial_cap_planner.core.planning.metric import LimitsArray, nearest, quasi_metric_many
 from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig, Lead, compute_lead
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
@@ -91,11 +86,9 @@ class PlannerConfig:
         check=positive))
     guide_bias: float = field(default=0.5, metadata=param(
         help="fraction of the non-goal samples drawn along the lead", check=within(0.0, 1.0)))
-    nearest: str = field(default="grid", metadata=param(
+    nearest: str = field(default="pruned", metadata=param(
         help="pruned: the nearest-vertex scan skips vertices whose lower bound exceeds the best estimate found "
-             "(core/planning/metric.py); grid: the same answer from the vertices hashed on a grid of their surface "
-             "coordinates, visited in rings until the bound exceeds the best estimate; scan: every vertex's "
-             "estimate", check=one_of("pruned", "grid", "scan")))
+             "(core/planning/metric.py); scan: every vertex's estimate", check=one_of("pruned", "scan")))
     guide_narrow: str = field(default="on", metadata=param(
         help="on: in a passage narrower than the lead's spread, samples stay within its free width and move along "
              "the lead; off: the same spread and uniform velocities everywhere", check=one_of("on", "off")))
@@ -173,16 +166,11 @@ class ControlAwarePlanner:
         top = self.space.levels - 1
         n = 3 * (2 + top)
         quasi_metric_many(np.zeros((1, n)), np.ones(n), self.space.axis_limits(top), self.space.axis_wrap(top))
-        grid = vertex_grid(self.space)
-        tree = np.zeros((2, 3 * (2 + top)))
-        for row in range(2):
-            grid.insert(row, tree[row])
         for level in range(self.space.levels):
             k = 3 * (2 + level)
-            args = (np.ones(k), LimitsArray.of(self.space.axis_limits(level)), self.space.axis_wrap(level))
             columns = self.space.columns(level).astype(np.int64)
-            nearest(tree, *args, columns=columns)
-            nearest(tree, *args, columns=columns, grid=grid)
+            nearest(np.zeros((2, 3 * (2 + top))), np.ones(k), LimitsArray.of(self.space.axis_limits(level)),
+                    self.space.axis_wrap(level), columns=columns)
 
     # ------------------------------------------------------------------ the search
     def solve(self, start: ClosedLoopState, goal_tip: np.ndarray, should_stop=None) -> Plan:
@@ -251,7 +239,6 @@ class _Search:
         self.states: list[ClosedLoopState] = []
         self.edges: list[Edge | None] = []
         self.n = 0
-        self.grid = vertex_grid(self.space) if self.cfg.nearest == "grid" else None
         self.enlargements: list[tuple[int, np.ndarray]] = []   # (level, tip centre) of each enlargement
         self.best_distance = math.inf
         self.last_progress = 0
@@ -301,8 +288,6 @@ class _Search:
         self.tip[i] = tip
         self.states.append(state)
         self.edges.append(edge)
-        if self.grid is not None:
-            self.grid.insert(i, x)
         self.n += 1
         return i
 
@@ -465,13 +450,11 @@ class _Search:
         return level
 
     def _nearest(self, x_rand: np.ndarray, level: int) -> int:
-        """The vertex with the smallest quasi-metric to x_rand (Sec. VI-B): the grid's ring search (from
-        GRID_MIN_VERTICES vertices on), the pruned scan or the full one (all three the same vertex)."""
+        """The vertex with the smallest quasi-metric to x_rand (Sec. VI-B): the pruned scan, or the full one."""
         cols, limits, wrap = self.metric_args[level]
         if self.cfg.nearest == "scan":
             return int(np.argmin(quasi_metric_many(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)))
-        grid = self.grid if self.n >= GRID_MIN_VERTICES else None
-        row, evaluated = nearest(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols, grid=grid)
+        row, evaluated = nearest(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
         self.stats.metric_evaluations += evaluated
         return row
 
@@ -722,16 +705,6 @@ def _joined(a: Edge, b: Edge) -> Edge:
                               np.vstack([ra.yd, rb.yd[1:]]), np.vstack([ra.ydd, rb.ydd[1:]]))
     return Edge(a.level, reference.t, np.vstack([a.x, b.x[1:]]), np.vstack([a.xd, b.xd[1:]]),
                 np.vstack([a.xdd, b.xdd[1:]]), reference, concatenate_motions([a.motion, b.motion]))
-
-
-# nearest grid: below this many vertices the pruned scan (the same answer) is as fast or faster (a small tree
-# leaves most of the grid's cells empty).
-GRID_MIN_VERTICES = 2000
-
-
-def vertex_grid(space: SearchSpace) -> VertexGrid:
-    """An empty grid of the tree's vertices over the sampling region of the surface coordinates."""
-    return VertexGrid(space.lower, space.upper, np.array([lim.v_max for lim in space.limits]), space.wrap)
 
 
 def record_min_clearance(checker: CollisionChecker, plan: Plan) -> None:
