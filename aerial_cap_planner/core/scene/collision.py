@@ -199,6 +199,7 @@ class _LocalModel:
     model: pin.GeometryModel
     margin_data: pin.GeometryData      # requests with the pairs' security margins
     contact_data: pin.GeometryData     # the same pairs, margin 0
+    clearance_data: pin.GeometryData   # signed distances of the pairs the clearance applies to (the others inactive)
     pairs: list[tuple[str, str]]
     margined: np.ndarray               # indices of the pairs the clearance applies to
 
@@ -286,15 +287,16 @@ class CollisionChecker:
             gm.addCollisionPair(pin.CollisionPair(ids[names.index(a)], ids[names.index(b)]))
             pairs.append((a, b))
             margins.append(None)
-        margin_data, contact_data = pin.GeometryData(gm), pin.GeometryData(gm)
+        margin_data, contact_data, clearance_data = (pin.GeometryData(gm) for _ in range(3))
         for k, margin in enumerate(margins):
             for data in (margin_data, contact_data):
                 data.collisionRequests[k].enable_contact = True
             margin_data.collisionRequests[k].security_margin = margin or 0.0
-        for data in (margin_data, contact_data):
+            clearance_data.activeCollisionPairs[k] = margin is not None
+        for data in (margin_data, contact_data, clearance_data):
             for request in data.distanceRequests:
                 request.enable_signed_distance = True
-        local = _LocalModel(gm, margin_data, contact_data, pairs,
+        local = _LocalModel(gm, margin_data, contact_data, clearance_data, pairs,
                             np.array([k for k, m in enumerate(margins) if m is not None], dtype=np.int64))
         self._models[selected] = local
         if len(self._models) > self.MAX_CACHED_MODELS:
@@ -342,20 +344,27 @@ class CollisionChecker:
         whatever the distance, and the pair attaining it."""
         local = self._local_model(q)
         distance, pair = self._min_distance(local, q)
-        if self._grid is not None:
-            wider = self._model(self._candidates(np.asarray(q[:3], dtype=float), self.reach + max(distance, 0.0)))
-            if wider is not local:
-                distance, pair = self._min_distance(wider, q)
+        if self._grid is None:
+            return distance, pair
+        # Every obstacle nearer than the one found lies within reach + distance of the vehicle; the local model holds
+        # every obstacle within _query_radius of its centre, hence within _query_radius - |q - centre| of q.
+        needed = self.reach + max(distance, 0.0)
+        if needed <= self._query_radius - math.dist(q[:3].tolist(), self._center):
+            return distance, pair
+        # The radius rounded up (a superset of obstacles, the same minimum): the grid's and the models' caches then
+        # serve the next samples.
+        step = 0.25 * self._grid.cell
+        wider = self._model(self._candidates(np.asarray(q[:3], dtype=float), step * math.ceil(needed / step)))
+        if wider is not local:
+            distance, pair = self._min_distance(wider, q)
         return distance, pair
 
     def _min_distance(self, local: _LocalModel, q: np.ndarray) -> tuple[float, tuple[str, str]]:
-        pin.updateGeometryPlacements(self.robot.model, self._data, local.model, local.contact_data, q)
-        best, best_k = math.inf, -1
-        for k in local.margined:
-            d = pin.computeDistance(local.model, local.contact_data, int(k)).min_distance
-            if d < best:
-                best, best_k = d, int(k)
-        return float(best), local.pairs[best_k] if best_k >= 0 else ("", "")
+        if local.margined.size == 0:
+            return math.inf, ("", "")
+        pin.updateGeometryPlacements(self.robot.model, self._data, local.model, local.clearance_data, q)
+        k = pin.computeDistances(local.model, local.clearance_data)      # the nearest active pair
+        return float(local.clearance_data.distanceResults[k].min_distance), local.pairs[k]
 
     def clearance(self, q: np.ndarray) -> tuple[float, tuple[str, str]]:
         """Minimum distance over all checked pairs (negative in penetration) and the pair that attains it."""
