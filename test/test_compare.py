@@ -58,6 +58,7 @@ def test_compare_writes_a_complete_report(tmp_path):
     assert summary[("pipe", "control-aware")]["nominal"]["worst_tip_error_m"] < 0.01     # the 10 mm tracking bound
     # Per scene, the control-aware planner's median planning time over the kinematic-joint one's, from the same run.
     section = report.split("### Planning time: control-aware versus kinematic-joint, per scene")[1].split("###")[0]
+    assert "Both keep the same margin from the obstacles" in section          # --kinematic-margin's default
     for scenario in scenarios:
         row = next(line for line in section.splitlines() if line.startswith(f"| `{scenario}` |"))
         a = summary[(scenario, "control-aware")]["median_planning_time_s"]

@@ -65,8 +65,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="safety margin every robot shape keeps from the obstacles [m], for every method's plans "
                             "and executions; default: each scenario's task.clearance (0.05 when it gives none)")
     group.add_argument("--kinematic-budget", type=float, default=30.0, help="RRTConnect budget [s]")
-    group.add_argument("--kinematic-margin", type=float, default=0.02,
-                       help="obstacle clearance the kinematic planner keeps [m]")
+    group.add_argument("--kinematic-margin", type=float, default=None, metavar="M",
+                       help="obstacle clearance the kinematic planner keeps [m]; default: the safety margin the "
+                            "control-aware planner keeps (each scenario's, or --clearance): like with like")
     group.add_argument("--kinodynamic-runs", type=int, default=5, help="seeds per kinodynamic planner (default 5)")
     group.add_argument("--kinodynamic-budget", type=float, default=60.0, help="per kinodynamic query [s]")
     group.add_argument("--nsb-duration", type=float, default=60.0, help="longest NSB run [s of motion]")
@@ -81,11 +82,12 @@ def _command(args) -> list[str]:
     """Every option with its value: the report's command line reproduces the run."""
     parts = [f"--runs {args.runs}", f"--out {args.out}", "--scenarios " + " ".join(args.scenarios),
              "--methods " + " ".join(args.methods), f"--seed {args.seed}"]
-    for name in ("planner_time_limit", "planner_max_iterations", "shortcut", "kinematic_budget", "kinematic_margin",
+    for name in ("planner_time_limit", "planner_max_iterations", "shortcut", "kinematic_budget",
                  "kinodynamic_runs", "kinodynamic_budget", "nsb_duration", "force", "torque"):
         parts.append(f"--{name.replace('_', '-')} {getattr(args, name):g}")
-    if args.clearance is not None:
-        parts.append(f"--clearance {args.clearance:g}")
+    for name in ("kinematic_margin", "clearance"):
+        if getattr(args, name) is not None:
+            parts.append(f"--{name.replace('_', '-')} {getattr(args, name):g}")
     if args.no_nsb_sweep:
         parts.append("--no-nsb-sweep")
     return parts
@@ -97,6 +99,8 @@ def run(args) -> int:
     from aerial_cap_planner.runs import run_parallel
     if args.runs <= 0 or args.kinodynamic_runs < 0:
         fail("--runs must be > 0 and --kinodynamic-runs >= 0")
+    if args.kinematic_margin is not None and not args.kinematic_margin >= 0:
+        fail(f"--kinematic-margin must be >= 0, got {args.kinematic_margin}")
     parameter_values(args, _planner_parameters()[:2], prefix="planner_")
     parameter_values(args, _planner_parameters()[2:])
     if args.suite is not None and args.scenarios is not None:

@@ -199,9 +199,7 @@ def _planning_time_ratio(summaries: list[dict], args) -> list[str]:
         return []
     lines = ["", "### Planning time: control-aware versus kinematic-joint, per scene", "",
              "Medians over all runs (a failed query counts its budget), measured in this run; no ratio where either "
-             f"method found no plan. The kinematic planner keeps its own margin (--kinematic-margin "
-             f"{args.kinematic_margin:g} m) from the obstacles, the control-aware one the scenario's safety margin "
-             "(or --clearance).", "",
+             f"method found no plan. {_kinematic_margin(args)}", "",
              "| scene | control-aware [s] | kinematic-joint [s] | ratio "
              "| plans found (control-aware / kinematic-joint) |",
              "|---|---|---|---|---|"]
@@ -268,7 +266,7 @@ def _setup(args) -> list[str]:
         f"per seed).",
         f"- Budgets: control-aware search {args.planner_time_limit:g} s / {args.planner_max_iterations} iterations + "
         f"{args.shortcut} shortcut attempts; kinematic RRTConnect {args.kinematic_budget:g} s (+ simplification), "
-        f"clearance margin {args.kinematic_margin:g} m; kinodynamic {args.kinodynamic_budget:g} s per query; NSB at "
+        f"clearance margin {_margin_value(args)}; kinodynamic {args.kinodynamic_budget:g} s per query; NSB at "
         f"most {args.nsb_duration:g} s of motion.",
         f"- NSB: influence distance {nsb.influence_distance} m, safety distance {nsb.safety_distance} m, obstacle gain "
         f"{nsb.obstacle_gain} 1/s, contact gain {nsb.contact_gain} 1/s, goal gain min(a_max/v_max), composition "
@@ -300,3 +298,17 @@ def _failures(summaries: list[dict]) -> list[str]:
                              + (f"; colliding pairs {', '.join(s[key]['collision_pairs'])}"
                                 if s[key]['collision_pairs'] else ""))
     return lines
+
+
+def _margin_value(args) -> str:
+    if args.kinematic_margin is None:
+        return "the control-aware planner's safety margin (each scenario's, or --clearance)"
+    return f"{args.kinematic_margin:g} m (--kinematic-margin)"
+
+
+def _kinematic_margin(args) -> str:
+    if args.kinematic_margin is None:
+        return ("Both keep the same margin from the obstacles: the scenario's safety margin (or --clearance), the "
+                "default of --kinematic-margin.")
+    return (f"The kinematic planner keeps its own margin (--kinematic-margin {args.kinematic_margin:g} m) from the "
+            "obstacles, the control-aware one the scenario's safety margin (or --clearance).")

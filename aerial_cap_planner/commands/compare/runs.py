@@ -80,6 +80,8 @@ def _plan_and_execute(job: dict) -> list[dict]:
     pert = robustness.perturbation(seed, force=opts["force"], torque=opts["torque"])
     shared = {"methods": tuple(job["methods"])}
     records = []
+    if opts["kinematic_margin"] is None:        # like with like: the control-aware planner's margin
+        opts = {**opts, "kinematic_margin": scenario.clearance}
     for name in job["methods"]:
         method = methods.spec(name).configure(opts, seed)
         planned = method.plan(scenario, scenario.goal, shared)
