@@ -201,7 +201,7 @@ class _LocalModel:
     contact_data: pin.GeometryData     # the same pairs, margin 0
     clearance_data: pin.GeometryData   # signed distances of the pairs the clearance applies to (the others inactive)
     pairs: list[tuple[str, str]]
-    margined: np.ndarray               # indices of the pairs the clearance applies to
+    margined: bool                     # whether the clearance applies to any pair (clearance_data has one)
 
 
 class CollisionChecker:
@@ -297,7 +297,7 @@ class CollisionChecker:
             for request in data.distanceRequests:
                 request.enable_signed_distance = True
         local = _LocalModel(gm, margin_data, contact_data, clearance_data, pairs,
-                            np.array([k for k, m in enumerate(margins) if m is not None], dtype=np.int64))
+                            any(m is not None for m in margins))
         self._models[selected] = local
         if len(self._models) > self.MAX_CACHED_MODELS:
             self._models.popitem(last=False)
@@ -360,7 +360,7 @@ class CollisionChecker:
         return distance, pair
 
     def _min_distance(self, local: _LocalModel, q: np.ndarray) -> tuple[float, tuple[str, str]]:
-        if local.margined.size == 0:
+        if not local.margined:
             return math.inf, ("", "")
         pin.updateGeometryPlacements(self.robot.model, self._data, local.model, local.clearance_data, q)
         k = pin.computeDistances(local.model, local.clearance_data)      # the nearest active pair
