@@ -93,6 +93,20 @@ def test_pruned_neighbour_search_grows_the_same_tree_as_the_full_scan(pipe, scen
     assert again.stats.metric_evaluations == 0 < plan.stats.metric_evaluations
 
 
+def test_index_grows_the_same_tree_as_the_pruned_scan_when_its_candidates_cover_the_tree(pipe, scenarios,
+                                                                                         start_states):
+    """The k-d tree's path (from the first vertex, candidates beyond the tree's size): every query is certified and
+    the tree is the default search's (below 2000 vertices the default searches the whole tree), node for node."""
+    from dataclasses import replace
+    loop, planner, plan = pipe
+    indexed = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])),
+                                  replace(BUDGET, nearest_exact_below=1, nearest_candidates=10 ** 6))
+    again = indexed.solve(start_states["pipe"], scenarios["pipe"].goal)
+    assert np.array_equal(plan.tree_parents, again.tree_parents)
+    assert np.array_equal(plan.motion.q, again.motion.q)
+    assert plan.stats.indexed_queries == 0 < again.stats.indexed_queries == again.stats.certified_queries
+
+
 def test_warm_up_leaves_the_next_plan_unchanged(pipe, scenarios, start_states):
     loop, planner, plan = pipe
     fresh = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["pipe"])), BUDGET)

@@ -125,14 +125,31 @@ def _guide(config) -> str:
     return config.guide + (f" ({', '.join(off)} off)" if off else "")
 
 
+def _nearest(config) -> str:
+    if config.nearest != "index":
+        return config.nearest
+    return f"index ({config.nearest_candidates} candidates from {config.nearest_exact_below} vertices)"
+
+
+def _switches(config) -> str:
+    """The switches of a benchmark's configuration, as its tables' headings give them."""
+    return (f"flexible {config.flexible}, guide {_guide(config)}, "
+            f"partial edges {'on' if config.keep_valid_prefix else 'off'}, nearest {_nearest(config)}")
+
+
 def _variant(config) -> str:
     """File-name suffix of a non-default configuration (the ablations)."""
+    default = type(config)()
     parts = [f"_flexible_{config.flexible}" if config.flexible != "global" else "",
              f"_guide_{config.guide}" if config.guide != "lead" else "",
              "_guide_narrow_off" if _narrow_off(config) else "",
              "_guide_posture_off" if _posture_off(config) else "",
              "_partial_edges_on" if config.keep_valid_prefix else "",
-             "_nearest_scan" if config.nearest == "scan" else ""]
+             f"_nearest_{config.nearest}" if config.nearest != "index" else "",
+             f"_candidates_{config.nearest_candidates}" if config.nearest_candidates != default.nearest_candidates
+             else "",
+             f"_exact_below_{config.nearest_exact_below}" if config.nearest_exact_below != default.nearest_exact_below
+             else ""]
     return "".join(parts)
 
 
@@ -180,8 +197,7 @@ def suite_markdown(suite: str, config, runs: int, tables: dict[str, dict]) -> st
     """One row per scenario: successes, planning time mean ± σ beside median, p90 and max (failures count their
     whole budget), the time split."""
     lines = [f"### Suite `{suite}`: {runs} runs per scenario (time limit {config.time_limit:g} s, "
-             f"flexible {config.flexible}, guide {_guide(config)}, "
-             f"partial edges {'on' if config.keep_valid_prefix else 'off'}, seeds {config.seed}..)", "",
+             f"{_switches(config)}, seeds {config.seed}..)", "",
              "| scenario | successes | planning time mean ± σ [s] | median | p90 | max | min clearance smallest / "
              "median [m] | steering / collision / neighbour / path / lead [%] |", "|---|---|---|---|---|---|---|---|"]
     for name, t in tables.items():
@@ -238,8 +254,7 @@ def markdown(name: str, config, runs: int, t: dict) -> str:
             ("Accepted nodes #", "accepted_nodes", 1), ("Trajectory time [s]", "trajectory_time_s", 2),
             ("Path length [m]", "path_length_m", 2)]
     lines = [f"### `{name}`: {t['successes']}/{t['runs']} runs succeeded "
-             f"(time limit {config.time_limit:g} s, flexible {config.flexible}, guide {_guide(config)}, "
-             f"partial edges {'on' if config.keep_valid_prefix else 'off'}, seeds {config.seed}..)",
+             f"(time limit {config.time_limit:g} s, {_switches(config)}, seeds {config.seed}..)",
              "", "| | " + " | ".join(c[0] for c in cols) + " |", "|---|" + "---|" * len(cols)]
     for row, key in (("mean", "mean"), ("σ", "std"), ("median", "median"), ("p90", "p90"), ("max", "max")):
         lines.append(f"| {row} | " + " | ".join(_fmt(t[c[1]][key], c[2]) for c in cols) + " |")

@@ -5,6 +5,11 @@ A search that does not reach its goal grows its tree to 20 000 vertices and more
 timed, and the wall time between the starts of consecutive queries is the iteration's time. Per bucket of tree
 sizes: the mean time of an iteration and of a query, its share, and the estimates computed per query.
 
+With `--check` (meaningful for `--nearest index`), every query is also answered by the exact pruned scan, untimed
+(its time is taken out of the iteration's): per bucket, the share of queries whose answer is the exact one, the
+share certified exact by the index itself, and the mean and largest ratio of the answer's estimate to the exact
+nearest estimate (1: the exact nearest vertex's estimate).
+
     .venv/bin/python docs/analysis/nearest_share.py --scenario low_passage --flexible off --time-limit 900
 """
 from __future__ import annotations
@@ -20,6 +25,7 @@ def main() -> None:
     from ompl import util as ou
 
     from aerial_cap_planner.core.planning import planner
+    from aerial_cap_planner.core.planning.metric import nearest, quasi_metric_many
     from aerial_cap_planner.core.planning.ompl_planner import simple_setup
     from aerial_cap_planner.core.scene.scenario import load_scenario
     from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
@@ -27,7 +33,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="low_passage")
     parser.add_argument("--flexible", default="off", choices=("off", "local", "global"))
-    parser.add_argument("--nearest", default="pruned", choices=("pruned", "scan"))
+    parser.add_argument("--nearest", default="index", choices=("index", "pruned", "scan"))
+    parser.add_argument("--candidates", type=int, default=planner.PlannerConfig().nearest_candidates)
+    parser.add_argument("--exact-below", type=int, default=planner.PlannerConfig().nearest_exact_below)
+    parser.add_argument("--check", action="store_true", help="compare every answer with the exact pruned scan's")
     parser.add_argument("--time-limit", type=float, default=900.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--bucket", type=int, default=2000, help="tree sizes per row of the table")
@@ -37,38 +46,58 @@ def main() -> None:
     loop = ClosedLoop.build(scenario)
     start = loop.start_state()
     config = replace(planner.PlannerConfig(), flexible=args.flexible, time_limit=args.time_limit,
-                     max_iterations=10 ** 9, seed=args.seed, nearest=args.nearest)
+                     max_iterations=10 ** 9, seed=args.seed, nearest=args.nearest,
+                     nearest_candidates=args.candidates, nearest_exact_below=args.exact_below)
     planner.ControlAwarePlanner(loop, config).warm_up(start)
 
-    records = []                     # (vertices, query start, query s, estimates) per query
+    records = []    # per query: vertices, start, query s, estimates, check s, exact answer, estimate ratio, certified
     search_nearest = planner._Search._nearest
 
     def timed(search, x_rand, level):
         before = search.stats.metric_evaluations
+        certified = search.stats.certified_queries
         began = time.perf_counter()
         row = search_nearest(search, x_rand, level)
-        records.append((search.n, began, time.perf_counter() - began, search.stats.metric_evaluations - before))
+        query = time.perf_counter() - began
+        record = [search.n, began, query, search.stats.metric_evaluations - before, 0.0, 1.0, 1.0,
+                  search.stats.certified_queries - certified or search.n < args.exact_below]
+        if args.check:
+            cols, limits, wrap = search.metric_args[level]
+            exact, _ = nearest(search.X[:search.n], x_rand[cols], limits, wrap, columns=cols)
+            estimates = quasi_metric_many(search.X[[row, exact]], x_rand[cols], limits, wrap, columns=cols)
+            record[4:7] = time.perf_counter() - began - query, float(row == exact), \
+                estimates[0] / estimates[1] if estimates[1] > 0 else 1.0
+        records.append(record)
         return row
 
     planner._Search._nearest = timed
     setup, ompl_planner = simple_setup(loop, start, scenario.goal, config)
     setup.solve(args.time_limit + 1.0)
     stats = ompl_planner.last_plan.stats
-    r = np.array(records)
-    n, began, query, estimates = r[:, 0], r[:, 1], r[:, 2], r[:, 3]
-    iteration = np.diff(began)
-    print(f"{args.scenario}, flexible {args.flexible}, nearest {args.nearest}, seed {args.seed}: {stats.iterations} "
-          f"iterations, {stats.accepted_nodes + 1} vertices in {stats.planning_time_s:.0f} s; neighbour search "
+    r = np.array(records, dtype=float)
+    n, began, query, estimates, check, same, ratio, certified = r.T
+    iteration = np.diff(began) - check[:-1]
+    print(f"{args.scenario}, flexible {args.flexible}, nearest {args.nearest}"
+          + (f" ({args.candidates} candidates from {args.exact_below} vertices)" if args.nearest == "index" else "")
+          + f", seed {args.seed}: {stats.iterations} iterations, {stats.accepted_nodes + 1} vertices in "
+          f"{stats.planning_time_s:.0f} s; neighbour search "
           f"{100 * stats.time_s['neighbor'] / stats.planning_time_s:.1f} % of the whole run")
-    print("| vertices | iterations | iteration [ms] | query [us] | share | estimates per query (% of the tree) |")
-    print("|---|---|---|---|---|---|")
+    header = "| vertices | iterations | iteration [ms] | query [us] | share | estimates per query (% of the tree) |"
+    if args.check:
+        header += " exact answer | certified | estimate / exact: mean, max |"
+    print(header)
+    print("|---" * (header.count("|") - 1) + "|")
     for lo in range(0, int(n.max()) + 1, args.bucket):
         k = np.flatnonzero((n[:-1] >= lo) & (n[:-1] < lo + args.bucket))
         if k.size == 0:
             continue
         it, q, e = iteration[k].mean(), query[k].mean(), estimates[k].mean()
-        print(f"| {lo}-{lo + args.bucket - 1} | {k.size} | {it * 1e3:.2f} | {q * 1e6:.0f} | {100 * q / it:.1f} % | "
-              f"{e:.0f} ({100 * e / n[k].mean():.0f} %) |")
+        line = (f"| {lo}-{lo + args.bucket - 1} | {k.size} | {it * 1e3:.2f} | {q * 1e6:.0f} | {100 * q / it:.1f} % | "
+                f"{e:.0f} ({100 * e / n[k].mean():.0f} %) |")
+        if args.check:
+            line += (f" {100 * same[k].mean():.1f} % | {100 * certified[k].mean():.1f} % | "
+                     f"{ratio[k].mean():.4f}, {ratio[k].max():.3f} |")
+        print(line)
 
 
 if __name__ == "__main__":

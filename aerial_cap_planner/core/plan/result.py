@@ -105,6 +105,8 @@ class PlanStats:
     rejected_nodes: int = 0
     partial_extensions: int = 0                         # accepted up to shortly before a violation
     metric_evaluations: int = 0                         # quasi-metric estimates computed by the neighbour searches
+    indexed_queries: int = 0                            # neighbour searches over a k-d tree's candidates ...
+    certified_queries: int = 0                          # ... of which known to be the exact nearest vertex
     rejections: dict = field(default_factory=dict)      # violation or reason -> count (partial ones included)
     trajectory_time_s: float = 0.0                      # until the tip rests at the goal
     path_length_m: float = 0.0                          # of the desired tip path
@@ -130,6 +132,7 @@ class PlanStats:
             "accepted_nodes": self.accepted_nodes, "rejected_nodes": self.rejected_nodes,
             "partial_extensions": self.partial_extensions, "rejections": dict(self.rejections),
             "metric_evaluations": self.metric_evaluations,
+            "indexed_queries": self.indexed_queries, "certified_queries": self.certified_queries,
             "trajectory_time_s": self.trajectory_time_s,
             "path_length_m": self.path_length_m, "time_share": self.time_share, "time_s": dict(self.time_s),
             "enlargements": list(self.enlargements),

@@ -184,42 +184,53 @@ def _row_bound(X0, r, columns, x1, constants, wrap, distance_scale):
 
 
 @njit(cache=True)
-def _nearest(X0, columns, x1, constants, wrap, distance_scale):
-    """Index of the row of X0 with the smallest estimate to x1 and the number of rows whose estimate was
-    computed: a row is skipped when its lower bound (velocity change / A, distance / V scaled) already
-    exceeds the best estimate found (the row with the smallest bound is evaluated first)."""
-    n = X0.shape[0]
+def _nearest(X0, rows, columns, x1, constants, wrap, distance_scale):
+    """Of the rows `rows` of X0, the one with the smallest estimate to x1 (the first of equal ones), its estimate
+    and the number of rows whose estimate was computed: a row is skipped when its lower bound (velocity change / A,
+    distance / V scaled) already exceeds the best estimate found (the row with the smallest bound is evaluated
+    first)."""
+    n = rows.shape[0]
     bound = np.zeros(n)
     first = 0
-    for r in range(n):
-        bound[r] = _row_bound(X0, r, columns, x1, constants, wrap, distance_scale)
-        if bound[r] < bound[first]:
-            first = r
-    best = _row_estimate(X0, first, columns, x1, constants, wrap, np.inf)
-    best_row = first
+    for j in range(n):
+        bound[j] = _row_bound(X0, rows[j], columns, x1, constants, wrap, distance_scale)
+        if bound[j] < bound[first]:
+            first = j
+    best_row = rows[first]
+    best = _row_estimate(X0, best_row, columns, x1, constants, wrap, np.inf)
     evaluated = 1
-    for r in range(n):
-        if r == first or bound[r] > best:
+    for j in range(n):
+        if j == first or bound[j] > best:
             continue
+        r = rows[j]
         value = _row_estimate(X0, r, columns, x1, constants, wrap, best)
         evaluated += 1
         if value < best or (value == best and r < best_row):
             best, best_row = value, r
-    return best_row, evaluated
+    return best_row, best, evaluated
 
 
-def nearest(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> tuple[int, int]:
-    """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones) without computing every estimate,
-    and how many were computed."""
+def nearest_estimate(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None,
+                     rows=None) -> tuple[int, float, int]:
+    """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones), its estimate and how many estimates
+    were computed (not every one: the pruned scan). `rows` (indices into X0) restricts the search to those rows."""
     lim = LimitsArray.of(limits)
     m = lim.dim
     columns = np.arange(3 * m) if columns is None else np.asarray(columns, dtype=np.int64)
     mask = np.zeros(m, dtype=np.bool_) if wrap is None else np.asarray(wrap, dtype=np.bool_).reshape(-1)
     x1 = np.asarray(x1, dtype=float).reshape(-1)
-    if X0.shape[0] == 0:
-        raise ValueError("nearest: X0 has no rows")
-    row, evaluated = _nearest(np.asarray(X0, dtype=float), columns, x1, lim.constants, mask, DISTANCE_BOUND_SCALE)
-    return int(row), int(evaluated)
+    rows = np.arange(X0.shape[0]) if rows is None else np.asarray(rows, dtype=np.int64)
+    if rows.shape[0] == 0:
+        raise ValueError("nearest: no rows to search")
+    row, value, evaluated = _nearest(np.asarray(X0, dtype=float), rows, columns, x1, lim.constants, mask,
+                                     DISTANCE_BOUND_SCALE)
+    return int(row), float(value), int(evaluated)
+
+
+def nearest(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None, rows=None) -> tuple[int, int]:
+    """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones) and how many estimates were computed."""
+    row, _, evaluated = nearest_estimate(X0, x1, limits, wrap, columns, rows)
+    return row, evaluated
 
 
 def quasi_metric_many(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> np.ndarray:

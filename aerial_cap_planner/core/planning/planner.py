@@ -28,6 +28,7 @@ import numpy as np
 from aerial_cap_planner.core.scene.collision import CollisionChecker, tip_obstruction
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.planning.metric import LimitsArray, nearest, quasi_metric_many
+from aerial_cap_planner.core.planning.neighbors import IndexConfig, VertexIndex
 from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig, Lead, compute_lead
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
@@ -86,9 +87,17 @@ class PlannerConfig:
         check=positive))
     guide_bias: float = field(default=0.5, metadata=param(
         help="fraction of the non-goal samples drawn along the lead", check=within(0.0, 1.0)))
-    nearest: str = field(default="pruned", metadata=param(
-        help="pruned: the nearest-vertex scan skips vertices whose lower bound exceeds the best estimate found "
-             "(core/planning/metric.py); scan: every vertex's estimate", check=one_of("pruned", "scan")))
+    nearest: str = field(default="index", metadata=param(
+        help="index: the pruned scan while the tree is small (nearest_exact_below vertices), then the pruned "
+             "search over the nearest_candidates vertices a k-d tree gives with the smallest lower bound "
+             "(core/planning/neighbors.py; approximate); pruned: the scan skipping vertices whose lower bound "
+             "exceeds the best estimate found, at every size (core/planning/metric.py); scan: every vertex's "
+             "estimate", check=one_of("index", "pruned", "scan")))
+    nearest_candidates: int = field(default=64, metadata=param(
+        help="nearest index: vertices taken from the k-d tree per query", check=positive))
+    nearest_exact_below: int = field(default=2000, metadata=param(
+        help="nearest index: the whole tree is searched (pruned scan) while it has fewer vertices",
+        check=positive))
     guide_narrow: str = field(default="on", metadata=param(
         help="on: in a passage narrower than the lead's spread, samples stay within its free width and move along "
              "the lead; off: the same spread and uniform velocities everywhere", check=one_of("on", "off")))
@@ -248,6 +257,8 @@ class _Search:
         # Per level: the columns of X the quasi-metric reads, its limits and wrapped axes (built once).
         self.metric_args = [(self.space.columns(lvl).astype(np.int64), LimitsArray.of(self.space.axis_limits(lvl)),
                              self.space.axis_wrap(lvl)) for lvl in range(self.space.levels)]
+        index = IndexConfig(candidates=self.cfg.nearest_candidates, exact_below=self.cfg.nearest_exact_below)
+        self.indexes = [VertexIndex(*args, index) for args in self.metric_args]
         self._add_root(start)
         self.lead = self._compute_lead(start) if self.cfg.guide == "lead" else None
         self.lead_pending = self.cfg.guide == "lazy"
@@ -450,13 +461,20 @@ class _Search:
         return level
 
     def _nearest(self, x_rand: np.ndarray, level: int) -> int:
-        """The vertex with the smallest quasi-metric to x_rand (Sec. VI-B): the pruned scan, or the full one."""
+        """The vertex with the smallest quasi-metric to x_rand (Sec. VI-B): by the index (approximate on large
+        trees), the pruned scan or the full one."""
         cols, limits, wrap = self.metric_args[level]
         if self.cfg.nearest == "scan":
             return int(np.argmin(quasi_metric_many(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)))
-        row, evaluated = nearest(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
-        self.stats.metric_evaluations += evaluated
-        return row
+        if self.cfg.nearest == "pruned":
+            row, evaluated = nearest(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
+            self.stats.metric_evaluations += evaluated
+            return row
+        answer = self.indexes[level].query(self.X, self.n, x_rand[cols])
+        self.stats.metric_evaluations += answer.evaluated
+        self.stats.indexed_queries += answer.indexed
+        self.stats.certified_queries += answer.indexed and answer.certified
+        return answer.row
 
     def _extend(self, near: int, x_rand: np.ndarray, level: int) -> int | None:
         """Steering method (Sec. VI-A): steer (local trajectory), propagate (closed-loop simulation), accept
