@@ -24,10 +24,10 @@ def sample(rng, spread: float = 3.5) -> np.ndarray:
                            np.zeros(2)])
 
 
-def distance_bound(X: np.ndarray, x: np.ndarray) -> np.ndarray:
+def distance_bound(X: np.ndarray, x: np.ndarray, wrap=WRAP) -> np.ndarray:
     """max over the axes of 0.8 |dp| / V (wrapped), by brute force."""
     d = x[:2] - X[:, :2]
-    d = np.where(WRAP, d - 2 * math.pi * np.round(d / (2 * math.pi)), d)
+    d = np.where(wrap, d - 2 * math.pi * np.round(d / (2 * math.pi)), d)
     return (DISTANCE_BOUND_SCALE * np.abs(d) / LIMITS.v_max).max(axis=1)
 
 
@@ -42,19 +42,25 @@ def test_small_trees_are_searched_whole():
         assert answer.certified and not answer.indexed
 
 
-def test_candidates_are_the_smallest_bounds_on_the_periodic_axis():
-    """The k-d tree's k-th candidate is the k-th smallest bound of brute force, the wrapped axis included (a sample
-    near +pi is near the vertices near -pi)."""
+@pytest.mark.parametrize("wrap", [(False, True), (False, False), (True, True)])
+def test_candidates_are_the_smallest_bounds(wrap):
+    """The index's candidates are the k smallest bounds of brute force: on a grid over both axes, over the first
+    one with the second wrapped (a sample near +pi is near the vertices near -pi), and with no grid axis."""
+    from aerial_cap_planner.core.planning.neighbors import _k_smallest
     rng = np.random.default_rng(2)
     X = tree(rng, 3000)
-    index = VertexIndex(np.arange(6), LIMITS, WRAP, IndexConfig(candidates=20, exact_below=1))
-    index.query(X, 3000, sample(rng))                                    # builds the k-d tree
-    for _ in range(50):
-        x = sample(rng)
-        bounds, rows = index._tree.query(index._scaled(x[:2]), k=20, p=np.inf)
-        brute = distance_bound(X, x)
-        assert np.allclose(np.sort(brute)[:20], bounds, atol=1e-12)
-        assert np.allclose(brute[rows], bounds, atol=1e-12)
+    X[:1000, 0] = rng.normal(0.0, 0.05, 1000)                            # a dense cluster, as real trees have
+    wrap = np.array(wrap)
+    index = VertexIndex(np.arange(6), LIMITS, wrap, IndexConfig(candidates=20, exact_below=1))
+    index.query(X, 3000, sample(rng))                                    # builds the grid
+    Z, start, order, lo, h, shape = index._grid
+    for _ in range(60):
+        x = sample(rng, spread=rng.choice([0.1, 3.5, 8.0]))             # inside the cluster, the tree, far away
+        rows, bounds = _k_smallest(Z, start, order, index._axes, lo, h, shape, index._scaled(x[:2]),
+                                   index._period, 20)
+        brute = distance_bound(X, x, wrap)
+        assert np.allclose(np.sort(brute)[:20], np.sort(bounds), atol=1e-12) and bounds[0] == bounds.max()
+        assert np.allclose(brute[rows], bounds, atol=1e-12) and len(set(rows.tolist())) == 20
 
 
 def test_certified_answers_are_exact_and_most_answers_are_near():

@@ -184,7 +184,7 @@ def _row_bound(X0, r, columns, x1, constants, wrap, distance_scale):
 
 
 @njit(cache=True)
-def _nearest(X0, rows, columns, x1, constants, wrap, distance_scale):
+def pruned_nearest(X0, rows, columns, x1, constants, wrap, distance_scale):
     """Of the rows `rows` of X0, the one with the smallest estimate to x1 (the first of equal ones), its estimate
     and the number of rows whose estimate was computed: a row is skipped when its lower bound (velocity change / A,
     distance / V scaled) already exceeds the best estimate found (the row with the smallest bound is evaluated
@@ -222,8 +222,8 @@ def nearest_estimate(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=
     rows = np.arange(X0.shape[0]) if rows is None else np.asarray(rows, dtype=np.int64)
     if rows.shape[0] == 0:
         raise ValueError("nearest: no rows to search")
-    row, value, evaluated = _nearest(np.asarray(X0, dtype=float), rows, columns, x1, lim.constants, mask,
-                                     DISTANCE_BOUND_SCALE)
+    row, value, evaluated = pruned_nearest(np.asarray(X0, dtype=float), rows, columns, x1, lim.constants, mask,
+                                           DISTANCE_BOUND_SCALE)
     return int(row), float(value), int(evaluated)
 
 

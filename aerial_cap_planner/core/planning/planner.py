@@ -167,7 +167,7 @@ class ControlAwarePlanner:
 
     def warm_up(self, start: ClosedLoopState) -> None:
         """Compile (or load from numba's cache) the kernels a search runs, outside any planning budget: 20 ms
-        of the closed loop holding the start, and one quasi-metric evaluation and neighbour search."""
+        of the closed loop holding the start, and one quasi-metric evaluation and neighbour search of each kind."""
         with self.loop.switching_task_space(self.space.task_space(0)):
             tip = self.loop.plant_model.end_effector(self.loop.plant_model.create_data(), start.q).position
             t = start.t + np.arange(21) * self.loop.simulator.config.dt
@@ -178,8 +178,10 @@ class ControlAwarePlanner:
         for level in range(self.space.levels):
             k = 3 * (2 + level)
             columns = self.space.columns(level).astype(np.int64)
-            nearest(np.zeros((2, 3 * (2 + top))), np.ones(k), LimitsArray.of(self.space.axis_limits(level)),
-                    self.space.axis_wrap(level), columns=columns)
+            limits = LimitsArray.of(self.space.axis_limits(level))
+            nearest(np.zeros((2, 3 * (2 + top))), np.ones(k), limits, self.space.axis_wrap(level), columns=columns)
+            VertexIndex(columns, limits, self.space.axis_wrap(level), IndexConfig(exact_below=1)).query(
+                np.arange(2 * 3 * (2 + top), dtype=float).reshape(2, -1), 2, np.ones(k))
 
     # ------------------------------------------------------------------ the search
     def solve(self, start: ClosedLoopState, goal_tip: np.ndarray, should_stop=None) -> Plan:
