@@ -14,10 +14,11 @@ estimate does not undercut its distance bound (metric.py: never with the shipped
 vertices. From then on it searches, with the same pruned search, the `candidates` vertices with the smallest b
 and every vertex added since the index was last built (every `rebuild` additions). The index is a uniform grid
 over the surface coordinates that are not wrapped (scaled as b; about 4 vertices per cell), its vertices sorted by
-cell; k rows are collected ring by ring around the sample's cell, and their k-th b bounds a rectangle of cells
-that holds the k smallest b (an exact k nearest neighbours in b, the other axes included in the distance). One
-compiled call (numba) does both and the pruned search; a scipy cKDTree giving the same candidates (commit 58993ad)
-took 160 µs per query at 20 000 vertices in a search, 8 % of an iteration (docs/planner.md).
+cell; the columns of cells outward from the sample's, and in each the cells outward from its row, are scanned for
+the k smallest b, skipping those farther than the k-th b found so far (an exact k nearest neighbours in b, the
+other axes included in the distance). One compiled call (numba) does that and the pruned search; a scipy
+cKDTree giving the same candidates took 163 µs per query at 20 000 vertices in a search, 8 % of an iteration,
+against 64 µs (docs/planner.md).
 
 That is an approximate nearest neighbour: a vertex outside the candidates whose velocity matches the sample much
 better can be nearer by the estimate. Whether an answer is the exact one
