@@ -41,6 +41,8 @@ _PER_CELL = 4.0        # vertices per grid cell on average
 
 @dataclass(frozen=True)
 class IndexConfig:
+    """Where the index takes over from the exact scan, how many candidates it gives and how often it is rebuilt."""
+
     candidates: int = 64       # vertices with the smallest bound b taken from the index
     exact_below: int = 2000    # the whole tree is searched while it has fewer vertices
     rebuild: int = 256         # vertices added before the index is rebuilt (they are searched meanwhile)
@@ -48,6 +50,8 @@ class IndexConfig:
 
 @dataclass
 class Answer:
+    """One nearest-vertex query's result."""
+
     row: int
     evaluated: int       # quasi-metric estimates computed
     indexed: bool        # the index's candidates were searched (not the whole tree)
