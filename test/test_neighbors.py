@@ -107,3 +107,29 @@ def test_candidates_beyond_the_tree_make_the_exact_search(k):
         x = sample(rng)
         answer = index.query(X, k, x)
         assert answer.certified and answer.row == nearest(X, x, LIMITS, WRAP)[0]
+
+
+def test_candidates_include_the_flexible_axes_in_the_bound():
+    """At a level with a flexible component (a third axis, not gridded), the candidates are still the k smallest
+    b over all three axes: a vertex near in the surface coordinates but far in height is not one of them."""
+    from aerial_cap_planner.core.planning.neighbors import _k_smallest
+    rng = np.random.default_rng(6)
+    limits = LimitsArray.of([AxisLimits(0.5, 1.0, 4.0, 20.0)] * 2 + [AxisLimits(0.2, 0.5, 2.0, 10.0)])
+    wrap = np.zeros(3, dtype=bool)
+    n = 4000
+    X = np.hstack([rng.uniform(-3, 3, (n, 2)), rng.uniform(0.5, 2.0, (n, 1)), rng.uniform(-0.2, 0.2, (n, 3)),
+                   np.zeros((n, 3))])
+    index = VertexIndex(np.arange(9), limits, wrap, IndexConfig(candidates=16, exact_below=1))
+    index.query(X, n, X[0])
+    Z, start, order, lo, h, shape = index._grid
+    assert shape[0] > 1 and shape[1] > 1
+    for _ in range(40):
+        x = np.concatenate([rng.uniform(-3, 3, 2), rng.uniform(0.5, 2.0, 1), np.zeros(6)])
+        rows, bounds = _k_smallest(Z, start, order, index._axes, lo, h, shape, index._scaled(x[:3]),
+                                   index._period, 16)
+        brute = (DISTANCE_BOUND_SCALE * np.abs(X[:, :3] - x[:3]) / limits.v_max).max(axis=1)
+        assert np.allclose(np.sort(brute)[:16], np.sort(bounds), atol=1e-12)
+        assert np.allclose(brute[rows], bounds, atol=1e-12)
+        answer = index.query(X, n, x)
+        full = quasi_metric_many(X, x, limits)
+        assert full[answer.row] <= full[rows].min() + 1e-12      # the best of the candidates, by the estimate
