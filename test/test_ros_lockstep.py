@@ -154,11 +154,12 @@ class TestLockstep:
                            and float(latest_status(recorder, "controller_status")["elapsed"]) > 1.0, 60.0,
                            what="the execution under way")
                 resets = int(sim_status(recorder)["resets"])
+                # The engagement this kill causes: at or after the simulated time seen just before the kill (the
+                # recorder lags the simulator, never leads it; a status may be a second old). Read after the kill,
+                # on a loaded machine this process may come back only once the fail-safe has held for a while.
+                t_kill = sim_now(recorder)
                 processes.started[1].kill()
                 killed = time.perf_counter()
-                # The engagement this kill causes: at or after the simulated time seen at the kill (the recorder
-                # lags the simulator, never leads it; a status may be a second old).
-                t_kill = sim_now(recorder)
                 status = wait_sim(recorder, lambda s: s["failsafe"] == "hold" and int(s["lockstep_timeouts"]) >= 1
                                   and float(s["failsafe_since"]) >= t_kill, "the lockstep timeout and the fail-safe")
                 engaged = float(status["failsafe_since"])

@@ -105,7 +105,7 @@ class PlanStats:
     rejected_nodes: int = 0
     partial_extensions: int = 0                         # accepted up to shortly before a violation
     metric_evaluations: int = 0                         # quasi-metric estimates computed by the neighbour searches
-    indexed_queries: int = 0                            # neighbour searches over a k-d tree's candidates ...
+    indexed_queries: int = 0                            # neighbour searches over the index's candidates ...
     certified_queries: int = 0                          # ... of which known to be the exact nearest vertex
     rejections: dict = field(default_factory=dict)      # violation or reason -> count (partial ones included)
     trajectory_time_s: float = 0.0                      # until the tip rests at the goal

@@ -89,12 +89,12 @@ class PlannerConfig:
         help="fraction of the non-goal samples drawn along the lead", check=within(0.0, 1.0)))
     nearest: str = field(default="index", metadata=param(
         help="index: the pruned scan while the tree is small (nearest_exact_below vertices), then the pruned "
-             "search over the nearest_candidates vertices a k-d tree gives with the smallest lower bound "
+             "search over the nearest_candidates vertices of smallest distance bound, from a grid index "
              "(core/planning/neighbors.py; approximate); pruned: the scan skipping vertices whose lower bound "
              "exceeds the best estimate found, at every size (core/planning/metric.py); scan: every vertex's "
              "estimate", check=one_of("index", "pruned", "scan")))
     nearest_candidates: int = field(default=64, metadata=param(
-        help="nearest index: vertices taken from the k-d tree per query", check=positive))
+        help="nearest index: vertices taken from the index per query", check=positive))
     nearest_exact_below: int = field(default=2000, metadata=param(
         help="nearest index: the whole tree is searched (pruned scan) while it has fewer vertices",
         check=positive))
