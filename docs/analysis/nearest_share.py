@@ -1,4 +1,4 @@
-"""The nearest-vertex search's share of a long search's time, per tree size (not averaged over the run: the
+r"""The nearest-vertex search's share of a long search's time, per tree size (not averaged over the run: the
 search's cost grows with the tree, the rest of an iteration does not).
 
 A search that does not reach its goal grows its tree to 20 000 vertices and more. Every query of the search is
@@ -11,6 +11,15 @@ share certified exact by the index itself, and the mean and largest ratio of the
 nearest estimate (1: the exact nearest vertex's estimate).
 
     .venv/bin/python docs/analysis/nearest_share.py --scenario low_passage --flexible off --time-limit 900
+
+At a flexible level (the vehicle height planned too: three axes, the third one only in the distance, not in the
+index's grid), on a search that cannot reach its goal: low_passage with its beam lowered to 0.30 m, where no
+height within the component's range passes,
+
+    sed 's/position: \[0.0, 0.0, 1.5\]}   # from 0.50 m/position: [0.0, 0.0, 1.3]}   # from 0.30 m/' \
+        config/scenarios/low_passage.yaml > /tmp/low_beam.yaml
+    .venv/bin/python docs/analysis/nearest_share.py --scenario-file /tmp/low_beam.yaml --flexible global \
+        --time-limit 700
 """
 from __future__ import annotations
 
@@ -32,6 +41,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="low_passage")
+    parser.add_argument("--scenario-file", default=None, help="any scenario YAML file (instead of --scenario)")
     parser.add_argument("--flexible", default="off", choices=("off", "local", "global"))
     parser.add_argument("--nearest", default="index", choices=("index", "pruned", "scan"))
     parser.add_argument("--candidates", type=int, default=planner.PlannerConfig().nearest_candidates)
@@ -42,7 +52,8 @@ def main() -> None:
     parser.add_argument("--bucket", type=int, default=2000, help="tree sizes per row of the table")
     args = parser.parse_args()
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(path=args.scenario_file) if args.scenario_file else load_scenario(args.scenario)
+    shown = args.scenario_file or args.scenario
     loop = ClosedLoop.build(scenario)
     start = loop.start_state()
     config = replace(planner.PlannerConfig(), flexible=args.flexible, time_limit=args.time_limit,
@@ -50,7 +61,8 @@ def main() -> None:
                      nearest_candidates=args.candidates, nearest_exact_below=args.exact_below)
     planner.ControlAwarePlanner(loop, config).warm_up(start)
 
-    records = []    # per query: vertices, start, query s, estimates, check s, exact answer, estimate ratio, certified
+    # per query: vertices, start, query s, estimates, check s, exact answer, estimate ratio, certified, level
+    records = []
     search_nearest = planner._Search._nearest
 
     def timed(search, x_rand, level):
@@ -60,7 +72,7 @@ def main() -> None:
         row = search_nearest(search, x_rand, level)
         query = time.perf_counter() - began
         record = [search.n, began, query, search.stats.metric_evaluations - before, 0.0, 1.0, 1.0,
-                  search.stats.certified_queries - certified or search.n < args.exact_below]
+                  search.stats.certified_queries - certified or search.n < args.exact_below, level]
         if args.check:
             cols, limits, wrap = search.metric_args[level]
             exact, _ = nearest(search.X[:search.n], x_rand[cols], limits, wrap, columns=cols)
@@ -75,14 +87,15 @@ def main() -> None:
     setup.solve(args.time_limit + 1.0)
     stats = ompl_planner.last_plan.stats
     r = np.array(records, dtype=float)
-    n, began, query, estimates, check, same, ratio, certified = r.T
+    n, began, query, estimates, check, same, ratio, certified, levels = r.T
     iteration = np.diff(began) - check[:-1]
-    print(f"{args.scenario}, flexible {args.flexible}, nearest {args.nearest}"
+    print(f"{shown}, flexible {args.flexible}, nearest {args.nearest}"
           + (f" ({args.candidates} candidates from {args.exact_below} vertices)" if args.nearest == "index" else "")
           + f", seed {args.seed}: {stats.iterations} iterations, {stats.accepted_nodes + 1} vertices in "
           f"{stats.planning_time_s:.0f} s; neighbour search "
           f"{100 * stats.time_s['neighbor'] / stats.planning_time_s:.1f} % of the whole run")
-    header = "| vertices | iterations | iteration [ms] | query [us] | share | estimates per query (% of the tree) |"
+    header = ("| vertices | iterations | at a flexible level | iteration [ms] | query [us] | share "
+              "| estimates per query (% of the tree) |")
     if args.check:
         header += " exact answer | certified | estimate / exact: mean, max |"
     print(header)
@@ -92,8 +105,8 @@ def main() -> None:
         if k.size == 0:
             continue
         it, q, e = iteration[k].mean(), query[k].mean(), estimates[k].mean()
-        line = (f"| {lo}-{lo + args.bucket - 1} | {k.size} | {it * 1e3:.2f} | {q * 1e6:.0f} | {100 * q / it:.1f} % | "
-                f"{e:.0f} ({100 * e / n[k].mean():.0f} %) |")
+        line = (f"| {lo}-{lo + args.bucket - 1} | {k.size} | {100 * (levels[k] > 0).mean():.0f} % | {it * 1e3:.2f} | "
+                f"{q * 1e6:.0f} | {100 * q / it:.1f} % | {e:.0f} ({100 * e / n[k].mean():.0f} %) |")
         if args.check:
             line += (f" {100 * same[k].mean():.1f} % | {100 * certified[k].mean():.1f} % | "
                      f"{ratio[k].mean():.4f}, {ratio[k].max():.3f} |")
