@@ -88,6 +88,22 @@ def wait_status(recorder: Recorder, since: float, message: str, timeout: float =
     return wait_until(found, timeout, what=f"controller_status {message!r}" + (f" ({reason})" if reason else ""))
 
 
+def wait_finished(recorder: Recorder, since: float, timeout: float) -> dict:
+    """The first `finished` controller_status after `since`; fails at once, with the controller's reason, when it
+    gives the execution up instead (idle with a reason after executing: a state jump or a stale state)."""
+    def found():
+        executing = False
+        for s in statuses(recorder, "controller_status", since):
+            if s["message"] == "finished":
+                return s
+            if s["message"] == "executing":
+                executing = True
+            elif executing and s["message"] == "idle" and s["reason"]:
+                raise AssertionError(f"the controller gave the execution up: {s['reason']}")
+        return None
+    return wait_until(found, timeout, what="controller_status 'finished'")
+
+
 def tip_drift(recorder: Recorder, since: float) -> float:
     tips = np.array([tip_position(m) for _, m in recorder.get("end_effector_pose", since)])
     assert tips.shape[0] > 10, "no end_effector_pose recorded"
@@ -104,7 +120,7 @@ def execute(recorder: Recorder, publisher, loop, displacement, duration: float, 
     sent = time.perf_counter()
     publisher.publish(C.reference_to_msg(reference, loop.task_space.controller_task(), stamp=origin))
     executing = wait_status(recorder, sent, "executing", timeout=30.0)
-    final = wait_status(recorder, sent, "finished", timeout=timeout)
+    final = wait_finished(recorder, sent, timeout)
     reported = float(executing.get("reference_origin", 0.0))
     origin = reported if reported > 0.0 else origin
     # The poses up to a little past the reference's end (executed_error's margin) may still be on their way.
@@ -230,7 +246,7 @@ class TestInProcessFlexibleTask:
             publisher.publish(msg)
             executing = wait_status(recorder, sent, "executing")
             assert executing["task"] == "tip_position+base_height"
-            final = wait_status(recorder, sent, "finished", timeout=60.0)
+            final = wait_finished(recorder, sent, 60.0)
             _, error = executed_error(recorder.get("end_effector_pose"), reference, origin)
             assert error.size > 50 and error.max() < 0.01 and float(final["max_tracking_error"]) < 0.01
             observe(recorder, 1.0)
