@@ -1,4 +1,4 @@
-"""How close to a vertical inspected wall can each robot shape come, at any attitude the vehicle can hold?
+"""How far from a vertical inspected wall can each robot shape stay, at any attitude the vehicle can hold?
 
 For a pointing task on a vertical plane the last link is normal to the wall. The vehicle is then still free to
 pitch (about its arm's joint axis, the arm's q1 + q2 compensating: the last link's world angle is pitch + q1 + q2)
@@ -22,7 +22,7 @@ only: a motion can pass through attitudes the rotors cannot hold at rest, but on
 must stay clear for the whole crossing.
 
     python docs/analysis/wall_standoff.py --scenario vertical_wall [--clearance C] [--step 0.01]
-        [--tip 2.0 0.3 1.30 --split 1.45]
+        [--tip 1.985 0.3 1.30 --split 1.45]   (the tip centre is one tip radius, 0.015 m, off the wall)
 """
 from __future__ import annotations
 
