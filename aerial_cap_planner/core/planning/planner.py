@@ -20,6 +20,7 @@ This module is free of OMPL and ROS; ompl_planner.py wraps it as an ompl.base.Pl
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -259,7 +260,9 @@ class _Search:
         # Per level: the columns of X the quasi-metric reads, its limits and wrapped axes (built once).
         self.metric_args = [(self.space.columns(lvl).astype(np.int64), LimitsArray.of(self.space.axis_limits(lvl)),
                              self.space.axis_wrap(lvl)) for lvl in range(self.space.levels)]
-        index = IndexConfig(candidates=self.cfg.nearest_candidates, exact_below=self.cfg.nearest_exact_below)
+        # `pruned` is the index that never leaves its exact pruned scan.
+        exact_below = self.cfg.nearest_exact_below if self.cfg.nearest == "index" else sys.maxsize
+        index = IndexConfig(candidates=self.cfg.nearest_candidates, exact_below=exact_below)
         self.indexes = [VertexIndex(*args, index) for args in self.metric_args]
         self._add_root(start)
         self.lead = self._compute_lead(start) if self.cfg.guide == "lead" else None
@@ -468,10 +471,6 @@ class _Search:
         cols, limits, wrap = self.metric_args[level]
         if self.cfg.nearest == "scan":
             return int(np.argmin(quasi_metric_many(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)))
-        if self.cfg.nearest == "pruned":
-            row, evaluated = nearest(self.X[:self.n], x_rand[cols], limits, wrap, columns=cols)
-            self.stats.metric_evaluations += evaluated
-            return row
         answer = self.indexes[level].query(self.X, self.n, x_rand[cols])
         self.stats.metric_evaluations += answer.evaluated
         self.stats.indexed_queries += answer.indexed
