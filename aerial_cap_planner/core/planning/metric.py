@@ -210,27 +210,19 @@ def pruned_nearest(X0, rows, columns, x1, constants, wrap, distance_scale):
     return best_row, best, evaluated
 
 
-def nearest_estimate(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None,
-                     rows=None) -> tuple[int, float, int]:
-    """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones), its estimate and how many estimates
-    were computed (not every one: the pruned scan). `rows` (indices into X0) restricts the search to those rows."""
+def nearest(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> tuple[int, int]:
+    """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones) without computing every estimate,
+    and how many were computed."""
     lim = LimitsArray.of(limits)
     m = lim.dim
     columns = np.arange(3 * m) if columns is None else np.asarray(columns, dtype=np.int64)
     mask = np.zeros(m, dtype=np.bool_) if wrap is None else np.asarray(wrap, dtype=np.bool_).reshape(-1)
     x1 = np.asarray(x1, dtype=float).reshape(-1)
-    rows = np.arange(X0.shape[0]) if rows is None else np.asarray(rows, dtype=np.int64)
-    if rows.shape[0] == 0:
-        raise ValueError("nearest: no rows to search")
-    row, value, evaluated = pruned_nearest(np.asarray(X0, dtype=float), rows, columns, x1, lim.constants, mask,
-                                           DISTANCE_BOUND_SCALE)
-    return int(row), float(value), int(evaluated)
-
-
-def nearest(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None, rows=None) -> tuple[int, int]:
-    """argmin of quasi_metric_many(X0, x1, ...) (the first of equal ones) and how many estimates were computed."""
-    row, _, evaluated = nearest_estimate(X0, x1, limits, wrap, columns, rows)
-    return row, evaluated
+    if X0.shape[0] == 0:
+        raise ValueError("nearest: X0 has no rows")
+    row, _, evaluated = pruned_nearest(np.asarray(X0, dtype=float), np.arange(X0.shape[0]), columns, x1,
+                                       lim.constants, mask, DISTANCE_BOUND_SCALE)
+    return int(row), int(evaluated)
 
 
 def quasi_metric_many(X0: np.ndarray, x1: np.ndarray, limits, wrap=None, columns=None) -> np.ndarray:
