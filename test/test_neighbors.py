@@ -85,7 +85,7 @@ def test_certified_answers_are_exact_and_most_answers_are_near():
 
 
 def test_vertices_added_after_the_build_are_searched():
-    """Vertices added since the k-d tree was built are candidates: a vertex equal to the query wins (estimate 0)."""
+    """Vertices added since the index was built are candidates: a vertex equal to the query wins (estimate 0)."""
     rng = np.random.default_rng(4)
     X = tree(rng, 1200)
     index = VertexIndex(np.arange(6), LIMITS, WRAP, IndexConfig(candidates=8, exact_below=1, rebuild=512))

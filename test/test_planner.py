@@ -95,7 +95,7 @@ def test_pruned_neighbour_search_grows_the_same_tree_as_the_full_scan(pipe, scen
 
 def test_index_grows_the_same_tree_as_the_pruned_scan_when_its_candidates_cover_the_tree(pipe, scenarios,
                                                                                          start_states):
-    """The k-d tree's path (from the first vertex, candidates beyond the tree's size): every query is certified and
+    """The index's path (from the first vertex, candidates beyond the tree's size): every query is certified and
     the tree is the default search's (below 2000 vertices the default searches the whole tree), node for node."""
     from dataclasses import replace
     loop, planner, plan = pipe

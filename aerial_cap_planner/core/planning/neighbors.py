@@ -10,7 +10,7 @@ cannot search the quasi-metric itself (it is not a norm), but an index can searc
 the Chebyshev distance between the positions scaled per axis by 0.8 / V (periodic on wrapped axes). Wherever the
 estimate does not undercut its distance bound (metric.py: never with the shipped limits), b is below the estimate.
 
-`VertexIndex` searches the whole tree with `metric.nearest` while the tree has fewer than `exact_below`
+`VertexIndex` searches the whole tree with `metric.pruned_nearest` while the tree has fewer than `exact_below`
 vertices. From then on it searches, with the same pruned search, the `candidates` vertices with the smallest b
 and every vertex added since the index was last built (every `rebuild` additions). The index is a uniform grid
 over the surface coordinates that are not wrapped (scaled as b; about 4 vertices per cell), its vertices sorted by
