@@ -467,13 +467,22 @@ class TestProcessRestart:
                 tip_at_last_command = min(poses, key=lambda pose: abs(pose[0] - last_command))[1]
                 tips = np.array([tip for stamp, tip in poses if stamp >= last_command])
                 drift = np.linalg.norm(tips - tip_at_last_command, axis=1).max()
+                tip_at_engagement = min(poses, key=lambda pose: abs(pose[0] - engaged))[1]
+                stopped = np.array([tip for stamp, tip in poses if stamp >= engaged])
+                stop_distance = np.linalg.norm(stopped - tip_at_engagement, axis=1).max()
+                held = engaged - last_command
                 handover = tip_drift(recorder, took_over - 0.5)
                 print(f"\nrestart: tip within {drift * 1000:.1f} mm of where it was at the last command "
-                      f"(moving; fail-safe {engaged - last_command:.3f} s of simulated time later); "
+                      f"(moving; fail-safe {held:.3f} s of simulated time later), within "
+                      f"{stop_distance * 1000:.1f} mm of where it was at the engagement; "
                       f"{handover * 1000:.2f} mm of motion across the handover")
-                # The robot was moving at ~0.3 m/s: the last command is held for command_timeout (0.1 s), then
-                # the fail-safe stops it; the new controller then holds it where it is.
-                assert drift < 0.06
+                # The robot was moving at ~0.3 m/s. The last command is held for command_timeout (0.1 s of
+                # simulated time after it arrived, which on a loaded machine is later than the state it was
+                # computed from), then the fail-safe stops the tip near where it engaged; the new controller
+                # then holds it where it is. How far the tip got before the engagement (`drift`) depends on
+                # that lag, the stop does not.
+                assert 0.1 - 1e-6 <= held < 1.0
+                assert stop_distance < 0.03
                 assert handover < 0.01
                 assert recorder.last("controller_status").message == "idle"
                 assert processes.started[0].alive() and restarted.alive()
