@@ -7,6 +7,7 @@ simulators never share this session's ROS domain.
 """
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
 
@@ -130,20 +131,42 @@ def execute(recorder: Recorder, publisher, loop, displacement, duration: float, 
 
 
 # ====================================================================================================== in-process
-@pytest.fixture(scope="class")
-def inprocess(context):
+# The tests that track a reference run the simulator in lockstep (as `make demo` does): they check the execution,
+# and in one process the test's recorder, the simulator and the controller share the GIL, so on a loaded machine
+# the wall-clock schedule drops steps and slows the controller (measured: 56 Hz, 19 mm). The wall clock is tested
+# by the other in-process tests, by the process tests below and by test_ros_lockstep.py.
+LOCKSTEP = (Parameter("lockstep", value=True), Parameter("lockstep_timeout", value=5.0))
+
+
+@contextlib.contextmanager
+def nodes_in_process(context, name: str, common=(), simulator=()):
+    """A simulator and a controller (on sim time) constructed in this process, each spun by its own executor
+    thread, and a recorder of their streams; stopped at the end, even on failure."""
     from aerial_cap_planner.ros.controller_node import ControllerNode
     from aerial_cap_planner.ros.simulator_node import SimulatorNode
-    simulator = SimulatorNode(context=context)
-    controller = ControllerNode(context=context, parameter_overrides=[Parameter("use_sim_time", value=True)])
-    spinners = [ExecutorThread(context, [simulator]), ExecutorThread(context, [controller])]
-    recorder = record_all(Recorder(context, "inprocess_recorder"))
+    sim = SimulatorNode(context=context, parameter_overrides=[*common, *simulator])
+    controller = ControllerNode(context=context,
+                                parameter_overrides=[*common, Parameter("use_sim_time", value=True)])
+    spinners = [ExecutorThread(context, [sim]), ExecutorThread(context, [controller])]
+    recorder = record_all(Recorder(context, name))
     try:
         wait_running(recorder)
-        yield simulator, controller, recorder
+        yield sim, controller, recorder
     finally:
-        stop_in_process(recorder, spinners, (controller, simulator))
+        stop_in_process(recorder, spinners, (controller, sim))
         assert all(s.error is None for s in spinners), [s.error for s in spinners]
+
+
+@pytest.fixture(scope="class")
+def inprocess(context):
+    with nodes_in_process(context, "inprocess_recorder") as nodes:
+        yield nodes
+
+
+@pytest.fixture(scope="class")
+def inprocess_lockstep(context):
+    with nodes_in_process(context, "inprocess_lockstep_recorder", simulator=LOCKSTEP) as nodes:
+        yield nodes
 
 
 class TestInProcess:
@@ -180,8 +203,26 @@ class TestInProcess:
         assert tip_drift(recorder, start) < 0.01
         assert recorder.last("controller_status").message == "idle"
 
-    def test_reference_then_reset(self, inprocess, loop):
-        _, _, recorder = inprocess
+    def test_real_time_factor_changes_at_run_time(self, inprocess):
+        simulator, _, recorder = inprocess
+        refused = simulator.set_parameters([Parameter("real_time_factor", value=0.0)])[0]
+        assert not refused.successful
+        assert simulator.set_parameters([Parameter("real_time_factor", value=0.5)])[0].successful
+        try:
+            observe(recorder, 0.25)
+            start = observe(recorder, 1.5)               # 3 s of wall clock at 0.5
+            clocks = recorder.get("/clock", start)
+            (w0, c0), (w1, c1) = clocks[0], clocks[-1]
+            assert 0.3 < (seconds(c1.clock) - seconds(c0.clock)) / (w1 - w0) < 0.7
+        finally:
+            simulator.set_parameters([Parameter("real_time_factor", value=1.0)])
+
+
+class TestInProcessLockstep:
+    """Simulator (in lockstep) and controller nodes constructed in this process: a reference executed."""
+
+    def test_reference_then_reset(self, inprocess_lockstep, loop):
+        _, _, recorder = inprocess_lockstep
         publisher = recorder.publisher(MultiDOFJointTrajectory, "reference_trajectory")
         wait_for_subscribers(publisher)
         start_tip = current_tip(recorder)
@@ -199,20 +240,11 @@ class TestInProcess:
         wait_status(recorder, after, "idle", reason="state jump")
         observe(recorder, 2.0)
         assert np.linalg.norm(current_tip(recorder) - start_tip) < 0.01
-
-    def test_real_time_factor_changes_at_run_time(self, inprocess):
-        simulator, _, recorder = inprocess
-        refused = simulator.set_parameters([Parameter("real_time_factor", value=0.0)])[0]
-        assert not refused.successful
-        assert simulator.set_parameters([Parameter("real_time_factor", value=0.5)])[0].successful
-        try:
-            observe(recorder, 0.25)
-            start = observe(recorder, 1.5)               # 3 s of wall clock at 0.5
-            clocks = recorder.get("/clock", start)
-            (w0, c0), (w1, c1) = clocks[0], clocks[-1]
-            assert 0.3 < (seconds(c1.clock) - seconds(c0.clock)) / (w1 - w0) < 0.7
-        finally:
-            simulator.set_parameters([Parameter("real_time_factor", value=1.0)])
+        # Taken at once, although the service blocks the executor that delivers the awaited command.
+        since = time.perf_counter()
+        sim = wait_until(lambda: (statuses(recorder, "simulator_status", since) or [None])[-1], 30.0,
+                         what="a simulator_status")
+        assert int(sim["resets"]) == 1 and int(sim["lockstep_timeouts"]) == 0 and sim["failsafe"] == "inactive"
 
 
 class TestInProcessFlexibleTask:
@@ -220,16 +252,9 @@ class TestInProcessFlexibleTask:
 
     def test_base_height_from_the_reference(self, context):
         from aerial_cap_planner.core.planning.task_space import hover_then_move
-        from aerial_cap_planner.ros.controller_node import ControllerNode
-        from aerial_cap_planner.ros.simulator_node import SimulatorNode
         scenario = [Parameter("scenario", value="low_passage")]
-        simulator = SimulatorNode(context=context, parameter_overrides=scenario)
-        controller = ControllerNode(context=context,
-                                    parameter_overrides=scenario + [Parameter("use_sim_time", value=True)])
-        spinners = [ExecutorThread(context, [simulator]), ExecutorThread(context, [controller])]
-        recorder = record_all(Recorder(context, "flexible_recorder"))
-        try:
-            wait_running(recorder)
+        with nodes_in_process(context, "flexible_recorder", common=scenario, simulator=LOCKSTEP) as nodes:
+            recorder = nodes[2]
             loop = ClosedLoop.build(load_scenario("low_passage"))
             task_space = loop.task_space.with_extra("base_height")
             odom = recorder.last("odom")
@@ -247,12 +272,14 @@ class TestInProcessFlexibleTask:
             executing = wait_status(recorder, sent, "executing")
             assert executing["task"] == "tip_position+base_height"
             final = wait_finished(recorder, sent, 60.0)
+            # A reference that arrives after its stamp starts on arrival (see `execute`).
+            origin = float(executing.get("reference_origin", 0.0)) or origin
+            wait_until(lambda: sim_now(recorder) >= origin + reference.t[-1] + 0.25, 60.0,
+                       what="end_effector_pose past the reference's end")
             _, error = executed_error(recorder.get("end_effector_pose"), reference, origin)
             assert error.size > 50 and error.max() < 0.01 and float(final["max_tracking_error"]) < 0.01
             observe(recorder, 1.0)
             assert recorder.last("odom").pose.pose.position.z == pytest.approx(height - 0.12, abs=0.01)
-        finally:
-            stop_in_process(recorder, spinners, (controller, simulator))
 
 
 # ====================================================================================================== processes

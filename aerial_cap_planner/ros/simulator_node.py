@@ -297,6 +297,9 @@ class SimulatorNode(Node):
         done = threading.Event()
         with self._lock:
             self._reset_request = done
+            # Lockstep: the integration thread may be awaiting a command that this executor, blocked here, would
+            # deliver; woken, it takes the reset at once (commands are ignored after a reset anyway).
+            self._arrived.notify_all()
         if not done.wait(timeout=5.0):
             response.success = False
             response.message = "the integration thread did not reset within 5 s (wall)"
@@ -387,7 +390,8 @@ class SimulatorNode(Node):
         with the command stamped t_k once it has arrived (never dropping a step), or with the fail-safe after
         `lockstep_timeout`. Paced to the wall clock at real_time_factor (0: as fast as possible); while the
         fail-safe acts the period's wait is its wall-clock slot (at real-time factor 1 when 0), so that a
-        restarted controller finds the loop serving and is taken back as soon as it answers in time."""
+        restarted controller finds the loop serving and is taken back as soon as it answers in time. A ~/reset
+        requested while a command is awaited is taken at once: the period then starts from the initial state."""
         dt, n = self._dt, self._control_every
         wall_base, step_base = time.perf_counter(), 0
         meter = _RateMeter(wall_base, self._rtf_log_period)
@@ -401,8 +405,12 @@ class SimulatorNode(Node):
             slot = n * dt / (rtf or 1.0)
             wait = slot if self._failsafe_active else self._lockstep_timeout
             u = self._await_command(wait)
+            if self._stop.is_set():
+                break
             t = self._t
-            if u is None and not self._failsafe_active and self._counters["commands_received"]:
+            if self._take_reset():
+                u = None        # the period starts from the initial state; commands ignored for a while
+            elif u is None and not self._failsafe_active and self._counters["commands_received"]:
                 with self._lock:
                     self._counters["lockstep_timeouts"] += 1
                 self.get_logger().error(f"lockstep: no command for the state at t = {t:.3f} s within "
@@ -422,10 +430,11 @@ class SimulatorNode(Node):
             self._measure_rate(meter, now, rtf)
 
     def _await_command(self, timeout: float) -> np.ndarray | None:
-        """Lockstep: the command stamped with the state just published (at t = k dt), or None after timeout."""
+        """Lockstep: the command stamped with the state just published (at t = k dt), or None after timeout or
+        when a reset is pending."""
         deadline = time.perf_counter() + timeout
         with self._lock:
-            while self._awaited_command is None and not self._stop.is_set():
+            while self._awaited_command is None and self._reset_request is None and not self._stop.is_set():
                 left = deadline - time.perf_counter()
                 if left <= 0 or not self._arrived.wait(min(left, 0.1)):
                     if time.perf_counter() >= deadline:
