@@ -125,6 +125,11 @@ def test_benchmark_unknown_suite_names_the_shipped_ones(tmp_path):
     assert result.returncode == 2 and "unknown suite 'nope'" in result.stderr and "hard" in result.stderr
 
 
+def test_bench_ros_refuses_a_non_positive_repeat_before_starting_nodes():
+    result = aerial_cap("bench-ros", "--repeat", "0", check=False)
+    assert result.returncode == 2 and "--repeat must be > 0" in result.stderr
+
+
 def test_warm_up_compiles_or_loads_every_kernel_group():
     out = aerial_cap("warm-up").stdout
     for part in ("planner search", "plant step (euler)", "plant step (rk4)", "controller step"):

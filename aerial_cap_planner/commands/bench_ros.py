@@ -42,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--requests", type=int, default=100, help="consecutive plan requests for overhead and memory")
     parser.add_argument("--warmup", type=int, default=3, help="requests before the first memory reading")
     parser.add_argument("--skip-execution", action="store_true", help="only the request series (part 2)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="node-then-CLI pairs of the search-speed query, alternating (default 1); the ratio "
+                             "reported is the median over the pairs, which sub-second searches beside the running "
+                             "nodes need (they scatter 0.55-2.3 x run to run)")
     add_parameter_arguments(parser, declared(PlannerConfig, "time_limit"), defaults={"time_limit": None})
     parser.add_argument("--startup-timeout", type=float, default=120.0)
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
@@ -64,6 +68,8 @@ def run(args) -> int:
     from aerial_cap_planner.ros.launcher import ros_environment
     if args.requests < 0 or args.warmup < 0:
         fail("--requests and --warmup must be >= 0")
+    if args.repeat <= 0:
+        fail("--repeat must be > 0")
     scenario = load_scenario_from_args(args)
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None and not args.skip_execution:
@@ -209,6 +215,8 @@ def _search_speed(args, scenario, goal, node_plan: dict, client, launcher, time_
     import subprocess
     import tempfile
 
+    import numpy as np
+
     from aerial_cap_planner.ros.client import request_plan
     from aerial_cap_planner.ros.launcher import DemoError
     where = (["--scenario-file", str(Path(args.scenario_file).resolve())] if args.scenario_file is not None
@@ -216,33 +224,47 @@ def _search_speed(args, scenario, goal, node_plan: dict, client, launcher, time_
     command = [sys.executable, "-m", "aerial_cap_planner.cli", "plan", *where, "--goal", *map(str, goal),
                "--seed", str(node_plan["seed"]), "--time-limit", str(time_limit), "--shortcut", "0",
                "--out", tempfile.mkdtemp(prefix="bench_ros_cli_")]
-    say("search speed: the same query from the scenario's start through the node (not executed)")
-    response, _, status = request_plan(client, launcher, goal, time_limit + 60.0, say, start=scenario.start_tip)
-    same_start = {"planning_time_s": float(status["planning_time_s"]), "iterations": int(status["iterations"]),
-                  "success": bool(response.plan.poses)}
-    say("search speed: the same query through `aerial-cap plan` (the nodes still running)")
-    done = subprocess.run(command, capture_output=True, text=True, timeout=time_limit + 300)
-    found = SUMMARY_LINE.search(done.stdout)
-    if found is None:
-        raise DemoError(f"aerial-cap plan printed no summary (exit {done.returncode}): {done.stderr[-800:]}")
-    cli_time, cli_iterations = float(found.group(2)), int(found.group(3))
-    node_time, node_iterations = node_plan["planning_time_s"], node_plan["iterations"]
-    ratio = same_start["planning_time_s"] / cli_time
-    same_tree = same_start["iterations"] == cli_iterations
-    per_iteration = (same_start["planning_time_s"] / same_start["iterations"]) / (cli_time / cli_iterations)
-    measured_ratio = node_time / cli_time
-    say(f"  search from the scenario's start: node {same_start['planning_time_s']:.2f} s "
-        f"({same_start['iterations']} iterations), CLI {cli_time:.2f} s ({cli_iterations} iterations"
-        f"{', the same tree' if same_tree else ', ANOTHER TREE'}): node / CLI = {ratio:.2f} (per iteration "
-        f"{per_iteration:.2f}; target <= 1.3)")
-    say(f"  part 1's search from the measured state: node {node_time:.2f} s ({node_iterations} iterations): "
+    runs = []
+    for k in range(args.repeat):
+        pair = f" (pair {k + 1} of {args.repeat})" if args.repeat > 1 else ""
+        say(f"search speed: the same query from the scenario's start through the node (not executed){pair}")
+        response, _, status = request_plan(client, launcher, goal, time_limit + 60.0, say, start=scenario.start_tip)
+        node = (float(status["planning_time_s"]), int(status["iterations"]), bool(response.plan.poses))
+        say(f"search speed: the same query through `aerial-cap plan` (the nodes still running){pair}")
+        done = subprocess.run(command, capture_output=True, text=True, timeout=time_limit + 300)
+        found = SUMMARY_LINE.search(done.stdout)
+        if found is None:
+            raise DemoError(f"aerial-cap plan printed no summary (exit {done.returncode}): {done.stderr[-800:]}")
+        cli = (float(found.group(2)), int(found.group(3)), found.group(1) == "success")
+        runs.append({"node_search_s": node[0], "node_iterations": node[1], "node_success": node[2],
+                     "cli_search_s": cli[0], "cli_iterations": cli[1], "cli_success": cli[2],
+                     "same_tree": node[1] == cli[1], "ratio": node[0] / cli[0]})
+        if args.repeat > 1:
+            say(f"  node {node[0]:.2f} s ({node[1]} iterations), CLI {cli[0]:.2f} s ({cli[1]} iterations): "
+                f"{node[0] / cli[0]:.2f}")
+    node_s = float(np.median([r["node_search_s"] for r in runs]))
+    cli_s = float(np.median([r["cli_search_s"] for r in runs]))
+    ratios = np.array([r["ratio"] for r in runs])
+    ratio = float(np.median(ratios))
+    same_tree = all(r["same_tree"] for r in runs)
+    node_iterations, cli_iterations = runs[0]["node_iterations"], runs[0]["cli_iterations"]
+    per_iteration = float(np.median([(r["node_search_s"] / r["node_iterations"])
+                                     / (r["cli_search_s"] / r["cli_iterations"]) for r in runs]))
+    node_time = node_plan["planning_time_s"]
+    measured_ratio = node_time / cli_s
+    spread = f", {ratios.min():.2f}-{ratios.max():.2f} over {len(runs)} pairs" if len(runs) > 1 else ""
+    median = "median " if len(runs) > 1 else ""
+    say(f"  search from the scenario's start: node {median}{node_s:.2f} s ({node_iterations} iterations), CLI "
+        f"{median}{cli_s:.2f} s ({cli_iterations} iterations{', the same tree' if same_tree else ', ANOTHER TREE'}):"
+        f" node / CLI = {median}{ratio:.2f}{spread} (per iteration {per_iteration:.2f}; target <= 1.3)")
+    say(f"  part 1's search from the measured state: node {node_time:.2f} s ({node_plan['iterations']} iterations): "
         f"{measured_ratio:.2f} x the CLI's time")
-    return {"node_search_s": same_start["planning_time_s"], "node_iterations": same_start["iterations"],
-            "node_success": same_start["success"], "cli_search_s": cli_time, "cli_iterations": cli_iterations,
-            "cli_success": found.group(1) == "success", "same_tree": same_tree,
-            "ratio": ratio, "ratio_per_iteration": per_iteration, "target": 1.3,
-            "met": bool(same_tree and ratio <= 1.3),
-            "from_measured_state": {"node_search_s": node_time, "node_iterations": node_iterations,
+    return {"node_search_s": node_s, "node_iterations": node_iterations,
+            "node_success": all(r["node_success"] for r in runs), "cli_search_s": cli_s,
+            "cli_iterations": cli_iterations, "cli_success": all(r["cli_success"] for r in runs),
+            "same_tree": same_tree, "ratio": ratio, "ratio_per_iteration": per_iteration, "target": 1.3,
+            "met": bool(same_tree and ratio <= 1.3), "pairs": runs,
+            "from_measured_state": {"node_search_s": node_time, "node_iterations": node_plan["iterations"],
                                     "ratio_to_cli": measured_ratio},
             "cli_command": " ".join(command[1:])}
 
