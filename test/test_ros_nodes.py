@@ -111,15 +111,14 @@ def tip_drift(recorder: Recorder, since: float) -> float:
     return float(np.linalg.norm(tips - tips[0], axis=1).max())
 
 
-def execute(recorder: Recorder, publisher, loop, displacement, duration: float, hover: float = 0.2,
-            settle: float = 0.3, delay: float = 0.5, timeout: float = 60.0):
-    """Send a surface move from the current tip, starting `delay` s of sim time ahead; wait for `finished`.
-    Returns (reference, origin, the final status); origin is the start the controller reports: a reference that
-    arrives after its stamp (this process starved on a loaded machine, its last pose old) starts on arrival."""
-    reference = surface_move(loop, current_tip(recorder), displacement, hover, duration, settle)
+def execute_reference(recorder: Recorder, publisher, reference, task, delay: float = 0.5, timeout: float = 60.0):
+    """Send `reference` (of `task`), starting `delay` s of sim time ahead; wait for `finished` and for the poses
+    past its end. Returns (origin, the `executing` status, the final status); origin is the start the controller
+    reports: a reference that arrives after its stamp (this process starved on a loaded machine, its last pose
+    old) starts on arrival."""
     origin = sim_now(recorder) + delay
     sent = time.perf_counter()
-    publisher.publish(C.reference_to_msg(reference, loop.task_space.controller_task(), stamp=origin))
+    publisher.publish(C.reference_to_msg(reference, task, stamp=origin))
     executing = wait_status(recorder, sent, "executing", timeout=30.0)
     final = wait_finished(recorder, sent, timeout)
     reported = float(executing.get("reference_origin", 0.0))
@@ -127,6 +126,16 @@ def execute(recorder: Recorder, publisher, loop, displacement, duration: float, 
     # The poses up to a little past the reference's end (executed_error's margin) may still be on their way.
     wait_until(lambda: (sim_now(recorder) or 0.0) >= origin + reference.t[-1] + 0.25, timeout,
                what="end_effector_pose past the reference's end")
+    return origin, executing, final
+
+
+def execute(recorder: Recorder, publisher, loop, displacement, duration: float, hover: float = 0.2,
+            settle: float = 0.3, delay: float = 0.5, timeout: float = 60.0):
+    """A surface move from the current tip through `execute_reference`; returns (reference, origin, the final
+    status)."""
+    reference = surface_move(loop, current_tip(recorder), displacement, hover, duration, settle)
+    origin, _, final = execute_reference(recorder, publisher, reference, loop.task_space.controller_task(),
+                                         delay, timeout)
     return reference, origin, final
 
 
@@ -253,8 +262,7 @@ class TestInProcessFlexibleTask:
     def test_base_height_from_the_reference(self, context):
         from aerial_cap_planner.core.planning.task_space import hover_then_move
         scenario = [Parameter("scenario", value="low_passage")]
-        with nodes_in_process(context, "flexible_recorder", common=scenario, simulator=LOCKSTEP) as nodes:
-            recorder = nodes[2]
+        with nodes_in_process(context, "flexible_recorder", common=scenario, simulator=LOCKSTEP) as (_, _, recorder):
             loop = ClosedLoop.build(load_scenario("low_passage"))
             task_space = loop.task_space.with_extra("base_height")
             odom = recorder.last("odom")
@@ -264,18 +272,10 @@ class TestInProcessFlexibleTask:
                                         settle=0.3)
             publisher = recorder.publisher(MultiDOFJointTrajectory, "reference_trajectory")
             wait_for_subscribers(publisher)
-            origin = sim_now(recorder) + 0.5
-            msg = C.reference_to_msg(reference, task_space.controller_task(), stamp=origin)
-            assert msg.joint_names == ["end_effector", "base_link"]
-            sent = time.perf_counter()
-            publisher.publish(msg)
-            executing = wait_status(recorder, sent, "executing")
+            task = task_space.controller_task()
+            assert C.reference_to_msg(reference, task).joint_names == ["end_effector", "base_link"]
+            origin, executing, final = execute_reference(recorder, publisher, reference, task)
             assert executing["task"] == "tip_position+base_height"
-            final = wait_finished(recorder, sent, 60.0)
-            # A reference that arrives after its stamp starts on arrival (see `execute`).
-            origin = float(executing.get("reference_origin", 0.0)) or origin
-            wait_until(lambda: sim_now(recorder) >= origin + reference.t[-1] + 0.25, 60.0,
-                       what="end_effector_pose past the reference's end")
             _, error = executed_error(recorder.get("end_effector_pose"), reference, origin)
             assert error.size > 50 and error.max() < 0.01 and float(final["max_tracking_error"]) < 0.01
             observe(recorder, 1.0)
@@ -491,12 +491,13 @@ class TestProcessRestart:
                                    if seconds(m.header.stamp) <= engaged)
                 poses = [(seconds(m.header.stamp), tip_position(m))
                          for _, m in recorder.get("end_effector_pose", killed - 5.0)]
-                tip_at_last_command = min(poses, key=lambda pose: abs(pose[0] - last_command))[1]
-                tips = np.array([tip for stamp, tip in poses if stamp >= last_command])
-                drift = np.linalg.norm(tips - tip_at_last_command, axis=1).max()
-                tip_at_engagement = min(poses, key=lambda pose: abs(pose[0] - engaged))[1]
-                stopped = np.array([tip for stamp, tip in poses if stamp >= engaged])
-                stop_distance = np.linalg.norm(stopped - tip_at_engagement, axis=1).max()
+
+                def moved_since(t0: float) -> float:
+                    """How far the tip got, from t0 on, from where it was at t0 (stamps: simulated time)."""
+                    at_t0 = min(poses, key=lambda pose: abs(pose[0] - t0))[1]
+                    return np.linalg.norm(np.array([tip for stamp, tip in poses if stamp >= t0]) - at_t0,
+                                          axis=1).max()
+                drift, stop_distance = moved_since(last_command), moved_since(engaged)
                 held = engaged - last_command
                 handover = tip_drift(recorder, took_over - 0.5)
                 print(f"\nrestart: tip within {drift * 1000:.1f} mm of where it was at the last command "

@@ -229,19 +229,21 @@ def _search_speed(args, scenario, goal, node_plan: dict, client, launcher, time_
         pair = f" (pair {k + 1} of {args.repeat})" if args.repeat > 1 else ""
         say(f"search speed: the same query from the scenario's start through the node (not executed){pair}")
         response, _, status = request_plan(client, launcher, goal, time_limit + 60.0, say, start=scenario.start_tip)
-        node = (float(status["planning_time_s"]), int(status["iterations"]), bool(response.plan.poses))
+        run = {"node_search_s": float(status["planning_time_s"]), "node_iterations": int(status["iterations"]),
+               "node_success": bool(response.plan.poses)}
         say(f"search speed: the same query through `aerial-cap plan` (the nodes still running){pair}")
         done = subprocess.run(command, capture_output=True, text=True, timeout=time_limit + 300)
         found = SUMMARY_LINE.search(done.stdout)
         if found is None:
             raise DemoError(f"aerial-cap plan printed no summary (exit {done.returncode}): {done.stderr[-800:]}")
-        cli = (float(found.group(2)), int(found.group(3)), found.group(1) == "success")
-        runs.append({"node_search_s": node[0], "node_iterations": node[1], "node_success": node[2],
-                     "cli_search_s": cli[0], "cli_iterations": cli[1], "cli_success": cli[2],
-                     "same_tree": node[1] == cli[1], "ratio": node[0] / cli[0]})
+        run.update(cli_search_s=float(found.group(2)), cli_iterations=int(found.group(3)),
+                   cli_success=found.group(1) == "success")
+        run.update(same_tree=run["node_iterations"] == run["cli_iterations"],
+                   ratio=run["node_search_s"] / run["cli_search_s"])
+        runs.append(run)
         if args.repeat > 1:
-            say(f"  node {node[0]:.2f} s ({node[1]} iterations), CLI {cli[0]:.2f} s ({cli[1]} iterations): "
-                f"{node[0] / cli[0]:.2f}")
+            say(f"  node {run['node_search_s']:.2f} s ({run['node_iterations']} iterations), CLI "
+                f"{run['cli_search_s']:.2f} s ({run['cli_iterations']} iterations): {run['ratio']:.2f}")
     node_s = float(np.median([r["node_search_s"] for r in runs]))
     cli_s = float(np.median([r["cli_search_s"] for r in runs]))
     ratios = np.array([r["ratio"] for r in runs])
