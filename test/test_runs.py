@@ -1,9 +1,9 @@
 """Campaign back ends (runs.run_parallel): the multiprocessing pool and Ray give every job's result in job order,
 with each worker's problem built once."""
-import importlib.util
 import os
 import sys
 import types
+from pathlib import Path
 
 import pytest
 
@@ -17,7 +17,7 @@ def _init(tag):
 
 
 def _work(job):
-    return {"job": job, "square": job * job, "inits": len(_INITS)}
+    return {"job": job, "square": job * job, "inits": len(_INITS), "pid": os.getpid()}
 
 
 class _FakeRay(types.ModuleType):
@@ -103,8 +103,27 @@ def test_process_pool_gives_every_result_in_job_order():
     assert all(r["inits"] == 1 for r in results)            # each worker process built its problem once
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is an optional extra: pip install '.[ray]'")
-def test_real_ray_runs_the_same_jobs():
-    results = runs.run_parallel([3, 1, 2], _init, ("r",), _work, "ray", backend="ray", processes=2)
-    assert [r["square"] for r in results] == [9, 1, 4] and all(r["inits"] == 1 for r in results)
+@pytest.fixture
+def local_ray(monkeypatch):
+    """A local Ray instance of two CPUs (Ray is a test dependency: requirements.txt), shut down afterwards."""
+    import ray
+    # Ray's workers unpickle this module's functions by name: they import it from the test directory. No usage
+    # report leaves the machine.
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(Path(__file__).parent),
+                                                                   os.environ.get("PYTHONPATH")])))
+    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
+
+def test_real_ray_runs_the_same_jobs(local_ray):
+    results = runs.run_parallel([3, 1, 2, 5], _init, ("r",), _work, "ray", backend="ray")
+    assert [r["job"] for r in results] == [3, 1, 2, 5] and [r["square"] for r in results] == [9, 1, 4, 25]
+    # Two actors (the instance's two CPUs), each in a Ray worker process of its own that built its problem once.
+    pids = {r["pid"] for r in results}
+    assert len(pids) == 2 and os.getpid() not in pids
+    assert all(r["inits"] == 1 for r in results)
+    assert local_ray.is_initialized()                         # joined the instance, left it running
