@@ -26,8 +26,9 @@ setup(
         *config_files(),
     ],
     install_requires=["setuptools"],
-    # `pip install '.[ray]'`: campaigns (benchmark, compare) on Ray with --backend ray.
-    extras_require={"ray": ["ray==2.61.0"]},
+    # `pip install '.[ray]'`: campaigns (benchmark, compare) on Ray with --backend ray; `.[mujoco]`: the MuJoCo plant
+    # (simulator_node engine: mujoco, aerial-cap bench-physics; make install installs it through requirements.txt).
+    extras_require={"ray": ["ray==2.61.0"], "mujoco": ["mujoco==4.0.0"]},
     zip_safe=True,
     maintainer="aerial_cap_planner developers",
     maintainer_email="dev@aerial-cap.invalid",

@@ -44,6 +44,17 @@ self_collision:
   - [body, link2]
   - [body, tip]
 
+# Contact with the scene in a physics engine (simulator_node `engine: mujoco`, docs/physics.md); the planner's
+# model has none. friction: Coulomb coefficient of every robot shape (the tip on the inspection surface above
+# all): 0 = frictionless sliding (the planner's assumption); engineering tables give 0.05-0.2 for a PTFE-capped
+# probe on steel (bench-physics uses 0.2). torsional_friction [m]: spin friction about the contact normal. time_constant [s] and
+# damping_ratio: MuJoCo's solref of the contact (softness; the time constant must be >= 2 plant steps).
+contact:
+  friction: 0.0
+  torsional_friction: 0.0
+  time_constant: 0.005
+  damping_ratio: 1.0
+
 controller:
   # Control rate [Hz]: the planner's closed loop (zero-order hold over the 1 ms plant steps) and controller_node
   # alike, so that the prediction is the execution. Its period must divide the 10 ms check period (1000, 500,

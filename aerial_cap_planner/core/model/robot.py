@@ -57,6 +57,26 @@ class CollisionShapeSpec:
 
 
 @dataclass(frozen=True)
+class ContactProperties:
+    """Friction and softness of the robot's contacts in a physics engine (robot YAML `contact`; the MuJoCo plant,
+    docs/physics.md). The planner's model has no contact forces: the tip slides on the surface by the task."""
+    friction: float = 0.0            # Coulomb coefficient of sliding friction (tip on the surface, and every shape)
+    torsional_friction: float = 0.0  # [m]: torque about the contact normal per newton of normal force
+    time_constant: float = 0.005     # s: MuJoCo solref time constant of the contact (>= 2 plant steps)
+    damping_ratio: float = 1.0       # MuJoCo solref damping ratio
+
+    @staticmethod
+    def from_config(section: Section) -> "ContactProperties":
+        props = ContactProperties(
+            friction=section.number("friction", 0.0, nonnegative=True),
+            torsional_friction=section.number("torsional_friction", 0.0, nonnegative=True),
+            time_constant=section.number("time_constant", 0.005, positive=True),
+            damping_ratio=section.number("damping_ratio", 1.0, positive=True))
+        section.close()
+        return props
+
+
+@dataclass(frozen=True)
 class ModelError:
     """Parameter error between two models of the same robot, for robustness studies.
 
@@ -93,8 +113,10 @@ class RobotModel:
     def __init__(self, model: pin.Model, urdf: str, actuation: Actuation, end_effector_frame: str,
                  limits: MotionLimits, nominal_posture: np.ndarray,
                  collision_shapes: tuple[CollisionShapeSpec, ...], self_collision: tuple[tuple[str, str], ...],
-                 gains: ControllerGains, source: Path | None = None, model_error: ModelError = ModelError()):
+                 gains: ControllerGains, source: Path | None = None, model_error: ModelError = ModelError(),
+                 contact: ContactProperties = ContactProperties()):
         self.model = model
+        self.contact = contact
         self.urdf = urdf
         self.actuation = actuation
         self.limits = limits
@@ -180,6 +202,7 @@ class RobotModel:
             self_collision=tuple(pairs),
             gains=ControllerGains.from_config(root.section("controller", {})),
             source=path,
+            contact=ContactProperties.from_config(root.section("contact", {})),
         )
         root.close()
         return robot
