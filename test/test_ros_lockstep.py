@@ -27,6 +27,8 @@ from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from ros_helpers import (REPO, Processes, Recorder, executed_error, latest_status, ros_env, seconds,  # noqa: E402
                          status_of, surface_move, tip_position, wait_for_subscribers, wait_until)
 
+pytestmark = pytest.mark.ros
+
 STARTUP = 90.0
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
