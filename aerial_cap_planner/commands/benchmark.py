@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output directory")
 
 
-def _init(scenario_name, scenario_file, config, goal, shortcut_attempts, clearance):
+def _init(scenario_name, scenario_file, config, goal, shortcut_attempts, clearance, yaw="nominal"):
     from ompl import util as ou
 
     from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
@@ -45,7 +45,7 @@ def _init(scenario_name, scenario_file, config, goal, shortcut_attempts, clearan
     # path simplifier, which we do not use, needs that) would drown the progress bar.
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
     scenario = load_scenario(path=scenario_file) if scenario_file else load_scenario(scenario_name)
-    scenario = apply_clearance(scenario, clearance)
+    scenario = apply_clearance(scenario, clearance, yaw)
     loop = ClosedLoop.build(scenario)
     start = loop.start_state()
     ControlAwarePlanner(loop, config).warm_up(start)      # no compilation inside the first run's planning time
@@ -85,7 +85,7 @@ def run(args) -> int:
     config = planner_config_from_args(args)
     if args.suite:
         return _run_suite(args, config)
-    scenario = apply_clearance(load_scenario_from_args(args), args.clearance)
+    scenario = apply_clearance(load_scenario_from_args(args), args.clearance, args.yaw)
     ref = (None, str(args.scenario_file)) if args.scenario_file else (args.scenario or args.default_scenario, None)
     table = benchmark_scenario(scenario, ref, config, args)
     return 0 if table["successes"] == table["runs"] else 1
@@ -99,15 +99,20 @@ def _run_suite(args, config) -> int:
         fail("--goal does not apply to a suite (each scenario has its own goal)")
     tables = {}
     for name in names:
-        tables[name] = benchmark_scenario(apply_clearance(load_scenario(name), args.clearance), (name, None), config,
-                                          args)
+        tables[name] = benchmark_scenario(apply_clearance(load_scenario(name), args.clearance, args.yaw), (name, None),
+                                          config, args)
     text = suite_markdown(args.suite, config, args.runs, tables)
-    out = args.out / f"benchmark_suite_{args.suite}{_variant(config)}.md"
+    out = args.out / f"benchmark_suite_{args.suite}{_variant(config)}{_yaw_variant(args)}.md"
     out.write_text(text)
     write_json(out.with_suffix(".json"), {"suite": args.suite, "config": asdict(config), "summaries": tables})
     print(text)
     print(f"wrote {out} and .json")
     return 0 if all(t["successes"] == t["runs"] for t in tables.values()) else 1
+
+
+def _yaw_variant(args) -> str:
+    """File-name suffix of `--yaw` (the orientation ablation), empty when the scenarios' own task.yaw is used."""
+    return f"_yaw_{args.yaw}" if getattr(args, "yaw", None) else ""
 
 
 def _narrow_off(config) -> bool:
@@ -163,7 +168,7 @@ def benchmark_scenario(scenario, ref: tuple[str | None, str | None], config, arg
     if goal is None:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
     seeds = list(range(args.seed, args.seed + args.runs))
-    init_args = (*ref, config, list(map(float, goal)), args.shortcut, scenario.clearance)
+    init_args = (*ref, config, list(map(float, goal)), args.shortcut, scenario.clearance, scenario.yaw)
     records = run_parallel(seeds, _init, init_args, _work, f"benchmark {scenario.name}",
                            note=lambda r: f"seed {r['seed']}: {'ok' if r['success'] else 'failed'} "
                                           f"{r['stats']['planning_time_s']:.2f} s",
@@ -171,7 +176,7 @@ def benchmark_scenario(scenario, ref: tuple[str | None, str | None], config, arg
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     table = table_one(records)
-    name = scenario.name + _variant(config)
+    name = scenario.name + _variant(config) + _yaw_variant(args)
     (out / f"benchmark_{name}.md").write_text(markdown(scenario.name, config, args.runs, table))
     write_csv(out / f"benchmark_{name}.csv", records)
     write_json(out / f"benchmark_{name}.json", {"scenario": scenario.name, "config": asdict(config), "summary": table,

@@ -31,11 +31,23 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clearance", type=float, default=None, metavar="M",
                         help="safety margin every robot shape keeps from the obstacles [m]; "
                              "default: the scenario's task.clearance (0.05 when it gives none)")
+    parser.add_argument("--yaw", choices=("nominal", "follow", "free"), default=None,
+                        help="the vehicle's yaw in the task: nominal (held at the scenario's base_yaw), follow (turned "
+                             "with the surface so that the arm's plane holds the normal) or free (planned); default: "
+                             "the scenario's task.yaw (nominal when it gives none)")
 
 
-def apply_clearance(scenario, clearance: float | None):
-    """The scenario with `--clearance` in force (unchanged when the option is not given)."""
+def apply_clearance(scenario, clearance: float | None, yaw: str | None = None):
+    """The scenario with `--clearance` and `--yaw` in force (unchanged where an option is not given)."""
     from dataclasses import replace
+
+    from aerial_cap_planner.core.config import ConfigError
+    from aerial_cap_planner.core.scene.scenario import with_yaw
+    if yaw is not None:
+        try:
+            scenario = with_yaw(scenario, yaw)
+        except ConfigError as exc:
+            fail(f"--yaw {yaw}: {exc}")
     if clearance is None:
         return scenario
     if not clearance >= 0:
@@ -64,7 +76,7 @@ def run(args) -> int:
     from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
     from aerial_cap_planner.plots import plan_figure, tracking_figure
 
-    scenario = apply_clearance(load_scenario_from_args(args), args.clearance)
+    scenario = apply_clearance(load_scenario_from_args(args), args.clearance, args.yaw)
     config = planner_config_from_args(args)
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:

@@ -56,6 +56,11 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     if surface.kind == "plane":
         surface_entry.update(normal=surface.normal.tolist(), offset=float(surface.offset),
                              axes=[np.asarray(e).tolist() for e in surface.basis])
+    elif surface.kind == "corner":
+        surface_entry.update(obstacles=[scenario.inspection.name, scenario.corner.name],
+                             normals=[surface.normal_a.tolist(), surface.normal_b.tolist()],
+                             offsets=[float(surface.offset_a), float(surface.offset_b)], radius=float(surface.radius),
+                             axis=surface.axis.tolist())
     else:
         surface_entry.update(center=surface.center.tolist(), axis=surface.axis.tolist(), radius=float(surface.radius))
     lim = scenario.limits
@@ -76,6 +81,8 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "surface": surface_entry,
         "task": {
             "pointing": scenario.pointing,
+            "yaw": scenario.yaw,
+            "corner_radius": scenario.corner_radius if scenario.corner is not None else None,
             "clearance": scenario.clearance,
             "region": {"min": lim.region_min.tolist(), "max": lim.region_max.tolist()},
             "workspace": {"min": lim.workspace_min.tolist(), "max": lim.workspace_max.tolist()},

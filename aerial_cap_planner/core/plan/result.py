@@ -15,7 +15,7 @@ import numpy as np
 
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
 from aerial_cap_planner.core.control.tasks import COMPONENTS, TaskReference
-from aerial_cap_planner.core.planning.task_space import base_task_dim
+from aerial_cap_planner.core.planning.task_space import scenario_base_dim
 
 
 @dataclass
@@ -188,7 +188,7 @@ def concatenate_motions(motions: list[SimulationResult]) -> SimulationResult:
 
 def replay(loop, start: ClosedLoopState, trajectory: PlannedTrajectory, search_space) -> SimulationResult:
     """Execute a planned trajectory through the closed loop of `loop`, switching the task level by level."""
-    base_dim = base_task_dim(loop.scenario.pointing)
+    base_dim = scenario_base_dim(loop.scenario)
     state, motions = start, []
     with loop.switching_task_space(search_space.task_space(0)):
         for level, reference in trajectory.segments(base_dim):

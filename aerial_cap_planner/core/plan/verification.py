@@ -14,7 +14,7 @@ from aerial_cap_planner.core.plan.file_format import PERIOD, trajectory_from_dic
 from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.plan.result import Plan, PlannedTrajectory, replay
 from aerial_cap_planner.core.control.tasks import TaskReference
-from aerial_cap_planner.core.planning.task_space import base_task_dim
+from aerial_cap_planner.core.planning.task_space import scenario_base_dim
 
 
 def upsample(trajectory: PlannedTrajectory, base_dim: int, dt: float) -> PlannedTrajectory:
@@ -36,7 +36,7 @@ def max_deviation(a_t, a, b_t, b) -> float:
 def replay_from_file_samples(loop, plan: Plan, period: float = PERIOD) -> dict:
     """Re-execute a plan from its task trajectory sampled every `period`; compare with the prediction."""
     space = SearchSpace.of(loop.scenario)
-    base_dim = base_task_dim(loop.scenario.pointing)
+    base_dim = scenario_base_dim(loop.scenario)
     coarse = trajectory_from_dict(trajectory_to_dict(plan.trajectory.every(period), period=period))
     fine = upsample(coarse, base_dim, loop.simulator.config.dt)
     motion = replay(loop, plan.start, fine, space)

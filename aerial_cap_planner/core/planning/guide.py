@@ -171,8 +171,8 @@ class _Footprint:
 
     def _template(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """A rest configuration and its surface coordinates, valid to move rigidly to s: on a plane the start's
-        (at the nominal posture) or one solved there; on a cylinder one per angle (the cells of a grid column
-        share theirs), solved at that angle."""
+        (at the nominal posture) or one solved there; on a cylinder or a corner one per angle or profile position
+        (the cells of a grid column share theirs), solved there."""
         plane = isinstance(self.surface, PlaneSurface)
         if plane and self.posture is None:
             return self.start_q, self.start_s
@@ -206,7 +206,7 @@ class _Footprint:
             return False
         q_ref, s_ref = template
         q = q_ref.copy()
-        if isinstance(self.surface, CylinderSurface):
+        if not isinstance(self.surface, PlaneSurface):     # invariant along its axis (a cylinder, a corner)
             q[:3] += (s[0] - s_ref[0]) * self.surface.axis
         else:
             q[:3] += self.surface.point(s) - self.surface.point(s_ref)

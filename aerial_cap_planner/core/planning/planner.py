@@ -139,7 +139,8 @@ class ControlAwarePlanner:
         self.config = config
         self.space = SearchSpace.of(loop.scenario)
         self.dt = loop.simulator.config.dt
-        self._levels_allowed = self.space.levels if config.flexible != "off" else 1
+        # task.yaw free: the yaw (level 1) is searched whatever the flexible mode
+        self._levels_allowed = max(self.space.levels if config.flexible != "off" else 1, self.space.min_level + 1)
 
     # ------------------------------------------------------------------ goal handling
     def goal_point(self, goal_tip: np.ndarray) -> np.ndarray:
@@ -223,7 +224,7 @@ class ControlAwarePlanner:
             raise GoalError(f"the goal is unreachable: {exc}") from None
         problem = loop.state_problem(state.q)
         if problem:
-            raise GoalError(f"the robot cannot rest at the goal: {problem}")
+            raise GoalError(f"the robot cannot rest at the goal: {problem}{loop.yaw_hint(tip)}")
 
 
 class _Search:
@@ -255,7 +256,7 @@ class _Search:
         self.best_distance = math.inf
         self.last_progress = 0
         self.controller_level = -1
-        self.global_level = 0              # flexible == "global": the current level everywhere
+        self.global_level = self.space.min_level   # flexible == "global": the current level everywhere
         self.enlarged_distance = math.inf  # best goal distance when the global level was last raised
         # Per level: the columns of X the quasi-metric reads, its limits and wrapped axes (built once).
         self.metric_args = [(self.space.columns(lvl).astype(np.int64), LimitsArray.of(self.space.axis_limits(lvl)),
@@ -458,8 +459,8 @@ class _Search:
         if self.cfg.flexible == "global":
             return self.global_level
         if goal or not self.enlargements:
-            return 0
-        level = 0
+            return self.space.min_level
+        level = self.space.min_level
         for lvl, centre in self.enlargements:
             if np.linalg.norm(tip - centre) <= self.cfg.flexible_radius:
                 level = max(level, lvl)
@@ -581,10 +582,11 @@ class _Search:
         if distance < self.best_distance - 0.05:
             self.best_distance = distance
             self.last_progress = self.stats.iterations
-            if self.global_level and distance < self.enlarged_distance - self.cfg.shrink_distance:
+            lowest = self.space.min_level
+            if self.global_level > lowest and distance < self.enlarged_distance - self.cfg.shrink_distance:
                 # Past the place where the search was stuck: shrink back to the original task space.
-                self.global_level = 0
-                self._record_change("shrink", 0, self.tip[i])
+                self.global_level = lowest
+                self._record_change("shrink", lowest, self.tip[i])
 
     def _at_goal(self, i: int) -> bool:
         """The vertex's task state rests (planned coordinates) within tolerance of the goal."""

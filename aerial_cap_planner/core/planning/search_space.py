@@ -4,6 +4,10 @@ Coordinates: the inspection surface's two coordinates, then the flexible compone
 (vehicle height, vehicle yaw). A search state is x = [y, y_dot, y_ddot] over ALL coordinates; a level L uses
 the surface coordinates plus the first L flexible components, and the components above L are not part of the
 task at that level (the controller's null space drives them; their entries in x are measured, not planned).
+
+With task.yaw free the vehicle yaw is the first flexible component and part of the search from the first
+iteration: the lowest level searched (`min_level`) is 1. Its range and limits are the scenario's `base_yaw`
+entry of task.flexible when it lists one, otherwise the whole circle with FREE_YAW_LIMITS.
 """
 from __future__ import annotations
 
@@ -11,9 +15,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.scene.scenario import FlexibleComponent, Scenario
 from aerial_cap_planner.core.planning.task_space import TaskSpace
 from aerial_cap_planner.core.planning.trajectory import AxisLimits
+
+
+FREE_YAW_LIMITS = (0.5, 1.0, 4.0, 20.0)    # rad/s, rad/s^2, ^3, ^4: the yaw's bounds for task.yaw free by default
+
+
+def flexible_components(scenario: Scenario) -> tuple[FlexibleComponent, ...]:
+    """The flexible components in enlargement order: the scenario's, with the yaw first for task.yaw free."""
+    if scenario.yaw != "free":
+        return scenario.flexible
+    listed = [c for c in scenario.flexible if c.name == "base_yaw"]
+    yaw = listed[0] if listed else FlexibleComponent("base_yaw", -np.pi, np.pi, *FREE_YAW_LIMITS)
+    return (yaw,) + tuple(c for c in scenario.flexible if c.name != "base_yaw")
 
 
 @dataclass(frozen=True)
@@ -29,23 +45,24 @@ class SearchSpace:
     wrap: tuple[bool, ...]
     workspace_min: np.ndarray          # world box of the tip
     workspace_max: np.ndarray
+    min_level: int = 0                 # the lowest level searched (1 with task.yaw free: the yaw always planned)
 
     @staticmethod
     def of(scenario: Scenario) -> "SearchSpace":
         lim = scenario.limits
-        base = TaskSpace(scenario.tip_surface, scenario.pointing)
+        base = TaskSpace.of(scenario)
         limits = [AxisLimits(float(v), float(a), float(j), float(s))
                   for v, a, j, s in zip(lim.velocity, lim.acceleration, lim.jerk, lim.snap)]
         lower, upper = list(lim.region_min), list(lim.region_max)
         names = []
-        for comp in scenario.flexible:
+        for comp in flexible_components(scenario):
             names.append(comp.name)
             lower.append(comp.minimum)
             upper.append(comp.maximum)
             limits.append(AxisLimits(comp.velocity, comp.acceleration, comp.jerk, comp.snap))
         wrap = tuple(base.surface.wrap) + tuple(n == "base_yaw" for n in names)
         return SearchSpace(base, tuple(names), np.array(lower), np.array(upper), tuple(limits), wrap,
-                           lim.workspace_min.copy(), lim.workspace_max.copy())
+                           lim.workspace_min.copy(), lim.workspace_max.copy(), 1 if scenario.yaw == "free" else 0)
 
     @property
     def dim(self) -> int:

@@ -4,23 +4,30 @@ The search space is the inspection surface's coordinates s = (s1, s2) (a plane: 
 cylinder: axial position and angle), optionally extended by flexible components taken over from the
 controller's null space (vehicle height, vehicle yaw). A task trajectory in these coordinates is mapped to
 the controller's reference: the tip position p(s) with its derivatives by the chain rule, the pointing
-direction -n(s) when the task requires the last link to be normal to the surface, and the extra
-components unchanged. Trajectories planned in s therefore keep the tip on the surface by construction.
+direction -n(s) when the task requires the last link to be normal to the surface, the vehicle yaw psi(s) that
+puts the arm's plane through the normal when the scenario's yaw follows the surface (task.yaw follow;
+surfaces.follow_yaw, by the chain rule through n(s) as well), and the extra components unchanged. Trajectories planned in s therefore keep the tip on the surface by construction.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from aerial_cap_planner.core.scene.surfaces import Surface
-from aerial_cap_planner.core.control.tasks import TIP_POINTING, TIP_POSITION, COMPONENTS, Task, TaskReference
+from aerial_cap_planner.core.scene.surfaces import Surface, follow_yaw
+from aerial_cap_planner.core.control.tasks import BASE_YAW, TIP_POINTING, TIP_POSITION, COMPONENTS, Task, TaskReference
 
 
-def base_task_dim(pointing: bool) -> int:
-    """Entries of the base task y^d: the tip position, and the tip pointing when the scenario has it; the
-    flexible components (Sec. IV) come after these columns."""
-    return TIP_POSITION.dim + (TIP_POINTING.dim if pointing else 0)
+def base_task_dim(pointing: bool, yaw_follow: bool = False) -> int:
+    """Entries of the base task y^d: the tip position, the tip pointing when the scenario has it, and the vehicle
+    yaw when it follows the surface (task.yaw follow); the flexible components (Sec. IV) come after these
+    columns."""
+    return TIP_POSITION.dim + (TIP_POINTING.dim if pointing else 0) + (BASE_YAW.dim if yaw_follow else 0)
+
+
+def scenario_base_dim(scenario) -> int:
+    """base_task_dim of a scenario's task."""
+    return base_task_dim(scenario.pointing, scenario.yaw_follow)
 
 
 @dataclass(frozen=True)
@@ -30,6 +37,14 @@ class TaskSpace:
     surface: Surface                 # where the tip centre lies in contact (inspection surface + tip radius)
     pointing: bool
     extra: tuple[str, ...] = ()      # flexible components, in search-space order after s1, s2
+    yaw_follow: bool = False         # the base task holds the vehicle yaw psi(s) (task.yaw follow)
+    yaw_branch: float = 0.0          # ... taken within pi of this value (surfaces.follow_yaw)
+
+    @staticmethod
+    def of(scenario, extra: tuple[str, ...] = ()) -> "TaskSpace":
+        """The task space of a scenario's tip surface and task (pointing, task.yaw), with these extra components."""
+        return TaskSpace(scenario.tip_surface, scenario.pointing, tuple(extra), scenario.yaw_follow,
+                         scenario.yaw_branch if scenario.yaw_follow else 0.0)
 
     @property
     def dim(self) -> int:
@@ -42,14 +57,22 @@ class TaskSpace:
     @property
     def base_dim(self) -> int:
         """Columns of the base task in a reference or plan row (see `base_task_dim`)."""
-        return base_task_dim(self.pointing)
+        return base_task_dim(self.pointing, self.yaw_follow)
 
     def controller_task(self) -> Task:
-        components = (TIP_POSITION,) + ((TIP_POINTING,) if self.pointing else ())
+        components = (TIP_POSITION,) + ((TIP_POINTING,) if self.pointing else ()) + ((BASE_YAW,) if self.yaw_follow
+                                                                                     else ())
         return Task(components + tuple(COMPONENTS[name] for name in self.extra))
 
     def with_extra(self, name: str) -> "TaskSpace":
-        return self if name in self.extra else TaskSpace(self.surface, self.pointing, self.extra + (name,))
+        if name in self.extra:
+            return self
+        if self.yaw_follow and name == BASE_YAW.name:
+            raise ValueError("base_yaw is already part of the task (task.yaw follow)")
+        return replace(self, extra=self.extra + (name,))
+
+    def without_extras(self) -> "TaskSpace":
+        return replace(self, extra=())
 
     def reference(self, t: np.ndarray, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> TaskReference:
         """Controller reference for a task trajectory x(t) (N x dim) in search-space coordinates."""
@@ -61,6 +84,11 @@ class TaskSpace:
             y.append(-n)
             yd.append(-nd)
             ydd.append(-ndd)
+        if self.yaw_follow:
+            psi, psid, psidd = follow_yaw(self.surface, s, sd, sdd, branch=self.yaw_branch)
+            y.append(psi[:, None])
+            yd.append(psid[:, None])
+            ydd.append(psidd[:, None])
         if self.extra:
             y.append(x[:, 2:])
             yd.append(xd[:, 2:])

@@ -6,7 +6,7 @@ rejected with a ConfigError naming the offending key.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -15,11 +15,22 @@ import pinocchio as pin
 from aerial_cap_planner.core.scene.collision import OBSTACLE_KINDS, Obstacle, TriangleMesh
 from aerial_cap_planner.core.config import ConfigError, Section, load_yaml, package_config_dir
 from aerial_cap_planner.core.model.robot import RobotModel
-from aerial_cap_planner.core.scene.surfaces import CylinderSurface, PlaneSurface, Surface
+from aerial_cap_planner.core.scene.surfaces import (
+    CornerSurface,
+    CylinderSurface,
+    PlaneSurface,
+    Surface,
+    follow_yaw,
+    horizontal_normal,
+)
 from aerial_cap_planner.core.control.tasks import COMPONENTS
 
 
 DEFAULT_CLEARANCE = 0.05   # m: task.clearance when the scenario does not give it
+YAW_MODES = ("nominal", "follow", "free")
+# task.yaw follow: the horizontal part of the normal must be at least this long over the task region (the follow
+# yaw is undefined where the normal is vertical and turns fast near it)
+FOLLOW_MIN_HORIZONTAL = 0.25
 
 
 @dataclass(frozen=True)
@@ -65,11 +76,35 @@ class Scenario:
     goal: np.ndarray | None             # default goal of the tip (world)
     flexible: tuple[FlexibleComponent, ...] = field(default=())
     clearance: float = DEFAULT_CLEARANCE   # safety margin [m] every robot shape keeps from every obstacle
+    yaw: str = "nominal"                # task.yaw: nominal, follow or free (YAW_MODES)
+    corner: Obstacle | None = None      # an inside corner: the second inspected plane (`inspection` the first)
+    corner_radius: float = 0.0          # ... and the fillet radius of its rounded profile [m]
 
     @property
     def surface(self) -> Surface:
         """The inspection surface itself."""
+        if self.corner is not None:
+            return corner_surface(self.inspection, self.corner, self.corner_radius)
         return inspection_surface(self.inspection)
+
+    @property
+    def yaw_follow(self) -> bool:
+        """The yaw is part of the base task, a function of the surface point (task.yaw follow)."""
+        return self.yaw == "follow"
+
+    @property
+    def yaw_branch(self) -> float:
+        """The follow yaw is taken within pi of this value: the follow yaw at the task region's centre."""
+        centre = 0.5 * (self.limits.region_min + self.limits.region_max)
+        return float(follow_yaw(self.tip_surface, centre))
+
+    def task_yaw(self, s: np.ndarray) -> float:
+        """The yaw the task gives the vehicle at rest at surface coordinates s: the follow yaw with task.yaw follow
+        (and free, where it is defined: the natural posture to start from), the nominal yaw otherwise."""
+        if self.yaw == "follow" or (self.yaw == "free" and horizontal_normal(self.tip_surface, np.asarray(s))
+                                    >= FOLLOW_MIN_HORIZONTAL):
+            return float(follow_yaw(self.tip_surface, np.asarray(s, dtype=float), branch=self.yaw_branch))
+        return self.base_yaw
 
     @property
     def tip_radius(self) -> float:
@@ -86,6 +121,21 @@ class Scenario:
             if obstacle.name == name:
                 return obstacle
         raise KeyError(name)
+
+
+def corner_surface(a: Obstacle, b: Obstacle, radius: float) -> CornerSurface:
+    """The inside corner of two inspected planes (their normals towards the free side), rounded by `radius`."""
+    pa, pb = inspection_surface(a), inspection_surface(b)
+    return CornerSurface(pa.normal, pa.offset, pb.normal, pb.offset, radius)
+
+
+def with_yaw(scenario: Scenario, mode: str) -> Scenario:
+    """The scenario with task.yaw = mode (`--yaw`), checked as the file's key would be."""
+    if mode not in YAW_MODES:
+        raise ConfigError("task.yaw", f"must be one of {', '.join(YAW_MODES)}, got {mode!r}")
+    changed = replace(scenario, yaw=mode)
+    _check_yaw(changed)
+    return changed
 
 
 def inspection_surface(obstacle: Obstacle) -> Surface:
@@ -127,8 +177,10 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     if duplicate is not None:
         raise ConfigError("obstacles", f"duplicate obstacle name {duplicate!r}")
     inspections = [o for o in obstacles if o.inspection]
-    if len(inspections) != 1:
-        raise ConfigError("obstacles", f"exactly one obstacle must have `inspection: true`, found {len(inspections)}")
+    corner = len(inspections) == 2 and all(o.kind == "plane" for o in inspections)
+    if len(inspections) != 1 and not corner:
+        raise ConfigError("obstacles", "exactly one obstacle must have `inspection: true` (or two planes: an inside "
+                          f"corner, with task.corner_radius), found {len(inspections)}")
     inspection_surface(inspections[0])
 
     task = root.section("task")
@@ -150,6 +202,8 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     flexible = tuple(_flexible(s) for s in task.sections("flexible", []))
     pointing = task.boolean("pointing", False)
     clearance = task.number("clearance", DEFAULT_CLEARANCE, nonnegative=True)
+    yaw = task.string("yaw", "nominal", choices=YAW_MODES)
+    corner_radius = _corner_radius(task, inspections, corner)
     task.close()
 
     start = root.section("initial_state")
@@ -160,11 +214,62 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     scenario = Scenario(
         name=root.string("name"), description=root.string("description", ""), source=path, robot=robot,
         obstacles=obstacles, inspection=inspections[0], pointing=pointing, limits=limits, start_tip=start_tip,
-        base_yaw=base_yaw, goal=goal, flexible=flexible, clearance=clearance,
+        base_yaw=base_yaw, goal=goal, flexible=flexible, clearance=clearance, yaw=yaw,
+        corner=inspections[1] if corner else None, corner_radius=corner_radius,
     )
     root.close()
     _check_region(scenario)
+    _check_yaw(scenario)
     return scenario
+
+
+def _corner_radius(task: Section, inspections: list[Obstacle], corner: bool) -> float:
+    """task.corner_radius: required for two inspected planes (an inside corner), refused otherwise."""
+    if not corner:
+        if task.has("corner_radius"):
+            raise ConfigError(task.key("corner_radius"), "applies only to an inside corner (two inspected planes)")
+        return 0.0
+    if not task.has("corner_radius"):
+        raise ConfigError(task.key("corner_radius"), "required key is missing: two inspected planes make an inside "
+                          "corner, whose rounded profile needs a fillet radius [m]")
+    radius = task.number("corner_radius", positive=True)
+    a, b = (inspection_surface(o) for o in inspections)
+    cos_beta = float(a.normal @ b.normal)
+    if abs(cos_beta) > 1.0 - 1e-6:
+        raise ConfigError("obstacles", f"the inspected planes {inspections[0].name!r} and {inspections[1].name!r} are "
+                          "parallel: an inside corner needs two intersecting planes")
+    if cos_beta < -1e-9:
+        raise ConfigError("obstacles", f"the inspected planes {inspections[0].name!r} and {inspections[1].name!r} "
+                          f"meet at {np.degrees(np.arccos(cos_beta)):.0f} deg between their normals: more than 90 "
+                          "deg is a corner the fillet would have to leave the walls for")
+    return radius
+
+
+def _check_yaw(scenario: Scenario) -> None:
+    """task.yaw follow: defined (the normal not vertical) and continuous (within pi of the region centre's yaw)
+    over the whole task region, and not also a flexible component."""
+    if scenario.yaw == "nominal":
+        return
+    if scenario.yaw == "follow" and any(c.name == "base_yaw" for c in scenario.flexible):
+        raise ConfigError("task.flexible", "base_yaw conflicts with task.yaw: follow (the task gives the yaw)")
+    if scenario.yaw != "follow":
+        return
+    lim, surface = scenario.limits, scenario.tip_surface
+    grid = np.stack(np.meshgrid(np.linspace(lim.region_min[0], lim.region_max[0], 21),
+                                np.linspace(lim.region_min[1], lim.region_max[1], 41), indexing="ij"), axis=-1)
+    h = horizontal_normal(surface, grid)
+    k = np.unravel_index(np.argmin(h), h.shape)
+    if h[k] < FOLLOW_MIN_HORIZONTAL:
+        raise ConfigError("task.yaw", f"follow needs a normal that is not (nearly) vertical over the task region: at "
+                          f"surface coordinates {np.round(grid[k], 3).tolist()} its horizontal part is {h[k]:.2f} "
+                          f"(at least {FOLLOW_MIN_HORIZONTAL}); restrict task.region or use nominal or free")
+    psi = follow_yaw(surface, grid, branch=scenario.yaw_branch)
+    far = np.abs(psi - scenario.yaw_branch)
+    k = np.unravel_index(np.argmax(far), far.shape)
+    if far[k] > np.pi - 0.2:
+        raise ConfigError("task.yaw", f"follow turns the vehicle by {far[k]:.2f} rad over the task region (at "
+                          f"{np.round(grid[k], 3).tolist()}): at most pi - 0.2 from the region's centre, or the yaw "
+                          "reference would jump; restrict task.region")
 
 
 def _check_region(scenario: Scenario) -> None:

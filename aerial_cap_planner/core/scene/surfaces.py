@@ -152,4 +152,197 @@ class CylinderSurface:
         return p, sd[..., 0:1] * self.axis + self.radius * nd, sdd[..., 0:1] * self.axis + self.radius * ndd
 
 
-Surface = PlaneSurface | CylinderSurface
+
+@dataclass(frozen=True)
+class CornerSurface:
+    """The inside corner of two planes {n_a . p = offset_a} and {n_b . p = offset_b} (normals towards the free
+    side), rounded by a fillet of radius `radius` tangent to both, offset outwards (towards the free side) by
+    `standoff` (the tip-sphere radius for the surface the tip centre follows).
+
+    Coordinates s = (s1, s2): s1 = e . p, the position along the edge e (the planes' intersection, oriented
+    upwards when it is not horizontal); s2 the arc length along the profile of the rounded corner itself (the
+    fillet of radius `radius`, whatever the standoff), 0 at the fillet's middle, negative on wall a, positive on
+    wall b. The profile: wall a, the fillet arc (the normal turning from n_a to n_b through the angle beta between
+    them), wall b. The normal is continuous along s2; its rate jumps where the fillet meets a wall, so a motion
+    across that seam sees a step in the tip's reference acceleration (|s2_dot|^2 / radius), which the closed loop
+    tracks like any other reference.
+    """
+    normal_a: np.ndarray
+    offset_a: float
+    normal_b: np.ndarray
+    offset_b: float
+    radius: float
+    standoff: float = 0.0
+
+    kind = "corner"
+    wrap = (False, False)
+
+    @functools.cached_property
+    def _frame(self):
+        """(e, t_a, beta, C0): the edge direction, the in-section direction along wall a away from wall b, the angle
+        between the normals, and the fillet's centre in the plane e . p = 0."""
+        n_a, n_b = self.normal_a, self.normal_b
+        cos_beta = float(np.clip(n_a @ n_b, -1.0, 1.0))
+        t_a = n_b - cos_beta * n_a
+        t_a = t_a / np.linalg.norm(t_a)
+        e = np.cross(n_a, t_a)
+        if e[2] < -1e-9 or (abs(e[2]) <= 1e-9 and (e[1] < 0 or (e[1] == 0 and e[0] < 0))):
+            e = -e
+        # The fillet centre: R from both planes on their free sides, on the plane e . p = 0.
+        A = np.stack([n_a, n_b, e])
+        centre = np.linalg.solve(A, np.array([self.offset_a + self.radius, self.offset_b + self.radius, 0.0]))
+        return e, t_a, float(np.arccos(cos_beta)), centre
+
+    @property
+    def axis(self) -> np.ndarray:
+        """The edge direction: the surface is invariant along it (the lead moves rest states along it)."""
+        return self._frame[0]
+
+    @property
+    def half_arc(self) -> float:
+        """Half the fillet's arc length, R beta / 2: where the walls begin in s2."""
+        return 0.5 * self.radius * self._frame[2]
+
+    def describe_basis(self) -> str:
+        e, t_a, beta, centre = self._frame
+        return (f"s1 = position along the edge {_fmt(e)} [m], s2 = arc length [m] along the rounded profile (fillet "
+                f"radius {self.radius:.3g} m, {np.degrees(beta):.0f} deg between the normals), 0 at the fillet's middle, "
+                f"negative on the wall of normal {_fmt(self.normal_a)}, positive beyond {self.half_arc:.3g} on the wall "
+                f"of normal {_fmt(self.normal_b)}")
+
+    def offset_by(self, distance: float) -> "CornerSurface":
+        return replace(self, standoff=self.standoff + distance)
+
+    def _profile(self, s2):
+        """For profile coordinates s2 (...,): the unit normal n, dn/ds2, d2n/ds2^2 and the profile point of the
+        surface itself (standoff 0) with dp/ds2 and d2p/ds2^2, all (..., 3)."""
+        e, t_a, beta, centre = self._frame
+        R, h = self.radius, self.half_arc
+        s2 = np.asarray(s2, dtype=float)[..., None]
+        n_a, n_b = self.normal_a, self.normal_b
+        alpha = np.clip((s2 + h) / R, 0.0, beta)
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        n = ca * n_a + sa * t_a
+        tangent = -sa * n_a + ca * t_a           # dn/dalpha
+        arc = (s2 > -h) & (s2 < h)
+        dn = np.where(arc, tangent / R, 0.0)
+        ddn = np.where(arc, -n / R ** 2, 0.0)
+        # the surface itself: C - R n on the arc, continued straight along the walls
+        p_arc = centre - R * n
+        d_b = np.sin(beta) * n_a - np.cos(beta) * t_a       # along wall b, away from wall a
+        beyond_a = np.minimum(s2 + h, 0.0)                 # <= 0 on wall a
+        beyond_b = np.maximum(s2 - h, 0.0)                 # >= 0 on wall b
+        p = p_arc - beyond_a * t_a + beyond_b * d_b
+        dp = np.where(s2 <= -h, -t_a, np.where(s2 >= h, d_b, -R * dn))
+        ddp = -R * ddn
+        return n, dn, ddn, p, dp, ddp
+
+    def normal_at(self, s, sd=None, sdd=None):
+        s = np.asarray(s, dtype=float)
+        n, dn, ddn, *_ = self._profile(s[..., 1])
+        if sd is None:
+            return n
+        v = np.asarray(sd)[..., 1:2]
+        a = np.asarray(sdd)[..., 1:2]
+        return n, dn * v, ddn * v ** 2 + dn * a
+
+    def point(self, s, sd=None, sdd=None):
+        """p = s1 e + p0(s2) + standoff n(s2), with its time derivatives by the chain rule."""
+        e = self._frame[0]
+        s = np.asarray(s, dtype=float)
+        n, dn, ddn, p0, dp0, ddp0 = self._profile(s[..., 1])
+        d = self.standoff
+        p = s[..., 0:1] * e + p0 + d * n
+        if sd is None:
+            return p
+        sd, sdd = np.asarray(sd), np.asarray(sdd)
+        v1, v2, a1, a2 = sd[..., 0:1], sd[..., 1:2], sdd[..., 0:1], sdd[..., 1:2]
+        dp = dp0 + d * dn
+        ddp = ddp0 + d * ddn
+        return p, v1 * e + v2 * dp, a1 * e + a2 * dp + v2 ** 2 * ddp
+
+    def _parts(self, p: np.ndarray):
+        """Per point: (distance to the free side's boundary, s2) on wall a, the fillet and wall b, NaN where the
+        point's foot does not lie on that part."""
+        e, t_a, beta, centre = self._frame
+        R, h, d = self.radius, self.half_arc, self.standoff
+        d_b = np.sin(beta) * self.normal_a - np.cos(beta) * t_a
+        rel = p - centre
+        rel = rel - np.multiply.outer(rel @ e, e)
+        # wall a: the foot beyond the tangent point C - R n_a, i.e. along t_a
+        along_a = rel @ t_a
+        dist_a = rel @ self.normal_a + R - d
+        s2_a = -h - along_a
+        # wall b
+        along_b = (rel + R * self.normal_b) @ d_b
+        dist_b = rel @ self.normal_b + R - d
+        s2_b = h + along_b
+        # fillet: the direction from the centre towards the point, -n(alpha) for alpha in [0, beta]
+        r = np.linalg.norm(rel, axis=-1)
+        u = -rel / np.maximum(r, 1e-12)[..., None]
+        alpha = np.arctan2(u @ t_a, u @ self.normal_a)
+        dist_f = (R - d) - r
+        s2_f = alpha * R - h
+        on_a = along_a >= 0
+        on_b = along_b >= 0
+        on_f = (alpha >= 0) & (alpha <= beta)
+        return (np.where(on_a, dist_a, np.nan), s2_a), (np.where(on_f, dist_f, np.nan), s2_f), \
+            (np.where(on_b, dist_b, np.nan), s2_b)
+
+    def _nearest_part(self, p: np.ndarray):
+        """(signed distance, s2) of each point on the part of the profile nearest to it among those its foot lies
+        on; a point whose foot lies on none (behind the fillet's centre) takes the nearer wall's."""
+        p = np.asarray(p, dtype=float)
+        parts = self._parts(p)
+        dist = np.stack([d for d, _ in parts], axis=-1)
+        s2 = np.stack([s for _, s in parts], axis=-1)
+        key = np.where(np.isnan(dist), np.inf, np.abs(dist))
+        none = np.all(np.isinf(key), axis=-1)
+        if np.any(none):
+            wall_a = p @ self.normal_a - self.offset_a - self.standoff
+            wall_b = p @ self.normal_b - self.offset_b - self.standoff
+            walls = np.stack([wall_a, np.full_like(wall_a, np.nan), wall_b], axis=-1)
+            dist = np.where(none[..., None], walls, dist)
+            key = np.where(none[..., None], np.where(np.isnan(walls), np.inf, np.abs(walls)), key)
+        k = np.argmin(key, axis=-1)[..., None]
+        return np.take_along_axis(dist, k, -1)[..., 0], np.take_along_axis(s2, k, -1)[..., 0]
+
+    def signed_distance(self, p: np.ndarray) -> np.ndarray:
+        """Distance to the surface, positive on the free side (exact near the surface)."""
+        return self._nearest_part(p)[0]
+
+    def coordinates(self, p: np.ndarray) -> np.ndarray:
+        p = np.asarray(p, dtype=float)
+        return np.stack([p @ self.axis, self._nearest_part(p)[1]], axis=-1)
+
+
+Surface = PlaneSurface | CylinderSurface | CornerSurface
+
+
+def follow_yaw(surface, s, sd=None, sdd=None, branch: float = 0.0):
+    """The vehicle yaw that puts the arm's plane through the surface normal n(s), the arm towards the surface:
+    psi = atan2(-n_y, -n_x) (the body x axis along the horizontal part of -n), taken within pi of `branch` so
+    that it is continuous wherever the horizontal part of n does not vanish and the yaw stays within pi of it.
+
+    With s_dot, s_ddot: psi_dot = (n_x n_dot_y - n_y n_dot_x) / h and psi_ddot = (N_dot h - N h_dot) / h^2, with
+    h = n_x^2 + n_y^2, N its numerator and N_dot = n_x n_ddot_y - n_y n_ddot_x, by the chain rule through n(s)
+    (as the tip position and the pointing reference). Arrays (..., 2) -> (...,)."""
+    if sd is None:
+        n = surface.normal_at(s)
+    else:
+        n, nd, ndd = surface.normal_at(s, sd, sdd)
+    raw = np.arctan2(-n[..., 1], -n[..., 0])
+    psi = branch + (raw - branch + np.pi) % (2.0 * np.pi) - np.pi
+    if sd is None:
+        return psi
+    h = n[..., 0] ** 2 + n[..., 1] ** 2
+    N = n[..., 0] * nd[..., 1] - n[..., 1] * nd[..., 0]
+    N_dot = n[..., 0] * ndd[..., 1] - n[..., 1] * ndd[..., 0]
+    h_dot = 2.0 * (n[..., 0] * nd[..., 0] + n[..., 1] * nd[..., 1])
+    return psi, N / h, (N_dot * h - N * h_dot) / h ** 2
+
+
+def horizontal_normal(surface, s) -> np.ndarray:
+    """|n_h|, the length of the horizontal part of the normal at s: where it vanishes the follow yaw is undefined."""
+    n = surface.normal_at(s)
+    return np.hypot(n[..., 0], n[..., 1])

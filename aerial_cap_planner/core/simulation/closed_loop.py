@@ -45,7 +45,7 @@ class ClosedLoop:
         """The controller uses the nominal model; the plant is off by `plant_error` (exact by default)."""
         nominal = scenario.robot
         plant_model = nominal if plant_error.is_exact() else nominal.with_model_error(plant_error)
-        task_space = TaskSpace(scenario.tip_surface, scenario.pointing, tuple(extra))
+        task_space = TaskSpace.of(scenario, tuple(extra))
         controller = TaskController(nominal, task_space.controller_task(), yaw_nominal=scenario.base_yaw)
         checker = CollisionChecker(plant_model, scenario.obstacles, clearance=scenario.clearance)
         return ClosedLoop(scenario, task_space, plant_model, controller, checker,
@@ -80,14 +80,32 @@ class ClosedLoop:
                    speed_tolerance: float = 1e-8, extras: np.ndarray | None = None) -> ClosedLoopState:
         """The closed loop at rest with the tip in contact at (the surface projection of) `tip`; `guess` (a
         configuration near the answer) and a looser `speed_tolerance` of the settling make it cheaper. `extras`:
-        the values at which the task space's extra components (flexible task, Sec. IV) are held."""
-        robot = self.plant_model
-        yaw = self.scenario.base_yaw if yaw is None else yaw
-        x = self.search_point(tip, robot.configuration([0, 0, 0], [0, 0, yaw]))
+        the values at which the task space's extra components (flexible task, Sec. IV) are held.
+
+        The vehicle's yaw is the one the task gives it there (`Scenario.task_yaw`; `yaw` overrides it): the
+        nominal yaw, or the follow yaw of the surface point, which with task.yaw follow is part of the task. With
+        task.yaw free the yaw is planned, so the rest holds it in the task too (the null space would turn the
+        vehicle back to the nominal yaw)."""
+        scenario = self.scenario
+        s = self.task_space.coordinates(np.asarray(tip, dtype=float))
+        yaw = scenario.task_yaw(s) if yaw is None else yaw
+        space = self.task_space
+        if extras is not None and len(extras) != len(space.extra):
+            raise ValueError(f"rest_state: {len(extras)} extra values for the task space's {list(space.extra)}")
+        if scenario.yaw == "free" and "base_yaw" not in space.extra:
+            extras = np.concatenate([self.search_point(tip, self._q_at_yaw(yaw))[2:] if extras is None else extras,
+                                     [yaw]])
+            with self.switching_task_space(space):
+                self.set_task_space(space.with_extra("base_yaw"))
+                return self._settle_at(tip, yaw, guess, speed_tolerance, extras)
+        return self._settle_at(tip, yaw, guess, speed_tolerance, extras)
+
+    def _q_at_yaw(self, yaw: float) -> np.ndarray:
+        return self.plant_model.configuration([0, 0, 0], [0, 0, yaw])
+
+    def _settle_at(self, tip, yaw: float, guess, speed_tolerance: float, extras) -> ClosedLoopState:
+        x = self.search_point(tip, self._q_at_yaw(yaw))
         if extras is not None:
-            if len(extras) != len(self.task_space.extra):
-                raise ValueError(f"rest_state: {len(extras)} extra values for the task space's "
-                                 f"{list(self.task_space.extra)}")
             x[2:] = extras
         y_hold = self.task_space.hold(np.zeros(1), x).y[0]
         q_zero = self.controller.robot.configuration([0.0, 0.0, 0.0], [0.0, 0.0, yaw])
@@ -98,15 +116,51 @@ class ClosedLoop:
         try:
             q = settle(self.controller, y_hold, guess, speed_tolerance=speed_tolerance)
         except RuntimeError as exc:
-            raise StartStateError(f"no rest configuration with the tip at {np.round(tip, 3).tolist()}: {exc}") from exc
+            raise StartStateError(f"no rest configuration with the tip at {np.round(tip, 3).tolist()}: {exc}"
+                                  f"{self.unreachable_reason(tip)}") from exc
         return ClosedLoopState.at_rest(q)
+
+    def unreachable_reason(self, tip: np.ndarray) -> str:
+        """Which part of the task makes a tip position unreachable at rest (after the settling failed): the vehicle's
+        yaw (the arm's plane does not hold the surface normal, see `yaw_hint`), the pointing, or the tip position."""
+        hint = self.yaw_hint(tip)
+        if hint:
+            return hint
+        if self.scenario.pointing:
+            return ("; the component that makes it unreachable is tip_pointing (the last link normal to the surface) "
+                    "or the tip position itself (out of the arm's reach)")
+        return "; the component that makes it unreachable is tip_position (out of the arm's reach at rest)"
+
+    def yaw_hint(self, tip: np.ndarray) -> str:
+        """With the last link normal to the surface at the nominal yaw: why that yaw cannot serve there (the arm's
+        plane off the normal, or the arm facing away from the surface) and the yaw task.yaw follow would give; ""
+        when the nominal yaw is the follow yaw there (within a degree) or the normal is vertical."""
+        scenario = self.scenario
+        if not scenario.pointing or scenario.yaw != "nominal":
+            return ""
+        n = scenario.tip_surface.normal_at(self.task_space.coordinates(np.asarray(tip, dtype=float)))
+        if np.hypot(n[0], n[1]) < 1e-3:
+            return ""
+        psi = scenario.base_yaw
+        follow = float(np.arctan2(-n[1], -n[0]))
+        if abs((follow - psi + np.pi) % (2 * np.pi) - np.pi) < np.radians(1.0):
+            return ""
+        body_x, body_y = np.array([np.cos(psi), np.sin(psi), 0.0]), np.array([-np.sin(psi), np.cos(psi), 0.0])
+        off = float(np.degrees(np.arcsin(min(1.0, abs(body_y @ n)))))
+        why = (f"the arm's plane is {off:.0f} deg off the surface normal there, so the last link cannot be normal to "
+               f"the surface (tip_pointing)" if off > 1.0 else "the arm faces away from the surface there")
+        if off <= 1.0 and body_x @ n < 0:
+            return ""
+        return (f"; the component that makes it unreachable is base_yaw: at the nominal yaw {psi:.3f} rad {why}; "
+                f"task.yaw: follow would turn the vehicle to {follow:.3f} rad there")
 
     def start_state(self) -> ClosedLoopState:
         """The scenario's initial state, validated (collision-free, within joint limits)."""
         state = self.rest_state(self.scenario.start_tip)
         problem = self.state_problem(state.q)
         if problem:
-            raise StartStateError(f"scenario {self.scenario.name!r}: the initial state is invalid: {problem}")
+            raise StartStateError(f"scenario {self.scenario.name!r}: the initial state is invalid: {problem}"
+                                  f"{self.yaw_hint(self.scenario.start_tip)}")
         return state
 
     def state_problem(self, q: np.ndarray) -> str | None:

@@ -371,6 +371,14 @@ def ik_acceleration_into(codes, rows, J6, drift6, H, q, v, y_ref, yd_ref, ydd_re
     # Attitude: SO(3) error e_R = 1/2 vee(R_d^T R - R^T R_d), R_d = Rz(yaw_nominal), on body rates v[3:6].
     R = quaternion_rotation(q[3], q[4], q[5], q[6])
     cy, sy = params[G_YAW_COS], params[G_YAW_SIN]      # of the nominal yaw
+    for code in codes:
+        if code == BASE_YAW:
+            # The yaw is the task's (flexible, or following the surface): level the vehicle about its own yaw. Rz of
+            # the nominal yaw would fight the task's yaw for nothing, and half a turn from it the roll and pitch
+            # errors of e_R vanish (R_d^T R - R^T R_d has no skew part there).
+            norm = np.sqrt(R[0] * R[0] + R[3] * R[3])
+            if norm > 1e-9:
+                cy, sy = R[0] / norm, R[3] / norm
     # R_d^T R - R^T R_d is skew; with R_d = Rz(psi) its vee needs only rows 0, 1 of R_d^T R.
     M0 = (cy * R[0] + sy * R[3], cy * R[1] + sy * R[4], cy * R[2] + sy * R[5])
     M1 = (-sy * R[0] + cy * R[3], -sy * R[1] + cy * R[4], -sy * R[2] + cy * R[5])
