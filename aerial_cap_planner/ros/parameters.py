@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from aerial_cap_planner.core.model.robot import ModelError
+from aerial_cap_planner.core.physics import ENGINES
+from aerial_cap_planner.core.physics.disturbances import DisturbanceConfig
 from aerial_cap_planner.core.parameters import (
     Check,
     at_least,
@@ -72,11 +74,15 @@ class SimulatorNodeSettings:
              "(actuator_commands_stamped)"))
     lockstep_timeout: float = field(default=1.0, metadata=param(
         unit="s, wall", help="lockstep: fail-safe when the command has not arrived within this", check=positive))
+    engine: str = field(default="native", metadata=param(
+        help="plant integrator: native (the planner's Pinocchio model) or mujoco (the URDF and the scene in MuJoCo, "
+             "with contact)", check=one_of(*ENGINES)))
 
 
-SIMULATOR = (declared(SimulatorNodeSettings, "rate", "publish_rate", "clock_rate", "command_timeout", "failsafe",
-                      "status_period", "rtf_log_period", "lockstep", "lockstep_timeout")
-             + declared(SimulationConfig, "integrator", "disturbance") + declared(ModelError))
+SIMULATOR = (declared(SimulatorNodeSettings, "engine", "rate", "publish_rate", "clock_rate", "command_timeout",
+                      "failsafe", "status_period", "rtf_log_period", "lockstep", "lockstep_timeout")
+             + declared(SimulationConfig, "integrator", "disturbance") + declared(ModelError)
+             + declared(DisturbanceConfig))
 SIMULATOR_RUN_TIME = declared(SimulatorNodeSettings, "real_time_factor")      # changeable while the node runs
 SIMULATOR_PARAMETERS = declared(ScenarioParameters) + SIMULATOR + SIMULATOR_RUN_TIME
 

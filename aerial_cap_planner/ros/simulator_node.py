@@ -1,19 +1,21 @@
 """simulator_node: the plant of the core integrated at 1 kHz, on the wall clock or in lockstep with the controller.
 
-Node `simulator`. A dedicated thread integrates `core.simulation.plant.Plant` (the scenario's true model, saturating
-inputs) and stamps and publishes everything with the simulated time, so the rest of the system runs on
-`use_sim_time`. Wall clock (`lockstep: false`): an absolute wall-clock schedule scaled by `real_time_factor`,
-the latest actuator command held. Lockstep (`lockstep: true`, as PX4 SITL / Gazebo): each control period (the
-robot's `controller.rate`) is integrated only once the command stamped with the period's state has arrived
-on `actuator_commands_stamped`, u held over its plant steps as in the planner's closed loop; paced to the wall
-clock, or as fast as possible with `real_time_factor: 0`; never a step dropped. The executor thread only
-receives commands and serves `~/reset`; they meet under a lock.
+Node `simulator`. A dedicated thread integrates the plant (`engine: native`: `core.simulation.plant.Plant`, the
+scenario's true model; `engine: mujoco`: the URDF and the scene in MuJoCo with contact; both saturate the inputs;
+simulator_engine.py, with the wind and the sensing errors of `core.physics.disturbances`) and stamps and publishes
+everything with the simulated time, so the rest of the system runs on `use_sim_time`. Wall clock (`lockstep:
+false`): an absolute wall-clock schedule scaled by `real_time_factor`, the latest actuator command held. Lockstep
+(`lockstep: true`, as PX4 SITL / Gazebo): each control period (the robot's `controller.rate`) is integrated only
+once the command stamped with the period's state has arrived on `actuator_commands_stamped`, u held over its plant
+steps as in the planner's closed loop; paced to the wall clock, or as fast as possible with `real_time_factor: 0`;
+never a step dropped. The executor thread only receives commands and serves `~/reset`; they meet under a lock.
 
 Publishes
     /clock              rosgraph_msgs/Clock           every 1/clock_rate of simulated time
-    odom                nav_msgs/Odometry             publish_rate; pose of base_link in world, body twist
-    joint_states        sensor_msgs/JointState        publish_rate; arm joints, effort = applied torque
-    end_effector_pose   geometry_msgs/PoseStamped     publish_rate; tip frame in world
+    odom                nav_msgs/Odometry             publish_rate; pose of base_link in world, body twist (measured)
+    joint_states        sensor_msgs/JointState        publish_rate; arm joints, effort = applied torque (measured)
+    end_effector_pose   geometry_msgs/PoseStamped     publish_rate; tip frame in world (true)
+    tip_contact_wrench  geometry_msgs/WrenchStamped   publish_rate, engine mujoco: the surface's wrench on the tip
     robot_description   std_msgs/String               once, transient local (the URDF)
     scene_markers       visualization_msgs/MarkerArray once, transient local
     simulator_status    diagnostic_msgs/DiagnosticStatus  1 Hz: real-time factor, command counters, fail-safe
@@ -40,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
@@ -50,12 +52,13 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from aerial_cap_planner.core.physics.disturbances import DisturbanceConfig
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
-from aerial_cap_planner.core.simulation.plant import Plant
 from aerial_cap_planner.core.model.robot import ModelError
 from aerial_cap_planner.core.simulation.simulator import SimulationConfig
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import SIMULATOR, SIMULATOR_RUN_TIME
+from aerial_cap_planner.ros.simulator_engine import EngineError, SimulationEngine
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
     QUEUED,
@@ -87,6 +90,8 @@ class SimulatorSettings:
     rtf_log_period: float
     lockstep: bool
     lockstep_timeout: float
+    engine: str
+    disturbances: DisturbanceConfig
 
 
 class SimulatorNode(Node):
@@ -105,7 +110,8 @@ class SimulatorNode(Node):
         mode = (f"lockstep with the controller every {self._control_every * self._dt * 1000:g} ms "
                 f"(timeout {settings.lockstep_timeout:g} s wall)" if settings.lockstep else "on the wall clock")
         self.get_logger().info(
-            f"scenario {scenario.name!r}: integrating at {settings.rate:g} Hz ({settings.integrator}) {mode}, "
+            f"scenario {scenario.name!r}: {settings.engine} engine at {settings.rate:g} Hz ({settings.integrator}) "
+            f"{mode}, "
             f"real-time factor {settings.real_time_factor:g}, state at {settings.rate / self._publish_every:g} Hz, "
             f"/clock at {settings.rate / self._clock_every:g} Hz; inputs [{C.actuator_label(self._names)}]; "
             f"fail-safe {settings.failsafe!r} until the first command")
@@ -124,7 +130,8 @@ class SimulatorNode(Node):
             command_timeout=p["command_timeout"], failsafe=p["failsafe"], integrator=p["integrator"],
             model_error=ModelError(p["mass_scale"], p["inertia_scale"], p["com_offset"]),
             disturbance=p["disturbance"], status_period=p["status_period"], rtf_log_period=p["rtf_log_period"],
-            lockstep=p["lockstep"], lockstep_timeout=p["lockstep_timeout"])
+            lockstep=p["lockstep"], lockstep_timeout=p["lockstep_timeout"], engine=p["engine"],
+            disturbances=DisturbanceConfig(**{k: p[k] for k in DisturbanceConfig.__dataclass_fields__}))
 
     def _build_plant(self, scenario, settings: SimulatorSettings) -> None:
         config = SimulationConfig(dt=1.0 / settings.rate, integrator=settings.integrator,
@@ -136,7 +143,13 @@ class SimulatorNode(Node):
             raise NodeConfigError(str(exc)) from exc
         robot = self._loop.plant_model
         self._robot = robot
-        self._plant = Plant(robot, config.disturbance, settings.integrator)
+        try:
+            self._engine = SimulationEngine.build(settings.engine, scenario, robot, config.disturbance,
+                                                  settings.integrator, settings.model_error, settings.disturbances,
+                                                  config.dt)
+        except (EngineError, ValueError) as exc:
+            raise NodeConfigError(str(exc)) from exc
+        self._plant = self._engine.plant
         self._failsafe_controller = self._loop.controller      # nominal model: the robot's own fail-safe
         self._data = robot.create_data()
         self._names = C.input_names(robot)
@@ -195,6 +208,8 @@ class SimulatorNode(Node):
         self._pub_status = self.create_publisher(DiagnosticStatus, "simulator_status", STREAM)
         self._pub_description = self.create_publisher(String, "robot_description", LATCHED)
         self._pub_markers = self.create_publisher(MarkerArray, "scene_markers", LATCHED)
+        self._pub_wrench = (self.create_publisher(WrenchStamped, "tip_contact_wrench", STREAM)
+                            if settings.engine == "mujoco" else None)
         self._pub_description.publish(C.robot_description_msg(self._robot.urdf))
         self._pub_markers.publish(C.scene_markers(scenario))
         # Lockstep matches commands to states by stamp: only the stamped topic can advance it.
@@ -321,7 +336,7 @@ class SimulatorNode(Node):
                           last_rejection=self._last_rejection, last_saturation=self._last_saturation,
                           state_problem=self._state_problem or "none", lockstep=str(self._lockstep).lower(),
                           max_step_gap_ms=1000.0 * self._gaps["step"],
-                          max_command_gap_ms=1000.0 * self._gaps["command"])
+                          max_command_gap_ms=1000.0 * self._gaps["command"], **self._engine.status_values())
             self._gaps = dict(step=0.0, command=0.0)
         message = "failsafe" if self._failsafe_active else "running"
         slow = values["real_time_factor"] < 0.95 * values["real_time_factor_target"]
@@ -467,6 +482,7 @@ class SimulatorNode(Node):
             self._ignore_until = self._t + self._timeout
             self._counters["resets"] += 1
         self._q, self._v = self._start.q.copy(), self._start.v.copy()
+        self._engine.reset()
         self._failsafe_active = False
         reset.set()
         return True
@@ -486,7 +502,7 @@ class SimulatorNode(Node):
 
     def _step(self, u: np.ndarray) -> None:
         """One plant step with input u, then the state and /clock when due."""
-        self._q, self._v, _, self._u_applied = self._plant.step(self._q, self._v, u, self._dt)
+        self._q, self._v, self._u_applied = self._engine.step(self._q, self._v, u, self._k * self._dt)
         self._k += 1
         t = self._k * self._dt
         with self._lock:
@@ -548,14 +564,18 @@ class SimulatorNode(Node):
 
     def _publish_state(self, t: float) -> None:
         q, v, robot = self._q, self._v, self._robot
-        self._pub_odom.publish(C.odometry_msg(q, v, t))
-        self._pub_joints.publish(C.joint_state_msg(robot.arm_joint_names, q[7:], v[6:],
+        q_measured, v_measured = self._engine.measured(q, v)
+        self._pub_odom.publish(C.odometry_msg(q_measured, v_measured, t))
+        self._pub_joints.publish(C.joint_state_msg(robot.arm_joint_names, q_measured[7:], v_measured[6:],
                                                    self._u_applied[robot.n_rotors:], t))
         tip = robot.end_effector(self._data, q)
         self._pub_tip.publish(C.pose_stamped_msg(tip.position, tip.rotation, t))
+        contact = self._engine.tip_contact()
+        if contact is not None:
+            # The wrench about the tip centre, i.e. the origin of the end_effector frame, in world axes.
+            self._pub_wrench.publish(C.wrench_stamped_msg(contact.force, contact.torque, t))
         problem = self._plant.bounds_violation(q, v, t)
-        pair = self._loop.checker.first_collision(q)
-        text = str(problem) if problem else (f"collision at t={t:.3f} s: {pair[0]} touches {pair[1]}" if pair else "")
+        text = str(problem) if problem else self._engine.collision_text(q, t, self._loop.checker)
         if text and text.split(" at t=")[0] != self._state_problem.split(" at t=")[0]:
             self.get_logger().warning(f"state: {text}", throttle_duration_sec=1.0)
         with self._lock:

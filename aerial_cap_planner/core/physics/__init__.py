@@ -3,3 +3,5 @@ friction, and the disturbances and sensing errors of a real flight (docs/physics
 
 Nothing here is imported by the planner: the modules that need `mujoco` import it themselves.
 """
+
+ENGINES = ("native", "mujoco")     # simulator_node `engine`: the planner's Pinocchio plant, or MuJoCo

@@ -50,6 +50,7 @@ from aerial_cap_planner.ros.conversions.state import (  # noqa: F401
     odometry_msg,
     joint_state_msg,
     pose_stamped_msg,
+    wrench_stamped_msg,
     state_from_msgs,
     input_names,
     actuator_label,

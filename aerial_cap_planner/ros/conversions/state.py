@@ -1,10 +1,10 @@
-"""The robot's state and inputs as messages: odometry, joint states, tip pose, actuator commands."""
+"""The robot's state and inputs as messages: odometry, joint states, tip pose, tip contact wrench, actuator commands."""
 from __future__ import annotations
 
 
 import numpy as np
 import pinocchio as pin
-from geometry_msgs.msg import Point, PoseStamped, Quaternion, Vector3
+from geometry_msgs.msg import Point, PoseStamped, Quaternion, Vector3, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
@@ -51,6 +51,16 @@ def pose_stamped_msg(position: np.ndarray, rotation: np.ndarray, t: float, frame
     msg.header.frame_id = frame
     msg.pose.position = Point(x=float(position[0]), y=float(position[1]), z=float(position[2]))
     msg.pose.orientation = rotation_quaternion(rotation)
+    return msg
+
+
+def wrench_stamped_msg(force, torque, t: float, frame: str = WORLD_FRAME) -> WrenchStamped:
+    """A wrench [N, N m] with its frame (the torque's reference point is the frame's origin unless documented)."""
+    msg = WrenchStamped()
+    msg.header.stamp = time_msg(t)
+    msg.header.frame_id = frame
+    msg.wrench.force = Vector3(x=float(force[0]), y=float(force[1]), z=float(force[2]))
+    msg.wrench.torque = Vector3(x=float(torque[0]), y=float(torque[1]), z=float(torque[2]))
     return msg
 
 
