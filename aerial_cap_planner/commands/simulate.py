@@ -27,6 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from aerial_cap_planner.core.parameters import declared
     from aerial_cap_planner.core.simulation.simulator import SimulationConfig
     add_parameter_arguments(parser, declared(SimulationConfig, "integrator"))
+    from aerial_cap_planner.core.physics.disturbances import DisturbanceConfig
+    from aerial_cap_planner.ros.parameters import SimulatorNodeSettings
+    # --engine mujoco: the same closed loop on MuJoCo's plant (core/physics/execution.py), with contact, wind and
+    # sensing errors (simulator_node's parameters of the same names).
+    add_parameter_arguments(parser, declared(SimulatorNodeSettings, "engine", "contact_friction")
+                            + declared(DisturbanceConfig))
     parser.add_argument("--dt", type=float, default=1e-3, help="integration and control step [s]")
     add_model_error_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("out"), help="directory for the plot and JSON")
@@ -37,6 +43,8 @@ def run(args) -> int:
     if min(args.hover, args.settle) < 0 or args.duration <= 0 or args.dt <= 0:
         fail("--hover and --settle must be >= 0, --duration and --dt > 0")
     loop, start, reference = _manoeuvre(args)
+    if args.engine == "mujoco":
+        return _run_mujoco(args, loop, start, reference)
     began = time.perf_counter()
     result = loop.simulator.run(start, reference)
     summary = _summary(loop, result, time.perf_counter() - began)
@@ -110,3 +118,61 @@ def _write_outputs(out, summary: dict, loop, result) -> None:
                              f"{name}: hover, then a surface manoeuvre")
     write_json(out / f"simulate_{name}.json", summary)
     print(f"wrote {figure} and {out / f'simulate_{name}.json'}")
+
+
+def _run_mujoco(args, loop, start, reference) -> int:
+    """The manoeuvre on MuJoCo's plant: tip tracking, contact force on the tip, collisions, step cost."""
+    import dataclasses
+
+    import numpy as np
+
+    from aerial_cap_planner.commands.options import parameter_values
+    from aerial_cap_planner.core.physics.disturbances import DisturbanceConfig
+    from aerial_cap_planner.core.physics.execution import execute_on_mujoco
+    from aerial_cap_planner.core.physics.mujoco_plant import MujocoPlant
+    from aerial_cap_planner.plots import tracking_figure
+    if args.integrator != "euler":
+        fail("--engine mujoco steps with MuJoCo's semi-implicit Euler: --integrator euler only")
+    disturbances = DisturbanceConfig(**parameter_values(args, _disturbance_options()))
+    scenario, robot = loop.scenario, loop.scenario.robot
+    contact = robot.contact
+    if args.contact_friction >= 0:
+        contact = dataclasses.replace(contact, friction=args.contact_friction)
+    plant = MujocoPlant(robot, scenario.obstacles, tuple(args.disturbance), dt=args.dt,
+                        model_error=model_error_from_args(args), contact_properties=contact)
+    run = execute_on_mujoco(loop, plant, start, reference, args.dt, disturbances, loop.simulator.config.check_every)
+    error = run.tip_error
+    touching = run.in_contact
+    summary = {
+        "scenario": scenario.name, "engine": "mujoco", "simulated_s": float(run.t[-1] - run.t[0]),
+        "wall_clock_s": run.wall_time, "us_per_step": run.us_per_step,
+        "max_tip_error_m": float(error.max()), "rms_tip_error_m": float(np.sqrt(np.mean(error ** 2))),
+        "final_tip_error_m": float(error[-1]), "friction": contact.friction,
+        "tip_in_contact_share": float(touching.mean()),
+        "positive_normal_force_share": float((run.normal_force > 0).mean()),
+        "max_normal_force_N": float(run.normal_force.max()),
+        "max_tangential_force_N": float(run.tangential_force.max()),
+        "collisions": [f"{c} at t={t:.3f} s" for t, c in run.collisions], "collision_steps": run.collision_steps,
+        "disturbances": dataclasses.asdict(disturbances),
+        "valid": not run.collisions and float(error.max()) <= robot.limits.tracking_error,
+    }
+    print(f"scenario {scenario.name} on MuJoCo: {summary['simulated_s']:.1f} s simulated in {run.wall_time:.2f} s "
+          f"({run.us_per_step:.1f} us/step with the controller)")
+    print(f"tip error: max {summary['max_tip_error_m'] * 1000:.3f} mm, rms {summary['rms_tip_error_m'] * 1000:.3f} mm")
+    print(f"tip on the surface {100 * summary['tip_in_contact_share']:.1f} % of the samples, normal force > 0 in "
+          f"{100 * summary['positive_normal_force_share']:.1f} %, peak normal {summary['max_normal_force_N']:.3f} N, "
+          f"peak tangential {summary['max_tangential_force_N']:.3f} N (friction {contact.friction:g})")
+    print(f"collisions: {len(run.collisions)}" + (f" (first: {summary['collisions'][0]})" if run.collisions else ""))
+    out = args.out
+    figure = tracking_figure(out / f"simulate_{scenario.name}_mujoco.png", run.t, run.tip, run.tip_desired, run.q,
+                             run.u, (robot.actuation.f_min, robot.actuation.f_max), robot.arm_joint_names,
+                             f"{scenario.name} on MuJoCo: hover, then a surface manoeuvre")
+    write_json(out / f"simulate_{scenario.name}_mujoco.json", summary)
+    print(f"wrote {figure} and {out / f'simulate_{scenario.name}_mujoco.json'}")
+    return 0 if summary["valid"] else 1
+
+
+def _disturbance_options():
+    from aerial_cap_planner.core.parameters import declared
+    from aerial_cap_planner.core.physics.disturbances import DisturbanceConfig
+    return declared(DisturbanceConfig)

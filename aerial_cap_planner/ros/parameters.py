@@ -77,10 +77,13 @@ class SimulatorNodeSettings:
     engine: str = field(default="native", metadata=param(
         help="plant integrator: native (the planner's Pinocchio model) or mujoco (the URDF and the scene in MuJoCo, "
              "with contact)", check=one_of(*ENGINES)))
+    contact_friction: float = field(default=-1.0, metadata=param(
+        help="engine mujoco: Coulomb friction of the robot's contacts (the tip on the surface); -1: the robot YAML's "
+             "contact.friction", check=Check(lambda v: v == -1.0 or v >= 0.0, ">= 0, or -1 for the robot YAML's")))
 
 
-SIMULATOR = (declared(SimulatorNodeSettings, "engine", "rate", "publish_rate", "clock_rate", "command_timeout",
-                      "failsafe", "status_period", "rtf_log_period", "lockstep", "lockstep_timeout")
+SIMULATOR = (declared(SimulatorNodeSettings, "engine", "contact_friction", "rate", "publish_rate", "clock_rate",
+                      "command_timeout", "failsafe", "status_period", "rtf_log_period", "lockstep", "lockstep_timeout")
              + declared(SimulationConfig, "integrator", "disturbance") + declared(ModelError)
              + declared(DisturbanceConfig))
 SIMULATOR_RUN_TIME = declared(SimulatorNodeSettings, "real_time_factor")      # changeable while the node runs

@@ -9,6 +9,7 @@ joint states carry noise and latency; the tip pose (`end_effector_pose`) and `ti
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,8 +53,9 @@ class SimulationEngine:
 
     @staticmethod
     def build(name: str, scenario, plant_model: RobotModel, disturbance, integrator: str, model_error: ModelError,
-              disturbances: DisturbanceConfig, dt: float) -> "SimulationEngine":
-        """The engine `name` for the scenario; `plant_model` is the native plant's (model error applied)."""
+              disturbances: DisturbanceConfig, dt: float, friction: float = -1.0) -> "SimulationEngine":
+        """The engine `name` for the scenario; `plant_model` is the native plant's (model error applied);
+        `friction` >= 0 replaces the robot YAML's contact friction (mujoco)."""
         if name not in ENGINES:
             raise EngineError(f"engine must be one of {ENGINES}, got {name!r}")
         if name == "native":
@@ -65,7 +67,11 @@ class SimulationEngine:
             from aerial_cap_planner.core.physics.mujoco_plant import MujocoPlant
         except ImportError as exc:       # the optional extra .[mujoco]; make install installs it
             raise EngineError(f"engine mujoco needs the mujoco package (pip install '.[mujoco]'): {exc}") from exc
-        plant = MujocoPlant(scenario.robot, scenario.obstacles, disturbance, dt=dt, model_error=model_error)
+        contact = scenario.robot.contact
+        if friction >= 0.0:
+            contact = dataclasses.replace(contact, friction=float(friction))
+        plant = MujocoPlant(scenario.robot, scenario.obstacles, disturbance, dt=dt, model_error=model_error,
+                            contact_properties=contact)
         return SimulationEngine(name, plant, plant_model, disturbances, dt)
 
     # ------------------------------------------------------------------ every plant step

@@ -91,6 +91,7 @@ class SimulatorSettings:
     lockstep: bool
     lockstep_timeout: float
     engine: str
+    contact_friction: float
     disturbances: DisturbanceConfig
 
 
@@ -131,6 +132,7 @@ class SimulatorNode(Node):
             model_error=ModelError(p["mass_scale"], p["inertia_scale"], p["com_offset"]),
             disturbance=p["disturbance"], status_period=p["status_period"], rtf_log_period=p["rtf_log_period"],
             lockstep=p["lockstep"], lockstep_timeout=p["lockstep_timeout"], engine=p["engine"],
+            contact_friction=p["contact_friction"],
             disturbances=DisturbanceConfig(**{k: p[k] for k in DisturbanceConfig.__dataclass_fields__}))
 
     def _build_plant(self, scenario, settings: SimulatorSettings) -> None:
@@ -146,7 +148,7 @@ class SimulatorNode(Node):
         try:
             self._engine = SimulationEngine.build(settings.engine, scenario, robot, config.disturbance,
                                                   settings.integrator, settings.model_error, settings.disturbances,
-                                                  config.dt)
+                                                  config.dt, settings.contact_friction)
         except (EngineError, ValueError) as exc:
             raise NodeConfigError(str(exc)) from exc
         self._plant = self._engine.plant

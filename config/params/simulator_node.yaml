@@ -8,6 +8,7 @@
     clearance: -1.0             # m: safety margin; -1 = the scenario's task.clearance (0.05 default)
     engine: native               # native: the planner's Pinocchio plant | mujoco: the URDF and the scene in
                                  # MuJoCo, with contact (friction: robot YAML `contact`; docs/physics.md)
+    contact_friction: -1.0       # mujoco: friction coefficient of the robot's contacts; -1 = the robot YAML's
     rate: 1000.0                 # integration rate [Hz]: plant step 1 ms of simulated time
     real_time_factor: 1.0        # simulated s per wall-clock s (changeable at run time); 0 with lockstep:
                                  # as fast as possible

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from aerial_cap_planner.core.model.robot import CollisionShapeSpec, RobotModel
+from aerial_cap_planner.core.model.robot import CollisionShapeSpec, ContactProperties, RobotModel
 from aerial_cap_planner.core.scene.collision import Obstacle
 
 ROBOT_PREFIX = "robot:"
@@ -91,8 +91,11 @@ def _geom_size(kind: str, dims) -> tuple[int, list[float]]:
     raise MujocoModelError(f"no MuJoCo geom for a {kind!r}")
 
 
-def compile_scene(robot: RobotModel, obstacles: tuple[Obstacle, ...], dt: float = 1e-3) -> CompiledScene:
-    """MuJoCo's model of `robot` among `obstacles` (module docstring), stepping `dt` with semi-implicit Euler."""
+def compile_scene(robot: RobotModel, obstacles: tuple[Obstacle, ...], dt: float = 1e-3,
+                  contact: ContactProperties | None = None) -> CompiledScene:
+    """MuJoCo's model of `robot` among `obstacles` (module docstring), stepping `dt` with semi-implicit Euler;
+    `contact`: friction and softness (default: the robot YAML's)."""
+    contact = robot.contact if contact is None else contact
     try:
         spec = mujoco.MjSpec.from_string(_with_compiler(robot.urdf))
     except ValueError as exc:
@@ -111,7 +114,7 @@ def compile_scene(robot: RobotModel, obstacles: tuple[Obstacle, ...], dt: float 
                           ctrlrange=[-robot.arm.effort[robot.arm_joint_names.index(name)],
                                      robot.arm.effort[robot.arm_joint_names.index(name)]])
     for shape in robot.collision_shapes:
-        _add_robot_shape(spec, robot, shape)
+        _add_robot_shape(spec, contact, shape)
     for a, b in robot.self_collision:
         spec.add_pair(name=f"self:{a}-{b}", geomname1=ROBOT_PREFIX + a, geomname2=ROBOT_PREFIX + b, condim=1)
     inspection = [o for o in obstacles if o.inspection]
@@ -139,21 +142,20 @@ def _add_rotors(spec: mujoco.MjSpec, base, robot: RobotModel) -> None:
                           ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE, ctrlrange=[actuation.f_min, actuation.f_max])
 
 
-def _contact_attributes(robot: RobotModel) -> dict:
-    contact = robot.contact
+def _contact_attributes(contact: ContactProperties) -> dict:
     condim = 1 if contact.friction == 0.0 else (4 if contact.torsional_friction > 0.0 else 3)
     return dict(priority=1, condim=condim, friction=[contact.friction, contact.torsional_friction, 0.0],
                 solref=[contact.time_constant, contact.damping_ratio])
 
 
-def _add_robot_shape(spec: mujoco.MjSpec, robot: RobotModel, shape: CollisionShapeSpec) -> None:
+def _add_robot_shape(spec: mujoco.MjSpec, contact: ContactProperties, shape: CollisionShapeSpec) -> None:
     body = spec.body(shape.link)
     if body is None:
         raise MujocoModelError(f"collision shape {shape.name!r}: link {shape.link!r} is not a MuJoCo body")
     kind, size = _geom_size(shape.kind, shape.dims)
     body.add_geom(name=ROBOT_PREFIX + shape.name, type=kind, size=size, pos=shape.placement.translation.copy(),
                   quat=_quat_wxyz(shape.placement.rotation), mass=0.0, density=0.0, contype=ROBOT_CONTYPE,
-                  conaffinity=0, rgba=[1.0, 0.55, 0.1, 1.0], **_contact_attributes(robot))
+                  conaffinity=0, rgba=[1.0, 0.55, 0.1, 1.0], **_contact_attributes(contact))
 
 
 def _add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle) -> None:

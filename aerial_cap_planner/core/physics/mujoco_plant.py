@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from aerial_cap_planner.core.model.robot import ModelError, RobotModel
+from aerial_cap_planner.core.model.robot import ContactProperties, ModelError, RobotModel
 from aerial_cap_planner.core.physics.mujoco_model import CompiledScene, MujocoModelError, compile_scene
 from aerial_cap_planner.core.scene.collision import Obstacle
 from aerial_cap_planner.core.simulation import compiled_loop
@@ -87,12 +87,13 @@ def _apply_model_error(model: mujoco.MjModel, scene: CompiledScene, error: Model
 class MujocoPlant:
     """The true dynamics (1) of paper Sec. II executed by MuJoCo (module docstring); same calls as `Plant`.
 
-    `robot` is the nominal robot (its URDF is compiled); `model_error` makes MuJoCo's robot differ from it.
+    `robot` is the nominal robot (its URDF is compiled); `model_error` makes MuJoCo's robot differ from it;
+    `contact_properties` replaces the robot YAML's `contact` (friction, softness).
     """
 
     def __init__(self, robot: RobotModel, obstacles: tuple[Obstacle, ...] = (), disturbance=(0.0,) * 6,
                  dt: float = 1e-3, contact: bool = True, joint_limits: bool = True,
-                 model_error: ModelError = ModelError()):
+                 model_error: ModelError = ModelError(), contact_properties: ContactProperties | None = None):
         self.robot = robot
         self.wrench = np.asarray(disturbance, dtype=float)
         if self.wrench.shape != (6,):
@@ -100,7 +101,8 @@ class MujocoPlant:
         if dt <= 0:
             raise ValueError(f"the plant step must be > 0, got {dt}")
         self.integrator = "mujoco-euler"
-        self.scene = compile_scene(robot, tuple(obstacles), dt)
+        self.contact_properties = robot.contact if contact_properties is None else contact_properties
+        self.scene = compile_scene(robot, tuple(obstacles), dt, self.contact_properties)
         self.model = self.scene.model
         _apply_model_error(self.model, self.scene, model_error)
         if not contact:
