@@ -25,6 +25,7 @@ SUBCOMMANDS = {
     "warm-up": ("warm_up", "compile the numba kernels into their cache (make install runs it; colcon users too)"),
     "compare": ("compare",
                 "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),
+    "view": ("view", "a plan in 3-D as one self-contained HTML page: scene, tree, paths, the robot animated"),
 }
 
 
