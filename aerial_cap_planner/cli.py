@@ -25,6 +25,8 @@ SUBCOMMANDS = {
     "warm-up": ("warm_up", "compile the numba kernels into their cache (make install runs it; colcon users too)"),
     "compare": ("compare",
                 "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),
+    "bench-physics": ("bench_physics", "plans executed through the three nodes on the MuJoCo plant in lockstep, "
+                                       "per scene and disturbance level: tip error, contact force, collisions"),
     "view": ("view", "a plan in 3-D as one self-contained HTML page: scene, tree, paths, the robot animated"),
 }
 
