@@ -27,6 +27,7 @@ SUBCOMMANDS = {
                 "control-aware planner versus NSB, kinematic and kinodynamic baselines: one Markdown report"),
     "bench-physics": ("bench_physics", "plans executed through the three nodes on the MuJoCo plant in lockstep, "
                                        "per scene and disturbance level: tip error, contact force, collisions"),
+    "replay": ("replay", "the figures of a run recorded with `demo --record BAG`, from the bag alone"),
     "view": ("view", "a plan in 3-D as one self-contained HTML page: scene, tree, paths, the robot animated"),
 }
 

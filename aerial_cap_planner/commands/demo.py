@@ -50,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-delay", type=float, default=0.5,
                         help="the plan starts this long after it is sent [s of simulated time]")
     parser.add_argument("--startup-timeout", type=float, default=120.0, help="s to wait for the nodes")
+    parser.add_argument("--record", type=Path, default=None, metavar="PATH",
+                        help="write a rosbag2 MCAP bag of the run to the new directory PATH (`aerial-cap replay PATH` "
+                             "redraws the figures from it)")
 
 
 def node_overrides(args, scenario) -> dict:
@@ -106,7 +109,7 @@ def _demo(args, scenario, goal, env) -> int:
         say(f"demo on {name!r} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
             f"discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); "
             f"node logs in {log_dir}/")
-        client = _launch(args, launcher)
+        client = _launch(args, launcher, scenario)
         plan_began = time.perf_counter()
         response, tree_msg = _request(args, client, launcher, goal, report)
         execution, comparison = _execute(args, client, response, plan_began, report)
@@ -134,7 +137,7 @@ def _demo(args, scenario, goal, env) -> int:
     return status
 
 
-def _launch(args, launcher):
+def _launch(args, launcher, scenario):
     """The three node processes, a client node, and the robot resting at the start with the controller holding."""
     from aerial_cap_planner.ros.client import DemoClient, wait_for, wait_ready
     planner_parameters = _node_parameters(args, DEMO_PLANNER, PLANNER)
@@ -142,7 +145,10 @@ def _launch(args, launcher):
                                    ("planner_node", planner_parameters)):
         node = launcher.start(executable, parameters)
         say(f"started {executable} (pid {node.pid})")
-    client = DemoClient()
+    client = DemoClient(record=args.record)
+    if client.bag is not None:
+        client.bag.custom_data.update(scenario_custom_data(args, scenario))
+        say(f"recording to {args.record}/")
     try:
         ready = wait_ready(client, launcher, args.startup_timeout, say)
         say(f"nodes up after {ready:.1f} s: simulator streaming, controller holding, plan services and "
@@ -184,10 +190,18 @@ def _request(args, client, launcher, goal, report):
 
 def _execute(args, client, response, plan_began, report):
     """ExecuteTaskTrajectory with its feedback, then the executed tip against the prediction."""
-    from aerial_cap_planner.ros.client import compare_execution, execute_task_plan, real_time_factor
+    from aerial_cap_planner.ros.client import (compare_at_predicted_instants, compare_execution, execute_task_plan,
+                                               real_time_factor)
     execution, result, arrivals = execute_task_plan(client, response.trajectory, say, start_delay=args.start_delay)
-    time.sleep(0.5)          # the last poses of the motion
+    client.record_reference(execution.message, execution.origin)
+    # Every stream past the predicted motion's end: the comparison and the figure then use all of the motion (the
+    # same samples `aerial-cap replay` finds in a recorded bag).
+    from aerial_cap_planner.ros.client import wait_for
+    from aerial_cap_planner.ros.conversions import path_arrays
+    end = float(path_arrays(response.predicted_tip_path)[0][-1]) + execution.shift
+    wait_for(lambda: client.streams_past(end), 30.0, "the streams past the end of the motion")
     comparison = compare_execution(client, response.predicted_tip_path, execution)
+    instants = compare_at_predicted_instants(client, response.predicted_tip_path, execution)
     rtf = real_time_factor(client, plan_began, time.perf_counter())
     controller = execution.final_status
     gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
@@ -203,6 +217,7 @@ def _execute(args, client, response, plan_began, report):
         "wall_time_s": execution.wall_time,
         "executed_vs_predicted_tip": {k: comparison[k] for k in (
             "max_m", "rms_m", "mean_m", "final_m", "samples", "span_s", "coverage")},
+        "executed_vs_predicted_tip_at_predicted_instants": instants,
         "target_max_m": 0.01, "within_target": comparison["max_m"] <= 0.01,
         "controller": _numbers({k: controller.get(k) for k in ("max_tracking_error", "rate", "saturated_steps",
                                                                "reference_duration")}),
@@ -216,6 +231,17 @@ def _execute(args, client, response, plan_began, report):
         f"{controller.get('rate')} Hz; simulator real-time factor {rtf['overall']:.3f} "
         f"(1 s windows: min {rtf['window_min']:.3f})")
     return execution, comparison
+
+
+def tracking_title(name: str) -> str:
+    return f"{name} through the ROS nodes: executed tip (lines) vs the planner's prediction (circles)"
+
+
+def scenario_custom_data(args, scenario) -> dict:
+    """What `aerial-cap replay` needs besides the messages: the scenario (its name, or the file's absolute path)."""
+    if args.scenario_file is not None:
+        return {"aerial_cap_planner.scenario_file": str(Path(args.scenario_file).resolve())}
+    return {"aerial_cap_planner.scenario": scenario.name}
 
 
 def _stamp(path_msg) -> float:
@@ -257,30 +283,15 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
 
     import numpy as np
 
-    from aerial_cap_planner.plots import plan_figure, tracking_figure
+    from aerial_cap_planner.plots import plan_figure
     from aerial_cap_planner.ros.conversions import path_arrays, trajectory_tip_positions, tree_from_markers
-    robot = scenario.robot
-    t = comparison["t"]
-    tip, odom, joints, commands = client.arrays()
-    n_arm = len(robot.arm_joint_names)
-    q = np.zeros((t.shape[0], 7 + n_arm))
-    if odom.shape[0] > 1:
-        for i in range(7):
-            q[:, i] = np.interp(t, odom[:, 0], odom[:, 1 + i])
-    if joints.ndim == 2 and joints.shape[0] > 1 and joints.shape[1] >= 1 + n_arm:
-        for j in range(n_arm):
-            q[:, 7 + j] = np.interp(t, joints[:, 0], joints[:, 1 + j])
-    u = np.zeros((t.shape[0], robot.nu))
-    if commands.ndim == 2 and commands.shape[0] > 1 and commands.shape[1] == 1 + robot.nu:
-        sim_of_command = np.interp(commands[:, 0], tip[:, 0], tip[:, 1])      # wall -> simulated time
-        k = np.clip(np.searchsorted(sim_of_command, t, side="right") - 1, 0, commands.shape[0] - 1)
-        u = commands[k, 1:]
+    from aerial_cap_planner.ros.tracking import tracking_series
+    _, odom, joints, commands = client.arrays()
+    series = tracking_series(comparison, execution.origin, odom, joints, commands, scenario.robot)
     name = scenario.name
     files = {}
-    files["tracking"] = str(tracking_figure(
-        out / f"demo_{name}_tracking.png", t - execution.origin, comparison["executed"], comparison["predicted"], q, u,
-        (robot.actuation.f_min, robot.actuation.f_max), robot.arm_joint_names,
-        f"{name} through the ROS nodes: executed tip (lines) vs the planner's prediction (circles)"))
+    files["tracking"] = str(series.figure(out / f"demo_{name}_tracking.png", scenario.robot, tracking_title(name)))
+    files["tracking_data"] = str(series.save(out / f"demo_{name}_tracking.npz"))
     tree = tree_from_markers(tree_msg)
     path_xyz = trajectory_tip_positions(response.trajectory)
     base_xyz = path_arrays(base_msg)[1] if base_msg is not None else np.zeros((0, 3))

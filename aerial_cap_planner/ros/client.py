@@ -42,7 +42,9 @@ def _values(msg) -> dict:
 class DemoClient:
     """A client node in its own rclpy context, spun by a background thread."""
 
-    def __init__(self, name: str = "demo_client", record_state: bool = True):
+    def __init__(self, name: str = "demo_client", record_state: bool = True, record=None):
+        """record: a rosbag2 MCAP bag (ros/bag.py) written to that new directory with every message the client
+        receives (the streams, statuses, latched topics, scene and robot description) and `record_reference`."""
         import rclpy
         from rclpy.node import Node
         from rclpy.signals import SignalHandlerOptions
@@ -55,9 +57,14 @@ class DemoClient:
         self.tip = []            # (wall, stamp, x, y, z)
         self.odom = []           # (stamp, x, y, z, qx, qy, qz, qw)
         self.joints = []         # (stamp, q_arm...)
-        self.commands = []       # (wall, u...)
+        self.commands = []       # (stamp, u...) of actuator_commands_stamped
         self.status = {"controller_status": [], "simulator_status": [], "planner_status": []}   # (wall, values)
         self.latched = {"planned_trajectory": [], "predicted_path": [], "predicted_base_path": [], "planning_tree": []}
+        self.bag = None
+        self.record_state = record_state
+        if record is not None:
+            from aerial_cap_planner.ros.bag import BagWriter
+            self.bag = BagWriter(record)
         self._record(record_state)
         self._create_caller(name)
         self._start_spinning()
@@ -66,11 +73,11 @@ class DemoClient:
         """Subscriptions of the client node: streams, statuses, the planner's latched topics; the reference
         publisher."""
         from diagnostic_msgs.msg import DiagnosticStatus
-        from geometry_msgs.msg import PoseStamped
+        from geometry_msgs.msg import PoseStamped, Vector3Stamped
         from nav_msgs.msg import Odometry, Path as PathMsg
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
+        from std_msgs.msg import Float64MultiArray, String
         from trajectory_msgs.msg import MultiDOFJointTrajectory
         from visualization_msgs.msg import MarkerArray
 
@@ -83,18 +90,35 @@ class DemoClient:
         # other statuses keep a volatile one.
         latched_status = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        from aerial_cap_planner.ros.node_runtime import STREAM
         node = self.node
-        node.create_subscription(PoseStamped, "end_effector_pose", self._on_tip, record)
+        status_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+        def subscribe(msg_type, topic, callback, qos, offered=STREAM):
+            if self.bag is not None:         # recorded with the QoS its publisher offers
+                self.bag.add_topic(topic, msg_type, offered)
+            node.create_subscription(msg_type, topic, callback, qos)
+        subscribe(PoseStamped, "end_effector_pose", self._on_tip, record)
         if record_state:
-            node.create_subscription(Odometry, "odom", self._on_odom, record)
-            node.create_subscription(JointState, "joint_states", self._on_joints, record)
-            node.create_subscription(Float64MultiArray, "actuator_commands", self._on_command, record)
+            subscribe(Odometry, "odom", self._on_odom, record)
+            subscribe(JointState, "joint_states", self._on_joints, record)
+            subscribe(JointState, "actuator_commands_stamped", self._on_command, record)
         for topic in self.status:
-            node.create_subscription(DiagnosticStatus, topic, lambda m, t=topic: self._on_status(t, m),
-                                     latched_status if topic == "planner_status" else 50)
+            subscribe(DiagnosticStatus, topic, lambda m, t=topic: self._on_status(t, m),
+                      latched_status if topic == "planner_status" else status_qos,
+                      LATCHED if topic in ("planner_status", "controller_status") else STREAM)
         for topic, msg_type in (("planned_trajectory", MultiDOFJointTrajectory), ("predicted_path", PathMsg),
                                 ("predicted_base_path", PathMsg), ("planning_tree", MarkerArray)):
-            node.create_subscription(msg_type, topic, lambda m, t=topic: self._on_latched(t, m), LATCHED)
+            subscribe(msg_type, topic, lambda m, t=topic: self._on_latched(t, m), LATCHED, LATCHED)
+        if self.bag is not None:
+            # Recorded only: the plain command topic, the scene, the robot, the controller's tracking error.
+            for msg_type, topic, qos in ((Float64MultiArray, "actuator_commands", record),
+                                         (MarkerArray, "scene_markers", LATCHED),
+                                         (String, "robot_description", LATCHED),
+                                         (Vector3Stamped, "tracking_error", record)):
+                subscribe(msg_type, topic, lambda m, t=topic: self.bag.write(t, m), qos,
+                          LATCHED if qos is LATCHED else STREAM)
+            self.bag.add_topic("reference_trajectory", MultiDOFJointTrajectory, COMMAND)
         self.reference_publisher = node.create_publisher(MultiDOFJointTrajectory, "reference_trajectory", COMMAND)
 
     def _create_caller(self, name: str) -> None:
@@ -129,31 +153,53 @@ class DemoClient:
             thread.start()
 
     # -------------------------------------------------------------------------------- recording
+    def _recorded(self, topic, msg):
+        if self.bag is not None:
+            self.bag.write(topic, msg)
+
     def _on_tip(self, msg):
         p = msg.pose.position
         with self.lock:
             self.tip.append((time.perf_counter(), _seconds(msg.header.stamp), p.x, p.y, p.z))
+        self._recorded("end_effector_pose", msg)
 
     def _on_odom(self, msg):
         p, o = msg.pose.pose.position, msg.pose.pose.orientation
         with self.lock:
             self.odom.append((_seconds(msg.header.stamp), p.x, p.y, p.z, o.x, o.y, o.z, o.w))
+        self._recorded("odom", msg)
 
     def _on_joints(self, msg):
         with self.lock:
             self.joints.append((_seconds(msg.header.stamp), *msg.position))
+        self._recorded("joint_states", msg)
 
     def _on_command(self, msg):
         with self.lock:
-            self.commands.append((time.perf_counter(), *msg.data))
+            self.commands.append((_seconds(msg.header.stamp), *msg.effort))
+        self._recorded("actuator_commands_stamped", msg)
 
     def _on_status(self, topic, msg):
         with self.lock:
             self.status[topic].append((time.perf_counter(), _values(msg)))
+        self._recorded(topic, msg)
 
     def _on_latched(self, topic, msg):
         with self.lock:
             self.latched[topic].append((time.perf_counter(), msg))
+        self._recorded(topic, msg)
+
+    def record_reference(self, trajectory, origin: float) -> None:
+        """Into the bag (if any): the reference as executed, on reference_trajectory with header.stamp = the
+        origin the controller used (what a reference_trajectory message stamped with it means)."""
+        if self.bag is None:
+            return
+        from copy import deepcopy
+
+        from aerial_cap_planner.ros.conversions import time_msg
+        message = deepcopy(trajectory)
+        message.header.stamp = time_msg(origin)
+        self.bag.write("reference_trajectory", message)
 
     def _spin(self, executor):
         while not self._stop.is_set() and self.rclpy.ok(context=self.context):
@@ -189,6 +235,14 @@ class DemoClient:
                 if abs(_header_stamp(msg) - stamp) < 1e-6:
                     return msg
         return None
+
+    def streams_past(self, t: float) -> bool:
+        """Every recorded stream (tip, and odom, joints, commands when recorded) has a message stamped after t:
+        nothing stamped up to t is still to come (one publisher per stream, delivered in order)."""
+        with self.lock:
+            return all(rows and rows[-1][column] > t for rows, column in (
+                (self.tip, 1), (self.odom, 0), (self.joints, 0), (self.commands, 0))
+                if rows or (column == 0 and self.record_state))
 
     def arrays(self):
         with self.lock:
@@ -229,6 +283,8 @@ class DemoClient:
         except Exception:  # noqa: BLE001
             pass
         self.rclpy.try_shutdown(context=self.context)
+        if self.bag is not None:
+            self.bag.close()
 
 
 # ------------------------------------------------------------------------------------------------ steps
@@ -452,22 +508,27 @@ def execute_task_plan(client: DemoClient, trajectory, say, start_delay: float = 
 def compare_execution(client: DemoClient, predicted_msg, execution: Execution) -> dict:
     """Executed tip (end_effector_pose) versus the predicted tip frame (predicted_path, shifted to the
     execution's origin) at the executed stamps within the predicted motion's time span."""
+    from aerial_cap_planner.ros.tracking import NoExecutionData, compare_tip
+    tip, _, _, _ = client.arrays()
+    try:
+        return compare_tip(tip, predicted_msg, execution.shift)
+    except NoExecutionData as exc:
+        raise DemoError(str(exc)) from None
+
+
+def compare_at_predicted_instants(client: DemoClient, predicted_msg, execution: Execution) -> dict:
+    """Executed versus predicted tip where an executed pose and a predicted sample (every 10 ms) are at the same
+    instant of the motion: no interpolation of the prediction in between (which alone errs by ~0.01 mm at the
+    pipe's speeds). In lockstep the executed states are the predicted ones there (to rounding)."""
     from aerial_cap_planner.ros.conversions import path_arrays
     t_pred, p_pred, _ = path_arrays(predicted_msg)
     t_pred = t_pred + execution.shift
     tip, _, _, _ = client.arrays()
-    t_exec, p_exec = tip[:, 1], tip[:, 2:5]
-    inside = (t_exec >= t_pred[0]) & (t_exec <= t_pred[-1])
-    t_exec, p_exec = t_exec[inside], p_exec[inside]
-    if t_exec.size == 0:
-        raise DemoError("no end_effector_pose recorded during the execution")
-    predicted = np.stack([np.interp(t_exec, t_pred, p_pred[:, i]) for i in range(3)], axis=1)
-    error = np.linalg.norm(p_exec - predicted, axis=1)
-    span = t_pred[-1] - t_pred[0]
-    return {"t": t_exec, "executed": p_exec, "predicted": predicted, "error": error,
-            "max_m": float(error.max()), "rms_m": float(np.sqrt(np.mean(error ** 2))), "final_m": float(error[-1]),
-            "mean_m": float(error.mean()), "samples": int(error.size), "span_s": float(span),
-            "coverage": float((t_exec[-1] - t_exec[0]) / span) if span > 0 else 1.0}
+    index = np.clip(np.searchsorted(tip[:, 1], t_pred), 0, tip.shape[0] - 1)
+    same = np.abs(tip[index, 1] - t_pred) < 1e-6
+    error = np.linalg.norm(tip[index[same], 2:5] - p_pred[same], axis=1)
+    return {"samples": int(error.size), "max_m": float(error.max()) if error.size else float("nan"),
+            "rms_m": float(np.sqrt(np.mean(error ** 2))) if error.size else float("nan")}
 
 
 def real_time_factor(client: DemoClient, since: float, until: float) -> dict:
