@@ -62,11 +62,12 @@ class Browser:
         self.profile = tempfile.TemporaryDirectory(prefix="aerial-cap-chromium-")
         to_browser_r, self._to_browser = os.pipe()
         self._from_browser, from_browser_w = os.pipe()
-        # Chromium wants exactly fds 3 and 4: a shell moves the pipe ends there and execs the browser.
+        # Chromium wants exactly fds 3 and 4: a shell moves the pipe ends there and execs the browser (bash: dash
+        # takes single-digit fds only in redirections).
         argv = " ".join([executable, *FLAGS, f"--window-size={width},{height}", "--remote-debugging-pipe",
                          f"--user-data-dir={self.profile.name}", "about:blank"])
         self.stderr = open(Path(self.profile.name) / "stderr.log", "w+")
-        self.process = subprocess.Popen(["sh", "-c", f"exec {argv} 3<&{to_browser_r} 4>&{from_browser_w}"],
+        self.process = subprocess.Popen(["bash", "-c", f"exec {argv} 3<&{to_browser_r} 4>&{from_browser_w}"],
                                         pass_fds=(to_browser_r, from_browser_w), stdin=subprocess.DEVNULL,
                                         stdout=subprocess.DEVNULL, stderr=self.stderr)
         os.close(to_browser_r)

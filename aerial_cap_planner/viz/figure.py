@@ -175,9 +175,9 @@ def _obstacle_surface(obstacle: Obstacle, segments: int) -> shapes.Surface:
     elif obstacle.kind == "cylinder":
         local = shapes.cylinder(*obstacle.size, segments=4 * segments)
     elif obstacle.kind == "sphere":
-        local = shapes.sphere(obstacle.size[0], 2 * segments)
+        local = shapes.sphere(obstacle.size[0], 3 * segments)
     elif obstacle.kind == "capsule":
-        local = shapes.capsule(*obstacle.size, segments=2 * segments)
+        local = shapes.capsule(*obstacle.size, segments=3 * segments)
     elif obstacle.kind == "mesh":
         local = (obstacle.mesh.vertices, obstacle.mesh.triangles)
     else:
