@@ -17,6 +17,7 @@ from pathlib import Path
 
 from aerial_cap_planner.commands.options import fail, suite_scenarios, write_json
 
+START_ATTEMPTS = 10
 # Disturbance levels (simulator_node parameters). Wind along (1, 1, 0)/sqrt(2): across most paths.
 DIAGONAL = 0.7071067811865476
 LEVELS = {
@@ -152,8 +153,14 @@ def _plan_and_execute(client, launcher, scenario, wrenches, series: dict, time_l
     from aerial_cap_planner.ros.client import compare_execution, execute_task_plan, real_time_factor, request_task_plan
     from aerial_cap_planner.ros.conversions import error_name
     from aerial_cap_planner.ros.launcher import DemoError
-    response, response_time = request_task_plan(client, launcher, list(scenario.goal), time_limit + 60.0,
-                                                lambda text: None)
+    # With sensing noise the controller's hold jitters, and the planner refuses a start it measures moving
+    # (max_start_speed): asked again, up to START_ATTEMPTS times, then the run fails with that reason.
+    for attempt in range(START_ATTEMPTS):
+        response, response_time = request_task_plan(client, launcher, list(scenario.goal), time_limit + 60.0,
+                                                    lambda text: None)
+        if response.error_code.val != ErrorCode.INVALID_START or "moving" not in response.message:
+            break
+        time.sleep(0.5)
     if response.error_code.val != ErrorCode.SUCCESS:
         raise DemoError(f"no plan: {error_name(response.error_code.val)}: {response.message}")
     before = _collisions(client)
@@ -173,7 +180,7 @@ def _plan_and_execute(client, launcher, scenario, wrenches, series: dict, time_l
     error = comparison["error"]
     series.update(t=comparison["t"] - t0, error=error, force_t=w[:, 0] - t0, normal=normal)
     return {
-        "planning_time_s": response_time, "plan_duration_s": execution.duration,
+        "planning_time_s": response_time, "plan_duration_s": execution.duration, "plan_requests": attempt + 1,
         "tip_error_max_m": float(error.max()), "tip_error_rms_m": float(np.sqrt(np.mean(error ** 2))),
         "within_10mm": bool(error.max() <= 0.01), "execution_result": result.name,
         "wrench_samples": int(w.shape[0]),
