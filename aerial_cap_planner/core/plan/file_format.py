@@ -59,7 +59,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     elif surface.kind == "corner":
         surface_entry.update(obstacles=[scenario.inspection.name, scenario.corner.name],
                              normals=[surface.normal_a.tolist(), surface.normal_b.tolist()],
-                             offsets=[float(surface.offset_a), float(surface.offset_b)], radius=float(surface.radius),
+                             offsets=[float(surface.offset_a), float(surface.offset_b)], length=float(surface.length),
                              axis=surface.axis.tolist())
     else:
         surface_entry.update(center=surface.center.tolist(), axis=surface.axis.tolist(), radius=float(surface.radius))
@@ -82,7 +82,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "task": {
             "pointing": scenario.pointing,
             "yaw": scenario.yaw,
-            "corner_radius": scenario.corner_radius if scenario.corner is not None else None,
+            "corner_length": scenario.corner_length if scenario.corner is not None else None,
             "clearance": scenario.clearance,
             "region": {"min": lim.region_min.tolist(), "max": lim.region_max.tolist()},
             "workspace": {"min": lim.workspace_min.tolist(), "max": lim.workspace_max.tolist()},

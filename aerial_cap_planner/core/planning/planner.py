@@ -31,6 +31,7 @@ from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStat
 from aerial_cap_planner.core.planning.metric import LimitsArray, nearest, quasi_metric_many
 from aerial_cap_planner.core.planning.neighbors import IndexConfig, VertexIndex
 from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig, Lead, compute_lead
+from aerial_cap_planner.core.planning.lead_cache import compute_fast_lead, prepare_scene_lead
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
@@ -106,6 +107,10 @@ class PlannerConfig:
         help="on: where the robot's nominal posture does not pass, the lead tries postures of the flexible "
              "components (vehicle lowered, ...), starts the search with them and samples them along the lead "
              "within the postures that fit; off: such a passage gets the tip's lead", check=one_of("on", "off")))
+    lead: str = field(default="fast", metadata=param(
+        help="fast: the lead from free-space grids built once per scene (at the warm-up) and a compiled corridor A* "
+             "(core/planning/lead_cache.py); reference: the first lead, a Python A* checking the cells it meets "
+             "at every query (core/planning/guide.py)", check=one_of("fast", "reference")))
 
     def __post_init__(self):
         check_fields(self)
@@ -154,7 +159,7 @@ class ControlAwarePlanner:
         if min(abs(off), abs(off - scenario.tip_radius)) > self.config.surface_tolerance:
             raise GoalError(f"the goal is {off:.3f} m off the inspection surface {scenario.inspection.name!r} "
                             f"(tolerance {self.config.surface_tolerance} m)")
-        s = self.loop.task_space.coordinates(goal_tip)
+        s = self.space.surface_coordinates(goal_tip)
         tip = scenario.tip_surface.point(s)
         if not self.space.inside(s[None, :], 0)[0]:
             raise GoalError(f"the goal's surface coordinates {np.round(s, 3).tolist()} are outside the task "
@@ -166,6 +171,11 @@ class ControlAwarePlanner:
         if blocked:
             raise GoalError(f"the goal is inside obstacle {blocked!r}")
         return s
+
+    def _lead_flexible(self) -> tuple[FlexibleRange, ...]:
+        """Only the components the search may add (flexible off: none) are postures the lead may use."""
+        return tuple(FlexibleRange(name, float(lo), float(hi)) for name, lo, hi in
+                     zip(self.space.names, self.space.lower[2:], self.space.upper[2:]))[:self._levels_allowed - 1]
 
     def warm_up(self, start: ClosedLoopState) -> None:
         """Compile (or load from numba's cache) the kernels a search runs, outside any planning budget: 20 ms
@@ -184,6 +194,12 @@ class ControlAwarePlanner:
             nearest(np.zeros((2, 3 * (2 + top))), np.ones(k), limits, self.space.axis_wrap(level), columns=columns)
             VertexIndex(columns, limits, self.space.axis_wrap(level), IndexConfig(exact_below=1)).query(
                 np.arange(2 * 3 * (2 + top), dtype=float).reshape(2, -1), 2, np.ones(k))
+        if self.config.guide != "off" and self.config.lead == "fast":
+            # The lead's per-scene grids, once per scene and process (lead_cache.py), and its kernels.
+            with self.loop.switching_task_space(self.space.task_space(0)):
+                self.lead_build_s = prepare_scene_lead(self.loop, self.space.lower[:2], self.space.upper[:2],
+                                                       self._lead_flexible(),
+                                                       GuideConfig(posture=self.config.guide_posture))
 
     # ------------------------------------------------------------------ the search
     def solve(self, start: ClosedLoopState, goal_tip: np.ndarray, should_stop=None) -> Plan:
@@ -311,7 +327,7 @@ class _Search:
     def _add_root(self, start: ClosedLoopState) -> None:
         data = self.loop.plant_model.create_data()
         tip = self.loop.plant_model.end_effector(data, start.q).position
-        s = self.space.base.coordinates(tip)
+        s = self.space.surface_coordinates(tip)
         # Algorithm 1 line 1: the initial task state by forward kinematics, at rest in the task.
         x = np.concatenate([s, np.zeros(2), np.zeros(2)])
         self._add_vertex(self._lifted_state(x, 0, start), 0, start.copy(), -1, None, tip)
@@ -343,11 +359,14 @@ class _Search:
         """The geometric lead from the root's tip to the goal (its cost is part of the planning time)."""
         t0 = time.perf_counter()
         budget = self.guide_config.budget_fraction * self.cfg.time_limit
-        # Only the components the search may add (flexible off: none) are postures the lead may use.
-        flexible = tuple(FlexibleRange(name, float(lo), float(hi)) for name, lo, hi in
-                         zip(self.space.names, self.space.lower[2:], self.space.upper[2:]))[:self.p._levels_allowed - 1]
-        lead = compute_lead(self.loop, start.q, self.X[0, :2].copy(), self.goal_s, self.space.lower[:2],
-                            self.space.upper[:2], self.guide_config, budget, flexible)
+        flexible = self.p._lead_flexible()
+        built = None
+        if self.cfg.lead == "fast":
+            lead, built = compute_fast_lead(self.loop, self.X[0, :2].copy(), self.goal_s, self.space.lower[:2],
+                                            self.space.upper[:2], self.guide_config, budget, flexible)
+        else:
+            lead = compute_lead(self.loop, start.q, self.X[0, :2].copy(), self.goal_s, self.space.lower[:2],
+                                self.space.upper[:2], self.guide_config, budget, flexible)
         self.stats.time_s["guide"] = time.perf_counter() - t0
         if lead is None:
             self.stats.guide = {"lead": False, "time_s": self.stats.time_s["guide"], "budget_s": budget}
@@ -357,6 +376,8 @@ class _Search:
                                 "checked_cells": lead.checked_cells}
             if lead.footprint == "posture":
                 self.stats.guide["posture_components"] = list(self.space.names[:lead.posture_level])
+        if built is not None:       # grids built inside this query (0: the scene's, from the warm-up or before)
+            self.stats.guide["grid_build_s"] = built
         return lead
 
     def _enlarge_for_lead(self) -> None:

@@ -107,6 +107,15 @@ class SearchSpace:
                 rates.append((R @ v_d[3:6])[2])   # yaw rate ~ world z angular rate near level flight
         return np.array(values), np.array(rates)
 
+    def surface_coordinates(self, tip: np.ndarray) -> np.ndarray:
+        """Surface coordinates of a tip position, a wrapped angle taken within the task region's range (a cylinder's
+        region may straddle the angle +-pi, e.g. its underside: [1.3, 4.98] rad)."""
+        s = self.base.coordinates(np.asarray(tip, dtype=float))
+        for i in range(2):
+            if self.wrap[i]:
+                s[..., i] = (s[..., i] - self.lower[i]) % (2 * np.pi) + self.lower[i]
+        return s
+
     def inside(self, x: np.ndarray, level: int) -> np.ndarray:
         """Per sample (rows of y, coordinates of the level): within the sampling bounds (angles unwrapped)."""
         d = self.coordinates(level)

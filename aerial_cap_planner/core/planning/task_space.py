@@ -6,7 +6,8 @@ controller's null space (vehicle height, vehicle yaw). A task trajectory in thes
 the controller's reference: the tip position p(s) with its derivatives by the chain rule, the pointing
 direction -n(s) when the task requires the last link to be normal to the surface, the vehicle yaw psi(s) that
 puts the arm's plane through the normal when the scenario's yaw follows the surface (task.yaw follow;
-surfaces.follow_yaw, by the chain rule through n(s) as well), and the extra components unchanged. Trajectories planned in s therefore keep the tip on the surface by construction.
+surfaces.follow_yaw, by the chain rule through n(s) as well), and the extra components unchanged. Trajectories
+planned in s therefore keep the tip on the surface by construction.
 """
 from __future__ import annotations
 

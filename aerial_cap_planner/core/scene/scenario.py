@@ -78,13 +78,13 @@ class Scenario:
     clearance: float = DEFAULT_CLEARANCE   # safety margin [m] every robot shape keeps from every obstacle
     yaw: str = "nominal"                # task.yaw: nominal, follow or free (YAW_MODES)
     corner: Obstacle | None = None      # an inside corner: the second inspected plane (`inspection` the first)
-    corner_radius: float = 0.0          # ... and the fillet radius of its rounded profile [m]
+    corner_length: float = 0.0          # ... and the arc length of its rounded part [m]
 
     @property
     def surface(self) -> Surface:
         """The inspection surface itself."""
         if self.corner is not None:
-            return corner_surface(self.inspection, self.corner, self.corner_radius)
+            return corner_surface(self.inspection, self.corner, self.corner_length)
         return inspection_surface(self.inspection)
 
     @property
@@ -123,10 +123,10 @@ class Scenario:
         raise KeyError(name)
 
 
-def corner_surface(a: Obstacle, b: Obstacle, radius: float) -> CornerSurface:
-    """The inside corner of two inspected planes (their normals towards the free side), rounded by `radius`."""
+def corner_surface(a: Obstacle, b: Obstacle, length: float) -> CornerSurface:
+    """The inside corner of two inspected planes (their normals towards the free side), rounded over `length`."""
     pa, pb = inspection_surface(a), inspection_surface(b)
-    return CornerSurface(pa.normal, pa.offset, pb.normal, pb.offset, radius)
+    return CornerSurface(pa.normal, pa.offset, pb.normal, pb.offset, length)
 
 
 def with_yaw(scenario: Scenario, mode: str) -> Scenario:
@@ -180,7 +180,7 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     corner = len(inspections) == 2 and all(o.kind == "plane" for o in inspections)
     if len(inspections) != 1 and not corner:
         raise ConfigError("obstacles", "exactly one obstacle must have `inspection: true` (or two planes: an inside "
-                          f"corner, with task.corner_radius), found {len(inspections)}")
+                          f"corner, with task.corner_length), found {len(inspections)}")
     inspection_surface(inspections[0])
 
     task = root.section("task")
@@ -203,7 +203,7 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     pointing = task.boolean("pointing", False)
     clearance = task.number("clearance", DEFAULT_CLEARANCE, nonnegative=True)
     yaw = task.string("yaw", "nominal", choices=YAW_MODES)
-    corner_radius = _corner_radius(task, inspections, corner)
+    corner_length = _corner_length(task, inspections, corner)
     task.close()
 
     start = root.section("initial_state")
@@ -215,7 +215,7 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
         name=root.string("name"), description=root.string("description", ""), source=path, robot=robot,
         obstacles=obstacles, inspection=inspections[0], pointing=pointing, limits=limits, start_tip=start_tip,
         base_yaw=base_yaw, goal=goal, flexible=flexible, clearance=clearance, yaw=yaw,
-        corner=inspections[1] if corner else None, corner_radius=corner_radius,
+        corner=inspections[1] if corner else None, corner_length=corner_length,
     )
     root.close()
     _check_region(scenario)
@@ -223,16 +223,16 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     return scenario
 
 
-def _corner_radius(task: Section, inspections: list[Obstacle], corner: bool) -> float:
-    """task.corner_radius: required for two inspected planes (an inside corner), refused otherwise."""
+def _corner_length(task: Section, inspections: list[Obstacle], corner: bool) -> float:
+    """task.corner_length: required for two inspected planes (an inside corner), refused otherwise."""
     if not corner:
-        if task.has("corner_radius"):
-            raise ConfigError(task.key("corner_radius"), "applies only to an inside corner (two inspected planes)")
+        if task.has("corner_length"):
+            raise ConfigError(task.key("corner_length"), "applies only to an inside corner (two inspected planes)")
         return 0.0
-    if not task.has("corner_radius"):
-        raise ConfigError(task.key("corner_radius"), "required key is missing: two inspected planes make an inside "
-                          "corner, whose rounded profile needs a fillet radius [m]")
-    radius = task.number("corner_radius", positive=True)
+    if not task.has("corner_length"):
+        raise ConfigError(task.key("corner_length"), "required key is missing: two inspected planes make an inside "
+                          "corner, whose rounded profile needs the arc length of its rounded part [m]")
+    length = task.number("corner_length", positive=True)
     a, b = (inspection_surface(o) for o in inspections)
     cos_beta = float(a.normal @ b.normal)
     if abs(cos_beta) > 1.0 - 1e-6:
@@ -241,8 +241,8 @@ def _corner_radius(task: Section, inspections: list[Obstacle], corner: bool) -> 
     if cos_beta < -1e-9:
         raise ConfigError("obstacles", f"the inspected planes {inspections[0].name!r} and {inspections[1].name!r} "
                           f"meet at {np.degrees(np.arccos(cos_beta)):.0f} deg between their normals: more than 90 "
-                          "deg is a corner the fillet would have to leave the walls for")
-    return radius
+                          "deg is a corner the rounding would have to leave the walls for")
+    return length
 
 
 def _check_yaw(scenario: Scenario) -> None:
@@ -281,6 +281,8 @@ def _check_region(scenario: Scenario) -> None:
         if point is None:
             continue
         s = surface.coordinates(np.asarray(point, dtype=float))
+        if surface.wrap[1]:        # a cylinder's angle, within the region's range (it may straddle +-pi)
+            s[1] = (s[1] - lim.region_min[1]) % (2 * np.pi) + lim.region_min[1]
         if np.any(s < lim.region_min) or np.any(s > lim.region_max):
             raise ConfigError("task.region", f"{what} has surface coordinates {np.round(s, 3).tolist()}, outside "
                               f"[{lim.region_min.tolist()}, {lim.region_max.tolist()}]; the coordinates of "

@@ -152,26 +152,34 @@ class CylinderSurface:
         return p, sd[..., 0:1] * self.axis + self.radius * nd, sdd[..., 0:1] * self.axis + self.radius * ndd
 
 
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(24)
+
 
 @dataclass(frozen=True)
 class CornerSurface:
     """The inside corner of two planes {n_a . p = offset_a} and {n_b . p = offset_b} (normals towards the free
-    side), rounded by a fillet of radius `radius` tangent to both, offset outwards (towards the free side) by
-    `standoff` (the tip-sphere radius for the surface the tip centre follows).
+    side), rounded over an arc length `length`, offset outwards (towards the free side) by `standoff` (the
+    tip-sphere radius for the surface the tip centre follows).
 
     Coordinates s = (s1, s2): s1 = e . p, the position along the edge e (the planes' intersection, oriented
-    upwards when it is not horizontal); s2 the arc length along the profile of the rounded corner itself (the
-    fillet of radius `radius`, whatever the standoff), 0 at the fillet's middle, negative on wall a, positive on
-    wall b. The profile: wall a, the fillet arc (the normal turning from n_a to n_b through the angle beta between
-    them), wall b. The normal is continuous along s2; its rate jumps where the fillet meets a wall, so a motion
-    across that seam sees a step in the tip's reference acceleration (|s2_dot|^2 / radius), which the closed loop
-    tracks like any other reference.
+    upwards when it is not horizontal); s2 the arc length along the corner's own profile (standoff 0), 0 in the
+    middle of the rounded part, negative on wall a, positive on wall b.
+
+    The rounded part: over s2 in [-L, L] (L = length / 2) the normal turns from n_a to n_b through the angle beta
+    between them, its angle alpha(s2) = beta A(u), u = s2 / L, A(u) = 15/16 (u - 2 u^3 / 3 + u^5 / 5 + 8 / 15):
+    the curvature alpha' = beta 15/16 (1 - u^2)^2 / L is zero at both ends with a zero slope, so the normal
+    is twice continuously differentiable along s2 and the tip's reference (position, pointing, follow yaw)
+    has no step in velocity or acceleration where the profile meets the walls. (A circular fillet steps the
+    normal's rate there: the follow yaw's rate jumped by s2_dot / R and the closed loop saturated the rotors.)
+    The tightest radius of curvature is 16 L / (15 beta) (0.27 m for a 0.8 m rounding of a right angle). The
+    profile point is the integral of its unit tangent (24-point Gauss-Legendre, exact to rounding for this
+    smooth integrand); the walls continue it straight.
     """
     normal_a: np.ndarray
     offset_a: float
     normal_b: np.ndarray
     offset_b: float
-    radius: float
+    length: float
     standoff: float = 0.0
 
     kind = "corner"
@@ -179,8 +187,9 @@ class CornerSurface:
 
     @functools.cached_property
     def _frame(self):
-        """(e, t_a, beta, C0): the edge direction, the in-section direction along wall a away from wall b, the angle
-        between the normals, and the fillet's centre in the plane e . p = 0."""
+        """(e, t_a, beta, P_a, P_b, d_b): the edge direction, the in-section direction along wall a away from wall b,
+        the angle between the normals, where the rounding leaves wall a and meets wall b (on the plane e . p = 0),
+        and the direction along wall b away from wall a."""
         n_a, n_b = self.normal_a, self.normal_b
         cos_beta = float(np.clip(n_a @ n_b, -1.0, 1.0))
         t_a = n_b - cos_beta * n_a
@@ -188,53 +197,65 @@ class CornerSurface:
         e = np.cross(n_a, t_a)
         if e[2] < -1e-9 or (abs(e[2]) <= 1e-9 and (e[1] < 0 or (e[1] == 0 and e[0] < 0))):
             e = -e
-        # The fillet centre: R from both planes on their free sides, on the plane e . p = 0.
-        A = np.stack([n_a, n_b, e])
-        centre = np.linalg.solve(A, np.array([self.offset_a + self.radius, self.offset_b + self.radius, 0.0]))
-        return e, t_a, float(np.arccos(cos_beta)), centre
+        beta = float(np.arccos(cos_beta))
+        edge = np.linalg.solve(np.stack([n_a, n_b, e]), np.array([self.offset_a, self.offset_b, 0.0]))
+        half = 0.5 * self.length
+        chord = self._integral(np.array([half]), t_a, beta)[0]     # from where it leaves wall a to wall b
+        P_a = edge - (n_b @ chord) / np.sin(beta) * t_a
+        d_b = np.sin(beta) * n_a - np.cos(beta) * t_a
+        return e, t_a, beta, P_a, P_a + chord, d_b
+
+    def _alpha(self, s2, beta):
+        """alpha(s2) and its first two derivatives (the normal's angle from n_a), arrays like s2."""
+        half = 0.5 * self.length
+        u = np.clip(s2 / half, -1.0, 1.0)
+        inside = np.abs(s2) < half
+        k = 15.0 / 16.0 * beta
+        alpha = k * (u - 2.0 * u ** 3 / 3.0 + u ** 5 / 5.0 + 8.0 / 15.0)
+        d1 = np.where(inside, k * (1.0 - u * u) ** 2 / half, 0.0)
+        d2 = np.where(inside, -4.0 * k * u * (1.0 - u * u) / half ** 2, 0.0)
+        return alpha, d1, d2
+
+    def _integral(self, s2, t_a, beta):
+        """Integral of the profile's unit tangent from -L to s2 (clipped to the rounded part), (..., 3)."""
+        half = 0.5 * self.length
+        top = np.clip(np.asarray(s2, dtype=float), -half, half)[..., None]
+        sigma = -half + (top + half) * 0.5 * (_GAUSS_NODES + 1.0)                 # (..., 24)
+        alpha = self._alpha(sigma, beta)[0][..., None]
+        tangent = np.sin(alpha) * self.normal_a - np.cos(alpha) * t_a            # (..., 24, 3)
+        return np.einsum("...k,...kj->...j", 0.5 * (top + half) * _GAUSS_WEIGHTS, tangent)
 
     @property
     def axis(self) -> np.ndarray:
         """The edge direction: the surface is invariant along it (the lead moves rest states along it)."""
         return self._frame[0]
 
-    @property
-    def half_arc(self) -> float:
-        """Half the fillet's arc length, R beta / 2: where the walls begin in s2."""
-        return 0.5 * self.radius * self._frame[2]
-
     def describe_basis(self) -> str:
-        e, t_a, beta, centre = self._frame
-        return (f"s1 = position along the edge {_fmt(e)} [m], s2 = arc length [m] along the rounded profile (fillet "
-                f"radius {self.radius:.3g} m, {np.degrees(beta):.0f} deg between the normals), 0 at the fillet's middle, "
-                f"negative on the wall of normal {_fmt(self.normal_a)}, positive beyond {self.half_arc:.3g} on the wall "
-                f"of normal {_fmt(self.normal_b)}")
+        e, t_a, beta, *_ = self._frame
+        return (f"s1 = position along the edge {_fmt(e)} [m], s2 = arc length [m] along the profile rounded over "
+                f"{self.length:.3g} m ({np.degrees(beta):.0f} deg between the normals), 0 in the middle of the "
+                f"rounding, negative on the wall of normal {_fmt(self.normal_a)}, positive on the wall of normal "
+                f"{_fmt(self.normal_b)}")
 
     def offset_by(self, distance: float) -> "CornerSurface":
         return replace(self, standoff=self.standoff + distance)
 
     def _profile(self, s2):
         """For profile coordinates s2 (...,): the unit normal n, dn/ds2, d2n/ds2^2 and the profile point of the
-        surface itself (standoff 0) with dp/ds2 and d2p/ds2^2, all (..., 3)."""
-        e, t_a, beta, centre = self._frame
-        R, h = self.radius, self.half_arc
-        s2 = np.asarray(s2, dtype=float)[..., None]
-        n_a, n_b = self.normal_a, self.normal_b
-        alpha = np.clip((s2 + h) / R, 0.0, beta)
-        ca, sa = np.cos(alpha), np.sin(alpha)
-        n = ca * n_a + sa * t_a
-        tangent = -sa * n_a + ca * t_a           # dn/dalpha
-        arc = (s2 > -h) & (s2 < h)
-        dn = np.where(arc, tangent / R, 0.0)
-        ddn = np.where(arc, -n / R ** 2, 0.0)
-        # the surface itself: C - R n on the arc, continued straight along the walls
-        p_arc = centre - R * n
-        d_b = np.sin(beta) * n_a - np.cos(beta) * t_a       # along wall b, away from wall a
-        beyond_a = np.minimum(s2 + h, 0.0)                 # <= 0 on wall a
-        beyond_b = np.maximum(s2 - h, 0.0)                 # >= 0 on wall b
-        p = p_arc - beyond_a * t_a + beyond_b * d_b
-        dp = np.where(s2 <= -h, -t_a, np.where(s2 >= h, d_b, -R * dn))
-        ddp = -R * ddn
+        corner itself (standoff 0) with dp/ds2 and d2p/ds2^2, all (..., 3)."""
+        e, t_a, beta, P_a, P_b, d_b = self._frame
+        half = 0.5 * self.length
+        s2 = np.asarray(s2, dtype=float)
+        alpha, d1, d2 = (x[..., None] for x in self._alpha(s2, beta))
+        n = np.cos(alpha) * self.normal_a + np.sin(alpha) * t_a
+        t = -np.sin(alpha) * self.normal_a + np.cos(alpha) * t_a      # dn/dalpha
+        dn = t * d1
+        ddn = -n * d1 ** 2 + t * d2
+        col = s2[..., None]
+        p = np.where(col <= -half, P_a - (col + half) * t_a,
+                     np.where(col >= half, P_b + (col - half) * d_b, P_a + self._integral(s2, t_a, beta)))
+        dp = -t                                                        # the unit tangent (walls included)
+        ddp = n * d1
         return n, dn, ddn, p, dp, ddp
 
     def normal_at(self, s, sd=None, sdd=None):
@@ -261,59 +282,51 @@ class CornerSurface:
         ddp = ddp0 + d * ddn
         return p, v1 * e + v2 * dp, a1 * e + a2 * dp + v2 ** 2 * ddp
 
-    def _parts(self, p: np.ndarray):
-        """Per point: (distance to the free side's boundary, s2) on wall a, the fillet and wall b, NaN where the
-        point's foot does not lie on that part."""
-        e, t_a, beta, centre = self._frame
-        R, h, d = self.radius, self.half_arc, self.standoff
-        d_b = np.sin(beta) * self.normal_a - np.cos(beta) * t_a
-        rel = p - centre
-        rel = rel - np.multiply.outer(rel @ e, e)
-        # wall a: the foot beyond the tangent point C - R n_a, i.e. along t_a
-        along_a = rel @ t_a
-        dist_a = rel @ self.normal_a + R - d
-        s2_a = -h - along_a
-        # wall b
-        along_b = (rel + R * self.normal_b) @ d_b
-        dist_b = rel @ self.normal_b + R - d
-        s2_b = h + along_b
-        # fillet: the direction from the centre towards the point, -n(alpha) for alpha in [0, beta]
-        r = np.linalg.norm(rel, axis=-1)
-        u = -rel / np.maximum(r, 1e-12)[..., None]
-        alpha = np.arctan2(u @ t_a, u @ self.normal_a)
-        dist_f = (R - d) - r
-        s2_f = alpha * R - h
-        on_a = along_a >= 0
-        on_b = along_b >= 0
-        on_f = (alpha >= 0) & (alpha <= beta)
-        return (np.where(on_a, dist_a, np.nan), s2_a), (np.where(on_f, dist_f, np.nan), s2_f), \
-            (np.where(on_b, dist_b, np.nan), s2_b)
-
-    def _nearest_part(self, p: np.ndarray):
-        """(signed distance, s2) of each point on the part of the profile nearest to it among those its foot lies
-        on; a point whose foot lies on none (behind the fillet's centre) takes the nearer wall's."""
+    def _nearest(self, p: np.ndarray):
+        """(signed distance, s2) of each point (..., 3): its foot on the part of the profile nearest to it among
+        those the foot lies on (wall a, the rounding by Newton's method on (p - p0(s2)) . tangent = 0, wall b); a
+        point whose foot lies on none takes the nearer wall's."""
+        e, t_a, beta, P_a, P_b, d_b = self._frame
+        half, d = 0.5 * self.length, self.standoff
         p = np.asarray(p, dtype=float)
-        parts = self._parts(p)
-        dist = np.stack([d for d, _ in parts], axis=-1)
-        s2 = np.stack([s for _, s in parts], axis=-1)
+        rel = p - np.multiply.outer(p @ e, e)
+        along_a = (rel - P_a) @ t_a
+        dist_a, s2_a = (rel - P_a) @ self.normal_a - d, -half - along_a
+        along_b = (rel - P_b) @ d_b
+        dist_b, s2_b = (rel - P_b) @ self.normal_b - d, half + along_b
+        # the rounding: the nearest of 33 profile samples, then Newton
+        grid = np.linspace(-half, half, 33)
+        samples = self._profile(grid)[3]                                            # (33, 3)
+        gap = np.linalg.norm(rel[..., None, :] - samples, axis=-1)
+        sigma = grid[np.argmin(gap, axis=-1)]
+        for _ in range(8):
+            n, _, _, p0, tangent, curvature = self._profile(sigma)
+            r = rel - p0
+            f = np.einsum("...j,...j->...", r, tangent)
+            df = -1.0 + np.einsum("...j,...j->...", r, curvature)
+            sigma = np.clip(sigma - f / np.where(np.abs(df) > 1e-9, df, -1.0), -half, half)
+        n, _, _, p0, tangent, _ = self._profile(sigma)
+        r = rel - p0
+        on_f = np.abs(np.einsum("...j,...j->...", r, tangent)) < 1e-7
+        dist_f = np.einsum("...j,...j->...", r, n) - d
+        dist = np.stack([np.where(along_a >= 0, dist_a, np.nan), np.where(on_f, dist_f, np.nan),
+                         np.where(along_b >= 0, dist_b, np.nan)], axis=-1)
+        s2 = np.stack([s2_a, sigma, s2_b], axis=-1)
         key = np.where(np.isnan(dist), np.inf, np.abs(dist))
-        none = np.all(np.isinf(key), axis=-1)
-        if np.any(none):
-            wall_a = p @ self.normal_a - self.offset_a - self.standoff
-            wall_b = p @ self.normal_b - self.offset_b - self.standoff
-            walls = np.stack([wall_a, np.full_like(wall_a, np.nan), wall_b], axis=-1)
-            dist = np.where(none[..., None], walls, dist)
-            key = np.where(none[..., None], np.where(np.isnan(walls), np.inf, np.abs(walls)), key)
+        none = np.all(np.isinf(key), axis=-1)[..., None]
+        walls = np.stack([dist_a, np.full_like(dist_a, np.nan), dist_b], axis=-1)
+        dist = np.where(none, walls, dist)
+        key = np.where(none, np.where(np.isnan(walls), np.inf, np.abs(walls)), key)
         k = np.argmin(key, axis=-1)[..., None]
         return np.take_along_axis(dist, k, -1)[..., 0], np.take_along_axis(s2, k, -1)[..., 0]
 
     def signed_distance(self, p: np.ndarray) -> np.ndarray:
         """Distance to the surface, positive on the free side (exact near the surface)."""
-        return self._nearest_part(p)[0]
+        return self._nearest(p)[0]
 
     def coordinates(self, p: np.ndarray) -> np.ndarray:
         p = np.asarray(p, dtype=float)
-        return np.stack([p @ self.axis, self._nearest_part(p)[1]], axis=-1)
+        return np.stack([p @ self.axis, self._nearest(p)[1]], axis=-1)
 
 
 Surface = PlaneSurface | CylinderSurface | CornerSurface
