@@ -32,6 +32,10 @@ LEVELS = {
              "com_offset": [0.005, 0.0, 0.0]},
 }
 
+# planner_node parameters per level: at `high` the noisy hold jitters (arm joints at 0.06-0.07 rad/s measured),
+# which the planner's default max_start_speed (0.05) refuses as a moving start.
+PLANNER_AT_LEVEL = {"high": {"max_start_speed": 0.2}}
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenarios", nargs="+", metavar="NAME", default=None,
@@ -93,7 +97,8 @@ def _one_run(args, name: str, level: str, out: Path) -> dict:
         simulator = {"engine": args.engine, "lockstep": True, "real_time_factor": 0.0, "disturbance_seed": args.seed,
                      **{k: _param(v) for k, v in LEVELS[level].items()}}
         for executable, parameters in (("simulator_node", simulator), ("controller_node", {}),
-                                       ("planner_node", {"time_limit": args.time_limit, "seed": args.seed})):
+                                       ("planner_node", {"time_limit": args.time_limit, "seed": args.seed,
+                                                         **PLANNER_AT_LEVEL.get(level, {})})):
             launcher.start(executable, parameters)
         client, wrenches = _client(launcher, args.startup_timeout)
         summary.update(_plan_and_execute(client, launcher, scenario, wrenches, series, args.time_limit))
