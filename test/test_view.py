@@ -174,3 +174,19 @@ def test_the_page_loads_draws_and_plays_to_the_last_frame_in_chromium(plan_file,
         assert browser.errors == []
     finally:
         browser.close()
+
+
+def test_the_run_page_of_the_demo_animates_the_executed_motion(plan_file, tmp_path):
+    # An executed run as the demo has it (arrays from odometry and joint states): here the plan's own motion with
+    # its quaternions scaled, as interpolated odometry leaves them (not quite unit).
+    from aerial_cap_planner.core.scene.scenario import load_scenario
+    from aerial_cap_planner.viz.run_view import RunRecord, write_run_page
+    data = json.loads(plan_file.read_text())
+    motion = data["robot_trajectory"]
+    q = np.asarray(motion["q"])
+    q[:, 3:7] *= 0.999
+    run = RunRecord(np.asarray(motion["t"]), q, np.asarray(motion["tip"]), predicted_tip=np.asarray(motion["tip"]),
+                    predicted_vehicle=q[:, :3], goal=np.asarray(data["goal"]))
+    page = write_run_page(tmp_path / "run.html", load_scenario("pipe"), run, "pipe: a run")
+    assert page.frames == 150 and page.bytes <= PAGE_LIMIT
+    assert '"name":"tip, executed"' in page.path.read_text()

@@ -278,7 +278,7 @@ def _print_planning(s: dict, response_time: float) -> None:
 
 
 def _figures(out: Path, scenario, client, comparison, execution, response, predicted_msg, base_msg, tree_msg) -> dict:
-    """tracking (executed vs predicted tip, error, vehicle, joints, thrusts) and the plan tree figure."""
+    """tracking (executed vs predicted tip, error, vehicle, joints, thrusts), the plan tree figure and the 3-D page."""
     from types import SimpleNamespace
 
     import numpy as np
@@ -301,4 +301,13 @@ def _figures(out: Path, scenario, client, comparison, execution, response, predi
                                 goal=tree["goal"])
     files["plan"] = str(plan_figure(out / f"demo_{name}_plan.png", scenario, plan_like,
                                     f"{name}: search tree and plan (planning_tree, the PlanTaskTrajectory response)"))
+    from aerial_cap_planner.viz.run_view import RunRecord, write_run_page
+    predicted_tip = path_arrays(predicted_msg)[1] if predicted_msg is not None else path_xyz
+    run = RunRecord(series.t, series.q, series.executed, predicted_tip, base_xyz, tree["vertices"], tree["edges"],
+                    tree["goal"])
+    files["view"] = str(write_run_page(
+        out / f"demo_{name}_view.html", scenario, run, f"{name}: the demo through the ROS nodes",
+        (f"executed (robot, black tip path) vs predicted tip (red): max {1000 * comparison['max_m']:.3f} mm",
+         "Drag to rotate, scroll to zoom, click a legend entry to hide it; play, pause and the slider move the "
+         "robot along the executed motion.")).path)
     return files

@@ -105,7 +105,7 @@ class ViewOptions:
     segments: int = 8
     edge_points: int = 10
     path_points: int = 600
-    camera_eye: tuple[float, float, float] = (0.45, 0.95, 0.25)
+    camera_eye: tuple[float, float, float] = (0.42, 0.85, 0.08)
     height: int | None = None
     extra_bounds: tuple[np.ndarray, ...] = field(default=())
 

@@ -94,7 +94,10 @@ class RobotGeometry:
         return float(radius)
 
     def pose(self, q: np.ndarray) -> RobotPose:
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        q = np.array(q, dtype=float)
+        # A quaternion interpolated between odometry samples is not quite unit; Pinocchio expects a unit one.
+        q[3:7] /= np.linalg.norm(q[3:7])
+        pin.framesForwardKinematics(self.model, self.data, q)
         vertices = {}
         for part, pieces in self.pieces.items():
             moved = []
