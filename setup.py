@@ -41,6 +41,7 @@ setup(
             "simulator_node = aerial_cap_planner.ros.simulator_node:main",
             "controller_node = aerial_cap_planner.ros.controller_node:main",
             "planner_node = aerial_cap_planner.ros.planner_node:main",
+            "viz_node = aerial_cap_planner.ros.viz_node:main",
         ],
     },
 )

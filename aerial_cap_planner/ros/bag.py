@@ -4,8 +4,10 @@ A bag is a directory PATH holding `<name>_0.mcap` and `metadata.yaml` (rosbag2_b
 Jazzy layout). In the MCAP file (profile `ros2`): one schema per message type, named `pkg/msg/Type`, encoding
 `ros2msg`, whose data is the message definition as rosbag2 stores it (the type's .msg text, then each type it
 depends on after a line of 80 `=` and `MSG: pkg/Type`); one channel per topic, message encoding `cdr`, with the
-publisher's QoS in `offered_qos_profiles`; messages in ROS 2 CDR as rclpy serializes them (the bytes rosbag2 itself
-writes), log time = receipt time [ns since the epoch].
+publisher's QoS in `offered_qos_profiles`; messages in ROS 2 CDR: the bytes received (`recording_callback`
+subscribes raw, as rosbag2 does), log time = receipt time [ns since the epoch]. (rclpy 7.1.6's serialize_message
+appends 8 bytes of garbage to some messages, e.g. a JointState with empty position and velocity: readers that
+check the length, rosbags among them, reject those; received bytes are exact.)
 
 `BagWriter` is thread-safe (the callbacks of several executors write into one bag); `read_bag` yields the messages
 back as rclpy messages, in log-time order.
@@ -194,10 +196,14 @@ class BagWriter:
             self.topics[name] = _Topic(name, type_name, channel, profile)
 
     def write(self, name: str, msg, log_time_ns: int | None = None) -> None:
-        """One message on a registered topic; log time now unless given [ns since the epoch]."""
-        from rclpy.serialization import serialize_message
+        """One message (received CDR bytes, or an rclpy message to serialize) on a registered topic; log time now
+        unless given [ns since the epoch]."""
         name = name if name.startswith("/") else f"/{name}"
-        data = serialize_message(msg)
+        if isinstance(msg, (bytes, bytearray, memoryview)):
+            data = bytes(msg)
+        else:
+            from rclpy.serialization import serialize_message
+            data = serialize_message(msg)
         stamp = time.time_ns() if log_time_ns is None else int(log_time_ns)
         with self._lock:
             if self._closed:
@@ -257,6 +263,21 @@ class BagWriter:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def recording_callback(bag: BagWriter | None, topic: str, msg_type, callback):
+    """(callback, raw) for create_subscription(msg_type, topic, callback, qos, raw=raw): without a bag the callback
+    itself; with one, a raw subscription whose bytes go to the bag as received and, deserialized, to `callback`
+    (None: recorded only)."""
+    if bag is None:
+        return callback, False
+    from rclpy.serialization import deserialize_message
+
+    def received(data: bytes) -> None:
+        bag.write(topic, data)
+        if callback is not None:
+            callback(deserialize_message(data, msg_type))
+    return received, True
 
 
 # ------------------------------------------------------------------------------------------------ reader

@@ -90,14 +90,16 @@ class DemoClient:
         # other statuses keep a volatile one.
         latched_status = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        from aerial_cap_planner.ros.bag import recording_callback
         from aerial_cap_planner.ros.node_runtime import STREAM
         node = self.node
         status_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
         def subscribe(msg_type, topic, callback, qos, offered=STREAM):
-            if self.bag is not None:         # recorded with the QoS its publisher offers
+            if self.bag is not None:         # recorded with the QoS its publisher offers, as received
                 self.bag.add_topic(topic, msg_type, offered)
-            node.create_subscription(msg_type, topic, callback, qos)
+            callback, raw = recording_callback(self.bag, topic, msg_type, callback)
+            node.create_subscription(msg_type, topic, callback, qos, raw=raw)
         subscribe(PoseStamped, "end_effector_pose", self._on_tip, record)
         if record_state:
             subscribe(Odometry, "odom", self._on_odom, record)
@@ -116,8 +118,7 @@ class DemoClient:
                                          (MarkerArray, "scene_markers", LATCHED),
                                          (String, "robot_description", LATCHED),
                                          (Vector3Stamped, "tracking_error", record)):
-                subscribe(msg_type, topic, lambda m, t=topic: self.bag.write(t, m), qos,
-                          LATCHED if qos is LATCHED else STREAM)
+                subscribe(msg_type, topic, None, qos, LATCHED if qos is LATCHED else STREAM)
             self.bag.add_topic("reference_trajectory", MultiDOFJointTrajectory, COMMAND)
         self.reference_publisher = node.create_publisher(MultiDOFJointTrajectory, "reference_trajectory", COMMAND)
 
@@ -153,41 +154,31 @@ class DemoClient:
             thread.start()
 
     # -------------------------------------------------------------------------------- recording
-    def _recorded(self, topic, msg):
-        if self.bag is not None:
-            self.bag.write(topic, msg)
-
     def _on_tip(self, msg):
         p = msg.pose.position
         with self.lock:
             self.tip.append((time.perf_counter(), _seconds(msg.header.stamp), p.x, p.y, p.z))
-        self._recorded("end_effector_pose", msg)
 
     def _on_odom(self, msg):
         p, o = msg.pose.pose.position, msg.pose.pose.orientation
         with self.lock:
             self.odom.append((_seconds(msg.header.stamp), p.x, p.y, p.z, o.x, o.y, o.z, o.w))
-        self._recorded("odom", msg)
 
     def _on_joints(self, msg):
         with self.lock:
             self.joints.append((_seconds(msg.header.stamp), *msg.position))
-        self._recorded("joint_states", msg)
 
     def _on_command(self, msg):
         with self.lock:
             self.commands.append((_seconds(msg.header.stamp), *msg.effort))
-        self._recorded("actuator_commands_stamped", msg)
 
     def _on_status(self, topic, msg):
         with self.lock:
             self.status[topic].append((time.perf_counter(), _values(msg)))
-        self._recorded(topic, msg)
 
     def _on_latched(self, topic, msg):
         with self.lock:
             self.latched[topic].append((time.perf_counter(), msg))
-        self._recorded(topic, msg)
 
     def record_reference(self, trajectory, origin: float) -> None:
         """Into the bag (if any): the reference as executed, on reference_trajectory with header.stamp = the

@@ -163,3 +163,26 @@ PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flex
                       "max_start_speed"))
 PLANNER_READ_ONLY = declared(PlannerNodeSettings, "execution_lost_timeout", "search_niceness")
 PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY
+
+
+# ---------------------------------------------------------------------------- viz_node
+@dataclass(frozen=True)
+class VizNodeSettings:
+    """The Foxglove bridge's parameters (viz_node.py); all read at start-up."""
+
+    host: str = field(default="127.0.0.1", metadata=param(
+        help="address the Foxglove WebSocket server binds to (127.0.0.1: this machine only)"))
+    port: int = field(default=8765, metadata=param(
+        help="port of the Foxglove WebSocket server (0: any free port, logged)", check=within(0, 65535)))
+    rate: float = field(default=20.0, metadata=param(
+        unit="Hz, wall", help="frame transforms and the executed tip path are sent at this rate (>= 10)",
+        check=within(10.0, 200.0)))
+    executed_path_points: int = field(default=3000, metadata=param(
+        help="the executed tip path keeps this many points at most (one per period; cleared by a new plan)",
+        check=at_least(2)))
+    record: str = field(default="", metadata=param(
+        help="write a rosbag2 MCAP bag of every topic the node reads to this new directory ('': none)"))
+
+
+VIZ = declared(VizNodeSettings)
+VIZ_PARAMETERS = declared(ScenarioParameters) + VIZ
