@@ -83,6 +83,9 @@ def run(args) -> int:
     if args.runs <= 0:
         fail("--runs must be > 0")
     config = planner_config_from_args(args)
+    if args.halls:
+        from aerial_cap_planner.commands.scaling import run_halls
+        return run_halls(args, config)
     if args.suite:
         return _run_suite(args, config)
     scenario = apply_clearance(load_scenario_from_args(args), args.clearance, args.yaw)

@@ -17,7 +17,10 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str | None 
     if suites:
         group.add_argument("--suite", default=None, metavar="NAME",
                            help="every scenario of a suite (config/suites/NAME.yaml: hard, shipped)")
-    parser.set_defaults(default_scenario=default, suite=None)
+        group.add_argument("--halls", type=int, nargs="+", default=None, metavar="N",
+                           help="the scaling benchmark: floor-inspection halls of about N columns (one per 2.5 m^2, "
+                                "core/scene/halls.py), one hall per seed")
+    parser.set_defaults(default_scenario=default, suite=None, halls=None)
 
 
 def suite_scenarios(name: str) -> list[str]:

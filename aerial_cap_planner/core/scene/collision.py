@@ -331,6 +331,30 @@ class CollisionChecker:
             return Contact("clearance", local.pairs[k], float(result.min_distance), self.margin)
         return Contact("collision", _first_hit(local, local.margin_data), 0.0, 0.0)
 
+    def free_many(self, qs: np.ndarray, tile: float = 1.0) -> np.ndarray:
+        """Whether each configuration of `qs` (n, nq) keeps every pair free and clear: `check(q) is None` for each
+        (the same verdicts), with one local model per cube of vehicle positions `tile` m on a side instead of one
+        per `cache_radius` of motion. For many configurations spread over a region (the geometric lead's
+        free-space grid, core/planning/lead_cache.py), where check() would gather its obstacles every few."""
+        qs = np.asarray(qs, dtype=float)
+        free = np.zeros(len(qs), dtype=bool)
+        if not len(qs):
+            return free
+        keys = np.floor(qs[:, :3] / tile).astype(np.int64)
+        groups, inverse = np.unique(keys, axis=0, return_inverse=True)
+        # Every robot point is within reach of the vehicle origin, which is within half a diagonal of the cube's
+        # centre: the obstacles within that radius of the centre are a superset of those any q of it can touch.
+        radius = self.reach + self.margin + 0.5 * math.sqrt(3.0) * tile
+        model, data = self.robot.model, self._data
+        inverse = inverse.ravel()
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(len(groups) + 1))
+        for g, key in enumerate(groups):
+            local = self._model(self._candidates((key + 0.5) * tile, radius))
+            for k in order[bounds[g]:bounds[g + 1]]:
+                free[k] = not pin.computeCollisions(model, data, local.model, local.margin_data, qs[k], True)
+        return free
+
     def first_collision(self, q: np.ndarray) -> tuple[str, str] | None:
         """The first touching pair at configuration q (the margin ignored), or None when q is collision-free."""
         local = self._local_model(q)
