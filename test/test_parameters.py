@@ -17,7 +17,7 @@ from aerial_cap_planner.ros import parameters as P
 
 REPO = Path(__file__).resolve().parents[1]
 NODES = {"simulator_node": P.SIMULATOR_PARAMETERS, "controller_node": P.CONTROLLER_PARAMETERS,
-         "planner_node": P.PLANNER_PARAMETERS}
+         "planner_node": P.PLANNER_PARAMETERS, "viz_node": P.VIZ_PARAMETERS}
 # rclpy's own parameter, not one of ours: the shipped files set it for the nodes that run on the simulator's clock.
 ROS_OWN = {"use_sim_time"}
 

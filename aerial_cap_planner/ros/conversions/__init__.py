@@ -29,7 +29,8 @@ Reference (anyone -> controller), trajectory_msgs/MultiDOFJointTrajectory in `wo
 One module per topic: `frames` (frame names, stamps), `state` (state and actuator commands), `scene`
 (robot description, obstacle markers), `reference` (reference trajectories, the controller side), `plans`
 (paths, the planned reference, tree markers), `status` (diagnostics), `actions` (the service and action
-messages of aerial_cap_interfaces: error codes, planning statistics). Everything is re-exported here.
+messages of aerial_cap_interfaces: error codes, planning statistics). Everything is re-exported here, except
+`foxglove` (the Foxglove schemas of viz_node, imported from its module: only viz_node needs foxglove-sdk).
 """
 from aerial_cap_planner.ros.conversions.frames import (  # noqa: F401
     WORLD_FRAME,
