@@ -130,3 +130,13 @@ def test_the_fast_lead_on_a_cylinder_and_with_postures():
             spans = fast.posture_range[fast.needs_posture]
             assert spans[:, :, 0].min() >= ref[:, :, 0].min() - 1e-9
             assert spans[:, :, 1].max() <= ref[:, :, 1].max() + 1e-9
+
+
+def test_the_reference_lead_is_an_ablation_with_files_of_its_own():
+    from aerial_cap_planner.commands.benchmark import _guide, _variant
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
+    assert _variant(PlannerConfig(lead="reference")) == "_lead_reference"
+    assert _guide(PlannerConfig(lead="reference")) == "lead, reference lead"
+    assert _variant(PlannerConfig(guide="off", lead="reference")) == "_guide_off"
+    with pytest.raises(ValueError):
+        PlannerConfig(lead="slow")

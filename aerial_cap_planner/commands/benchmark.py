@@ -130,7 +130,8 @@ def _posture_off(config) -> bool:
 
 def _guide(config) -> str:
     off = [name for name, is_off in (("narrow", _narrow_off(config)), ("posture", _posture_off(config))) if is_off]
-    return config.guide + (f" ({', '.join(off)} off)" if off else "")
+    reference = config.guide != "off" and config.lead != "fast"
+    return config.guide + (f" ({', '.join(off)} off)" if off else "") + (f", {config.lead} lead" if reference else "")
 
 
 def _nearest(config) -> str:
@@ -152,6 +153,7 @@ def _variant(config) -> str:
              f"_guide_{config.guide}" if config.guide != "lead" else "",
              "_guide_narrow_off" if _narrow_off(config) else "",
              "_guide_posture_off" if _posture_off(config) else "",
+             f"_lead_{config.lead}" if config.guide != "off" and config.lead != "fast" else "",
              "_partial_edges_on" if config.keep_valid_prefix else "",
              f"_nearest_{config.nearest}" if config.nearest != "index" else "",
              f"_candidates_{config.nearest_candidates}" if config.nearest_candidates != default.nearest_candidates
