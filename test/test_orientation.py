@@ -164,3 +164,34 @@ def test_an_inside_corner_needs_its_rounding():
     del data["task"]["corner_length"]
     with pytest.raises(ConfigError, match="task.corner_length"):
         parse_scenario(data)
+
+
+@pytest.fixture(scope="module")
+def pitched_wall():
+    """vertical_wall with base_pitch listed as a flexible component; the loop has it in its task."""
+    data = yaml.safe_load(load_scenario("vertical_wall").source.read_text())
+    data["task"]["flexible"] = [{"component": "base_pitch", "min": -0.6, "max": 0.6, "velocity": 0.3,
+                                 "acceleration": 0.6, "jerk": 2.0, "snap": 10.0}]
+    loop = ClosedLoop.build(parse_scenario(data))
+    start = loop.start_state()
+    loop.set_task_space(loop.task_space.with_extra("base_pitch"))
+    return loop, start
+
+
+@pytest.mark.parametrize("pitch, verdict", [(0.2, None), (0.5, "input_saturation")])
+def test_a_pitched_hover_within_the_thrust_limits_is_accepted_and_one_beyond_them_refused(pitched_wall, pitch, verdict):
+    """The tip held on the wall while the vehicle pitches nose down by 0.2 rad (lowest rotor about 1 N) is valid; by
+    0.5 rad a rotor would have to pull (thrust below 0 N): an input saturation, the motion refused."""
+    loop, start = pitched_wall
+    tip = loop.plant_model.end_effector(loop.plant_model.create_data(), start.q).position
+    x0 = loop.search_point(tip, start.q)
+    reference = hover_then_move(loop.task_space, x0, x0 + np.array([0.0, 0.0, pitch]), 0.1, 2.0, settle=1.0)
+    motion = loop.simulator.run(start, reference)
+    if verdict is None:
+        assert motion.valid, motion.violation
+        R = loop.plant_model.base_rotation(motion.q[-1])
+        assert -np.arcsin(R[2, 0]) == pytest.approx(x0[2] + pitch, abs=1e-3)     # the task's pitch, held
+        assert motion.u[:, :6].min() > 0.5
+    else:
+        assert motion.violation.kind == verdict
+        assert "thrust" in str(motion.violation)

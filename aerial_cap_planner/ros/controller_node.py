@@ -70,6 +70,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.planning.search_space import flexible_components
 from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import CONTROLLER
@@ -128,7 +129,8 @@ class ControllerNode(Node):
     def _build_controller(self, scenario) -> None:
         self._loop = ClosedLoop.build(scenario)
         self._base_task_space = self._loop.task_space
-        self._flexible = tuple(c.name for c in scenario.flexible)
+        # task.yaw free: the yaw first, as the planner's search space orders them
+        self._flexible = tuple(c.name for c in flexible_components(scenario))
         # Holding keeps every flexible component where it is too (a vehicle lowered under an obstacle stays low).
         self._hold_task_space = self._base_task_space
         for name in self._flexible:

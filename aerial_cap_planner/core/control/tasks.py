@@ -2,8 +2,8 @@
 
 A `Task` is an ordered tuple of components; the inverse-kinematics controller stacks their rows into the
 top-priority task of eq. (7). Components can be added at run time (`with_component`), which is how the
-planner's flexible task (Sec. IV) hands extra DoFs (vehicle height, yaw) from the controller's null space to
-the planner's search space.
+planner's flexible task (Sec. IV) hands extra DoFs (vehicle height, yaw, pitch, roll) from the controller's null
+space to the planner's search space.
 
 Each component has an integer `code` understood by the compiled controller kernel
 (`simulation/compiled_loop.main_task_rows`, whose constants are read from this table), which evaluates f_y,
@@ -36,8 +36,13 @@ BASE_HEIGHT = TaskComponent("base_height", 2, 1, 1)
 """z of the vehicle CoM."""
 BASE_YAW = TaskComponent("base_yaw", 3, 1, 1, angular=True)
 """Yaw (Z-Y-X Euler) of the vehicle."""
+BASE_PITCH = TaskComponent("base_pitch", 4, 1, 1, angular=True)
+"""Pitch (Z-Y-X Euler, nose down positive) of the vehicle: a fully actuated vehicle hovers tilted within its rotors'
+thrust limits, which every simulated motion checks (input_saturation)."""
+BASE_ROLL = TaskComponent("base_roll", 5, 1, 1, angular=True)
+"""Roll (Z-Y-X Euler) of the vehicle."""
 
-COMPONENTS = {c.name: c for c in (TIP_POSITION, TIP_POINTING, BASE_HEIGHT, BASE_YAW)}
+COMPONENTS = {c.name: c for c in (TIP_POSITION, TIP_POINTING, BASE_HEIGHT, BASE_YAW, BASE_PITCH, BASE_ROLL)}
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,21 @@ def flexible_components(scenario: Scenario) -> tuple[FlexibleComponent, ...]:
     return (yaw,) + tuple(c for c in scenario.flexible if c.name != "base_yaw")
 
 
+EULER_INDEX = {"base_roll": 0, "base_pitch": 1, "base_yaw": 2}
+
+
+def euler_zyx(R: np.ndarray, w_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(roll, pitch, yaw) of a rotation (Z-Y-X Euler angles, as the controller's task rows) and their rates from the
+    body angular velocity: [phi_dot, theta_dot, psi_dot] = E(phi, theta) omega."""
+    roll = np.arctan2(R[2, 1], R[2, 2])
+    pitch = -np.arcsin(np.clip(R[2, 0], -1.0, 1.0))
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    sr, cr, tp, cp = np.sin(roll), np.cos(roll), np.tan(pitch), np.cos(pitch)
+    wx, wy, wz = w_body
+    rates = np.array([wx + (sr * wy + cr * wz) * tp, cr * wy - sr * wz, (sr * wy + cr * wz) / cp])
+    return np.array([roll, pitch, yaw]), rates
+
+
 @dataclass(frozen=True)
 class SearchSpace:
     """X_y, the space the RRT searches (paper Sec. IV, VI): the surface coordinates, then the flexible
@@ -103,8 +118,10 @@ class SearchSpace:
                 values.append(q_d[2])
                 rates.append((R @ v_d[:3])[2])
             else:
-                values.append(np.arctan2(R[1, 0], R[0, 0]))
-                rates.append((R @ v_d[3:6])[2])   # yaw rate ~ world z angular rate near level flight
+                angles, angle_rates = euler_zyx(R, v_d[3:6])
+                k = EULER_INDEX[name]
+                values.append(angles[k])
+                rates.append(angle_rates[k])
         return np.array(values), np.array(rates)
 
     def surface_coordinates(self, tip: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ from aerial_cap_planner.core.simulation.simulator import (
     SimulationConfig,
 )
 from aerial_cap_planner.core.planning.task_space import TaskSpace
+from aerial_cap_planner.core.planning.search_space import EULER_INDEX, euler_zyx
 
 
 class StartStateError(ValueError):
@@ -73,7 +74,7 @@ class ClosedLoop:
         for name in self.task_space.extra:
             if q is None:
                 raise ValueError("a configuration is needed to measure the extra task components")
-            extra.append(q[2] if name == "base_height" else _yaw(q))
+            extra.append(q[2] if name == "base_height" else _euler(q)[EULER_INDEX[name]])
         return np.concatenate([s, extra])
 
     def rest_state(self, tip: np.ndarray, yaw: float | None = None, guess: np.ndarray | None = None,
@@ -194,6 +195,6 @@ class ClosedLoop:
         return None
 
 
-def _yaw(q: np.ndarray) -> float:
-    R = RobotModel.base_rotation(q)
-    return float(np.arctan2(R[1, 0], R[0, 0]))
+def _euler(q: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) of the vehicle (Z-Y-X Euler angles)."""
+    return euler_zyx(RobotModel.base_rotation(q), np.zeros(3))[0]

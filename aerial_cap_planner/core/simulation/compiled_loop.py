@@ -32,6 +32,8 @@ TIP_POSITION = tasks.TIP_POSITION.code
 TIP_POINTING = tasks.TIP_POINTING.code
 BASE_HEIGHT = tasks.BASE_HEIGHT.code
 BASE_YAW = tasks.BASE_YAW.code
+BASE_PITCH = tasks.BASE_PITCH.code
+BASE_ROLL = tasks.BASE_ROLL.code
 
 # Layout of the `params` vector of control_step / ik_acceleration: these gains, then nominal posture, lower and upper
 # joint limits (n_arm each).
@@ -266,21 +268,31 @@ def main_task_rows(codes, J6, drift6, H, q, v, y_ref, yd_ref, ydd_ref, kp, kd, J
             r_out[row] = ydd_ref[ref] + kd * (yd_ref[ref] - yd) + kp * e - drift
             row += 1
             ref += 1
-        else:  # BASE_YAW, Z-Y-X Euler angles: psi_dot = E(phi, theta) omega_body
+        else:  # BASE_YAW, BASE_PITCH, BASE_ROLL: Z-Y-X Euler angles, their rates E(phi, theta) omega_body
             roll = np.arctan2(R[7], R[8])
             pitch = -np.arcsin(min(1.0, max(-1.0, R[6])))
-            yaw = np.arctan2(R[3], R[0])
             sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
-            E = (0.0, sr / cp, cr / cp)
             roll_d = w_body[0] + (sr * w_body[1] + cr * w_body[2]) * sp / cp
             pitch_d = cr * w_body[1] - sr * w_body[2]
-            E_dot = (0.0, (cr * roll_d * cp + sr * sp * pitch_d) / (cp * cp),
-                     (-sr * roll_d * cp + cr * sp * pitch_d) / (cp * cp))
+            if code == BASE_YAW:
+                angle = np.arctan2(R[3], R[0])
+                E = (0.0, sr / cp, cr / cp)
+                E_dot = (0.0, (cr * roll_d * cp + sr * sp * pitch_d) / (cp * cp),
+                         (-sr * roll_d * cp + cr * sp * pitch_d) / (cp * cp))
+            elif code == BASE_PITCH:
+                angle = pitch
+                E = (0.0, cr, -sr)
+                E_dot = (0.0, -sr * roll_d, -cr * roll_d)
+            else:
+                angle = roll
+                E = (1.0, sr * sp / cp, cr * sp / cp)
+                E_dot = (0.0, (cr * roll_d * sp * cp + sr * pitch_d) / (cp * cp),
+                         (-sr * roll_d * sp * cp + cr * pitch_d) / (cp * cp))
             for k in range(nv):
                 J_out[row, k] = 0.0
             for k in range(3):
                 J_out[row, 3 + k] = E[k]
-            e = wrap_angle(y_ref[ref] - yaw)
+            e = wrap_angle(y_ref[ref] - angle)
             e_out[ref] = e
             Ew = 0.0 + E[0] * w_body[0] + E[1] * w_body[1] + E[2] * w_body[2]
             Edw = 0.0 + E_dot[0] * w_body[0] + E_dot[1] * w_body[1] + E_dot[2] * w_body[2]
@@ -371,6 +383,7 @@ def ik_acceleration_into(codes, rows, J6, drift6, H, q, v, y_ref, yd_ref, ydd_re
     # Attitude: SO(3) error e_R = 1/2 vee(R_d^T R - R^T R_d), R_d = Rz(yaw_nominal), on body rates v[3:6].
     R = quaternion_rotation(q[3], q[4], q[5], q[6])
     cy, sy = params[G_YAW_COS], params[G_YAW_SIN]      # of the nominal yaw
+    tilt = False
     for code in codes:
         if code == BASE_YAW:
             # The yaw is the task's (flexible, or following the surface): level the vehicle about its own yaw. Rz of
@@ -379,11 +392,24 @@ def ik_acceleration_into(codes, rows, J6, drift6, H, q, v, y_ref, yd_ref, ydd_re
             norm = np.sqrt(R[0] * R[0] + R[3] * R[3])
             if norm > 1e-9:
                 cy, sy = R[0] / norm, R[3] / norm
-    # R_d^T R - R^T R_d is skew; with R_d = Rz(psi) its vee needs only rows 0, 1 of R_d^T R.
-    M0 = (cy * R[0] + sy * R[3], cy * R[1] + sy * R[4], cy * R[2] + sy * R[5])
-    M1 = (-sy * R[0] + cy * R[3], -sy * R[1] + cy * R[4], -sy * R[2] + cy * R[5])
-    M2 = (R[6], R[7], R[8])
-    e_R = (0.5 * (M2[1] - M1[2]), 0.5 * (M0[2] - M2[0]), 0.5 * (M1[0] - M0[1]))
+        elif code == BASE_PITCH or code == BASE_ROLL:
+            tilt = True
+    if tilt:
+        # Pitch or roll are the task's: the attitude objective holds the vehicle at its own pitch and roll where the
+        # task has them (the task sets them, level otherwise), R_d = Rz(psi_d) Ry(theta_d) Rx(phi_d).
+        pitch_d, roll_d = 0.0, 0.0
+        for code in codes:
+            if code == BASE_PITCH:
+                pitch_d = -np.arcsin(min(1.0, max(-1.0, R[6])))
+            elif code == BASE_ROLL:
+                roll_d = np.arctan2(R[7], R[8])
+        e_R = _attitude_error(R, cy, sy, np.cos(pitch_d), np.sin(pitch_d), np.cos(roll_d), np.sin(roll_d))
+    else:
+        # R_d^T R - R^T R_d is skew; with R_d = Rz(psi) its vee needs only rows 0, 1 of R_d^T R.
+        M0 = (cy * R[0] + sy * R[3], cy * R[1] + sy * R[4], cy * R[2] + sy * R[5])
+        M1 = (-sy * R[0] + cy * R[3], -sy * R[1] + cy * R[4], -sy * R[2] + cy * R[5])
+        M2 = (R[6], R[7], R[8])
+        e_R = (0.5 * (M2[1] - M1[2]), 0.5 * (M0[2] - M2[0]), 0.5 * (M1[0] - M0[1]))
     w = params[G_ATT_WEIGHT]
     for i in range(3):
         r = -params[G_ATT_KP] * e_R[i] - params[G_ATT_KD] * v[3 + i]
@@ -420,6 +446,24 @@ def ik_acceleration_into(codes, rows, J6, drift6, H, q, v, y_ref, yd_ref, ydd_re
     for i in range(nv):
         for a in range(k):
             v_dot[i] += Z[i, a] * z[a]
+
+
+@njit(cache=True, inline="always")
+def _attitude_error(R, cy, sy, cp, sp, cr, sr):
+    """e_R = 1/2 vee(R_d^T R - R^T R_d) for R_d = Rz(psi) Ry(theta) Rx(phi) given by the cosines and sines (R row-major,
+    9 entries)."""
+    # R_d, row-major
+    d = (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+         sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+         -sp, cp * sr, cp * cr)
+    # M = R_d^T R: M[i][j] = sum_k d[k][i] R[k][j]
+    m01 = d[0] * R[1] + d[3] * R[4] + d[6] * R[7]
+    m02 = d[0] * R[2] + d[3] * R[5] + d[6] * R[8]
+    m10 = d[1] * R[0] + d[4] * R[3] + d[7] * R[6]
+    m12 = d[1] * R[2] + d[4] * R[5] + d[7] * R[8]
+    m20 = d[2] * R[0] + d[5] * R[3] + d[8] * R[6]
+    m21 = d[2] * R[1] + d[5] * R[4] + d[8] * R[7]
+    return (0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01))
 
 
 @njit(cache=True)
@@ -671,7 +715,12 @@ def main_task_values_into(codes, H, q, y):
             row += 1
         else:
             R = quaternion_rotation(q[3], q[4], q[5], q[6])
-            y[row] = np.arctan2(R[3], R[0])
+            if code == BASE_YAW:
+                y[row] = np.arctan2(R[3], R[0])
+            elif code == BASE_PITCH:
+                y[row] = -np.arcsin(min(1.0, max(-1.0, R[6])))
+            else:
+                y[row] = np.arctan2(R[7], R[8])
             row += 1
 
 

@@ -13,7 +13,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from aerial_cap_planner.core.control.tasks import Task, TaskReference
 
 from aerial_cap_planner.ros.conversions.frames import BASE_JOINT, TIP_JOINT, WORLD_FRAME, seconds, time_msg
-from aerial_cap_planner.ros.conversions.reference import angular_from_pointing
+from aerial_cap_planner.ros.conversions.reference import angular_from_pointing, zyx_quaternion
 
 
 # Planner node: request poses in, the plan out as a Path (desired tip), a reference trajectory in the
@@ -116,14 +116,17 @@ def _tip_columns(task: Task, y, yd, ydd) -> tuple[list, ...]:
             alpha.tolist())
 
 
+BASE_COMPONENTS = ("base_height", "base_yaw", "base_pitch", "base_roll")
+
+
 def _base_columns(task: Task, y, yd, ydd) -> dict | None:
-    """The base components (height, yaw) with their rates as lists, zeros for the one not in the task; None
-    when the task has neither."""
-    if not any(task.has(name) for name in ("base_height", "base_yaw")):
+    """The base components (height, yaw, pitch, roll) with their rates as lists, zeros for those not in the task;
+    None when the task has none."""
+    if not any(task.has(name) for name in BASE_COMPONENTS):
         return None
     zeros = np.zeros(y.shape[0])
     columns = {}
-    for name in ("base_height", "base_yaw"):
+    for name in BASE_COMPONENTS:
         if task.has(name):
             c = task.slice(name).start
             columns[name] = tuple(a.tolist() for a in (y[:, c], yd[:, c], ydd[:, c]))
@@ -146,13 +149,19 @@ def _tip_entry(tip: tuple[list, ...], k: int) -> tuple[list, list, list]:
 
 def _append_base_entry(base: dict, k: int, xy: np.ndarray, transforms: list, velocities: list,
                        accelerations: list) -> None:
-    """The base_link entry of sample k: (x, y) fixed, z and yaw with their rates."""
+    """The base_link entry of sample k: (x, y) fixed, z and the Z-Y-X rotation Rz(yaw) Ry(pitch) Rx(roll), the twist's
+    linear.z and angular (x, y, z) carrying the rates of the height and of roll, pitch and yaw (Euler angle rates,
+    not an angular velocity), the same for the accelerations."""
     (z, zd, zdd), (psi, psid, psidd) = base["base_height"], base["base_yaw"]
+    (theta, thetad, thetadd), (phi, phid, phidd) = base["base_pitch"], base["base_roll"]
     bt, bv, ba = Transform(), Twist(), Twist()
     bt.translation.x, bt.translation.y, bt.translation.z = float(xy[0]), float(xy[1]), z[k]
-    bt.rotation.z, bt.rotation.w = math.sin(0.5 * psi[k]), math.cos(0.5 * psi[k])
-    bv.linear.z, bv.angular.z = zd[k], psid[k]
-    ba.linear.z, ba.angular.z = zdd[k], psidd[k]
+    if theta[k] == 0.0 and phi[k] == 0.0:
+        bt.rotation.z, bt.rotation.w = math.sin(0.5 * psi[k]), math.cos(0.5 * psi[k])
+    else:
+        _set_xyzw(bt.rotation, zyx_quaternion(phi[k], theta[k], psi[k]))
+    bv.linear.z, bv.angular.x, bv.angular.y, bv.angular.z = zd[k], phid[k], thetad[k], psid[k]
+    ba.linear.z, ba.angular.x, ba.angular.y, ba.angular.z = zdd[k], phidd[k], thetadd[k], psidd[k]
     transforms.append(bt)
     velocities.append(bv)
     accelerations.append(ba)
@@ -225,12 +234,12 @@ def planned_reference(trajectory, motion, space, robot) -> tuple[TaskReference, 
         missing = ~np.isfinite(y[:, col])
         if not missing.any():
             continue
-        v = np.unwrap(values[:, j]) if name == "base_yaw" else values[:, j]
+        v = np.unwrap(values[:, j]) if name != "base_height" else values[:, j]
         fill = np.interp(t, motion.t, v)
         fill_rate = np.interp(t, motion.t, rates[:, j])
         fill_acc = np.gradient(fill_rate, t) if t.shape[0] > 1 else np.zeros_like(t)
         y[missing, col], yd[missing, col], ydd[missing, col] = fill[missing], fill_rate[missing], fill_acc[missing]
-        if name == "base_yaw":
+        if name != "base_height":
             y[:, col] = np.unwrap(y[:, col])
     return TaskReference(t, y, yd, ydd), task
 

@@ -37,6 +37,25 @@ def _yaw(quat: np.ndarray) -> np.ndarray:
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def _pitch(quat: np.ndarray) -> np.ndarray:
+    x, y, z, w = quat.T
+    return np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+
+
+def _roll(quat: np.ndarray) -> np.ndarray:
+    x, y, z, w = quat.T
+    return np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+
+
+def zyx_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
+    cy, sy = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+    return (float(sr * cp * cy - cr * sp * sy), float(cr * sp * cy + sr * cp * sy),
+            float(cr * cp * sy - sr * sp * cy), float(cr * cp * cy + sr * sp * sy))
+
+
 def pointing_from_angular(a: np.ndarray, omega: np.ndarray, alpha: np.ndarray):
     """(a, a_dot, a_ddot) of a unit axis rotating with angular velocity omega and acceleration alpha."""
     a_dot = np.cross(omega, a)
@@ -78,9 +97,10 @@ def reference_from_msg(msg: MultiDOFJointTrajectory, task: Task,
                        base_components: tuple[str, ...] = ()) -> ParsedReference:
     """A TaskReference in the controller's task layout, or ReferenceRejected with the reason.
 
-    `task` is the controller's task without flexible components (tip_position [+ tip_pointing]);
-    `base_components` the scenario's flexible components (base_height, base_yaw), appended to the task when
-    the message carries a base_link entry and ignored otherwise.
+    `task` is the controller's task without flexible components (tip_position [+ tip_pointing] [+ base_yaw when
+    the yaw follows the surface, task.yaw follow: read from the base_link entry, which it then requires]);
+    `base_components` the scenario's flexible components (base_height, base_yaw, base_pitch, base_roll), appended
+    to the task when the message carries a base_link entry and ignored otherwise.
     """
     names = _checked_joint_names(msg)
     points = msg.points
@@ -94,6 +114,15 @@ def reference_from_msg(msg: MultiDOFJointTrajectory, task: Task,
         yd.append(a_dot)
         ydd.append(a_ddot)
     has_base = BASE_JOINT in names
+    own = tuple(c.name for c in task.components if c.name.startswith("base_"))
+    if own:
+        if not has_base:
+            raise ReferenceRejected(f"the task has {', '.join(own)} (the yaw follows the surface): the reference must "
+                                    f"carry a {BASE_JOINT!r} entry")
+        for values, rates, accelerations in _base_columns(points, names.index(BASE_JOINT), own):
+            y.append(values)
+            yd.append(rates)
+            ydd.append(accelerations)
     if has_base and base_components:
         for values, rates, accelerations in _base_columns(points, names.index(BASE_JOINT), base_components):
             y.append(values)
@@ -152,14 +181,18 @@ def _finite_point_arrays(points, j: int):
 
 
 def _base_columns(points, j: int, base_components: tuple[str, ...]) -> list[tuple[np.ndarray, ...]]:
-    """(values, rates, accelerations) of each flexible component from the base_link entry j: z, yaw."""
+    """(values, rates, accelerations) of each base component from the base_link entry j: z, and the Z-Y-X yaw, pitch
+    and roll of its rotation with their rates from the twists' angular z, y, x (Euler angle rates)."""
     Tb, Vb, Ab = _finite_point_arrays(points, j)
     columns = []
+    angles = {"base_yaw": (_yaw, 5), "base_pitch": (_pitch, 4), "base_roll": (_roll, 3)}
     for name in base_components:
         if name == "base_height":
             columns.append((Tb[:, 2:3], Vb[:, 2:3], Ab[:, 2:3]))
-        elif name == "base_yaw":
-            columns.append((np.unwrap(_yaw(_unit_quaternions(Tb[:, 3:7], j)))[:, None], Vb[:, 5:6], Ab[:, 5:6]))
+        elif name in angles:
+            angle, k = angles[name]
+            values = np.unwrap(angle(_unit_quaternions(Tb[:, 3:7], j)))[:, None]
+            columns.append((values, Vb[:, k:k + 1], Ab[:, k:k + 1]))
         else:
             raise ReferenceRejected(f"unsupported flexible component {name!r}")
     return columns
