@@ -59,6 +59,16 @@ class FlexibleComponent:
 
 
 @dataclass(frozen=True)
+class NamedSurface:
+    """One inspection surface of a scene with several (every obstacle with `inspection: true`), named by its
+    obstacle: the obstacle (its inspection flag set) and the region of its surface coordinates the task may use."""
+    name: str
+    obstacle: Obstacle
+    region_min: np.ndarray
+    region_max: np.ndarray
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One inspection problem (paper Sec. VII): the robot, the obstacles with the inspection surface the tip
     stays on, whether the last link must point at it, the task limits, the start, the default goal and the
@@ -79,6 +89,28 @@ class Scenario:
     yaw: str = "nominal"                # task.yaw: nominal, follow or free (YAW_MODES)
     corner: Obstacle | None = None      # an inside corner: the second inspected plane (`inspection` the first)
     corner_length: float = 0.0          # ... and the arc length of its rounded part [m]
+    # Every inspection surface of the scene, the default (`inspection`, task.region) first; one entry for a scene
+    # with one surface (or an inside corner, under its first plane's name). `obstacles` flags only the default.
+    surfaces: tuple[NamedSurface, ...] = ()
+
+    @property
+    def surface_names(self) -> tuple[str, ...]:
+        """Names of the inspection surfaces, the default first."""
+        return tuple(s.name for s in self.surfaces) or (self.inspection.name,)
+
+    def on_surface(self, name: str) -> "Scenario":
+        """The same scene with `name` as the inspection surface: its obstacle the only one the tip may touch, its
+        region the task region; the default goal is dropped unless it is the default surface."""
+        if name == self.inspection.name:
+            return self
+        chosen = next((s for s in self.surfaces if s.name == name), None)
+        if chosen is None:
+            raise ConfigError("surface", f"unknown inspection surface {name!r}; the scene's: "
+                              f"{', '.join(self.surface_names)}")
+        obstacles = tuple(replace(o, inspection=o.name == name) for o in self.obstacles)
+        limits = replace(self.limits, region_min=chosen.region_min, region_max=chosen.region_max)
+        return replace(self, obstacles=obstacles, inspection=replace(chosen.obstacle, inspection=True), limits=limits,
+                       goal=None, corner=None, corner_length=0.0)
 
     @property
     def surface(self) -> Surface:
@@ -171,17 +203,24 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     robot_file = root.string("robot", "")
     robot = RobotModel.from_yaml((base / robot_file).resolve() if robot_file else None)
 
-    obstacles = tuple(_obstacle(s, base) for s in root.sections("obstacles"))
+    regions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    obstacles = tuple(_obstacle(s, base, regions) for s in root.sections("obstacles"))
     names = [o.name for o in obstacles]
     duplicate = next((n for n in names if names.count(n) > 1), None)
     if duplicate is not None:
         raise ConfigError("obstacles", f"duplicate obstacle name {duplicate!r}")
     inspections = [o for o in obstacles if o.inspection]
-    corner = len(inspections) == 2 and all(o.kind == "plane" for o in inspections)
-    if len(inspections) != 1 and not corner:
-        raise ConfigError("obstacles", "exactly one obstacle must have `inspection: true` (or two planes: an inside "
-                          f"corner, with task.corner_length), found {len(inspections)}")
-    inspection_surface(inspections[0])
+    # Two inspected planes without regions of their own: an inside corner; any other set of inspected obstacles:
+    # several surfaces, the first the default (task.region), each other one with its own `region`.
+    corner = len(inspections) == 2 and all(o.kind == "plane" for o in inspections) and not regions
+    if not inspections:
+        raise ConfigError("obstacles", "at least one obstacle must have `inspection: true`")
+    for other in ([] if corner else inspections[1:]):
+        if other.name not in regions:
+            raise ConfigError(f"obstacles.{other.name}.region", "required key is missing: every inspection surface "
+                              "after the first needs the region of its surface coordinates (min, max)")
+    for o in inspections:
+        inspection_surface(o)
 
     task = root.section("task")
     region = task.section("region")
@@ -211,15 +250,24 @@ def parse_scenario(data: dict, path: Path | None = None) -> Scenario:
     base_yaw = start.number("base_yaw", 0.0)
     start.close()
     goal = root.vector("goal", 3, None) if root.has("goal") else None
+    if inspections[0].name in regions:
+        raise ConfigError(f"obstacles.{inspections[0].name}.region", "the first inspection surface uses task.region")
+    surfaces = (NamedSurface(inspections[0].name, inspections[0], limits.region_min, limits.region_max),)
+    if not corner:
+        surfaces += tuple(NamedSurface(o.name, o, *regions[o.name]) for o in inspections[1:])
+        obstacles = tuple(o if o is inspections[0] or not o.inspection else replace(o, inspection=False)
+                          for o in obstacles)
     scenario = Scenario(
         name=root.string("name"), description=root.string("description", ""), source=path, robot=robot,
         obstacles=obstacles, inspection=inspections[0], pointing=pointing, limits=limits, start_tip=start_tip,
         base_yaw=base_yaw, goal=goal, flexible=flexible, clearance=clearance, yaw=yaw,
-        corner=inspections[1] if corner else None, corner_length=corner_length,
+        corner=inspections[1] if corner else None, corner_length=corner_length, surfaces=surfaces,
     )
     root.close()
     _check_region(scenario)
     _check_yaw(scenario)
+    for other in surfaces[1:]:
+        _check_yaw(scenario.on_surface(other.name))
     return scenario
 
 
@@ -300,10 +348,21 @@ def _placement(section: Section) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(*section.vector("rpy", 3, [0.0, 0.0, 0.0])), section.vector("position", 3))
 
 
-def _obstacle(section: Section, base: Path) -> Obstacle:
+def _obstacle(section: Section, base: Path, regions: dict | None = None) -> Obstacle:
     name = section.string("name")
     kind = section.string("type", choices=OBSTACLE_KINDS)
     inspection = section.boolean("inspection", False)
+    if section.has("region"):
+        # the task region of a further inspection surface (scenes with several), in its surface coordinates
+        if not inspection:
+            raise ConfigError(section.key("region"), "applies only to an obstacle with `inspection: true`")
+        region = section.section("region")
+        low, high = region.vector("min", 2), region.vector("max", 2)
+        region.close()
+        if np.any(low >= high):
+            raise ConfigError(section.key("region"), "min must be below max in both coordinates")
+        if regions is not None:
+            regions[name] = (low, high)
     if kind == "box":
         size = section.vector("size", 3)
         if np.any(size <= 0):

@@ -1,0 +1,1 @@
+"""Inspection missions: tours of contact points on several surfaces of one scene (file, order, legs, result)."""

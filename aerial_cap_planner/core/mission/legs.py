@@ -1,0 +1,299 @@
+"""The legs of a mission: one continuous predicted closed-loop motion from target to target.
+
+Every piece is a closed-loop simulation (paper Sec. V-VI: the controller tracking a task reference on the plant,
+validated for collisions with the safety margin, bounds, saturation and tracking at every step), started from
+the previous piece's final closed-loop state, so the mission is one motion:
+
+- slide: the control-aware planner (Algorithm 1) on the target's surface from the current state to the target,
+  then `settle`: a minimum-jerk move in surface coordinates onto the target itself (the planner stops within its
+  goal tolerance) and a hold until the tip rests within SETTLE_TOLERANCE of it;
+- dwell: the surface coordinates of the target held for the target's dwell; the tip error to the target is
+  measured over the whole dwell (DWELL_TOLERANCE is the figure the mission reports against);
+- lift: retract along the departing surface's normal by RETRACT_DISTANCE (simulated on that surface's loop: only
+  it may touch the tip), free flight of the tip's 3-D position (the pointing direction turned from one normal to
+  the other) to RETRACT_DISTANCE off the next target, then approach along the next surface's normal to contact
+  (on the arriving surface's loop: only the surface arrived at may touch the tip). The flight is a straight
+  minimum-jerk line; when its simulation is invalid, a detour over the obstacles (up to the top of the workspace,
+  across, down) is tried, each piece simulated and validated the same way. The flight is not searched by the
+  RRT: a flight blocked on both routes fails the target with the violation named.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aerial_cap_planner.core.control.tasks import TaskReference
+from aerial_cap_planner.core.plan.result import PlannedTrajectory, concatenate_motions
+from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
+from aerial_cap_planner.core.planning.search_space import SearchSpace
+from aerial_cap_planner.core.planning.task_space import minimum_jerk
+from aerial_cap_planner.core.scene.scenario import Scenario
+from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
+
+RETRACT_DISTANCE = 0.2        # m: the tip leaves a surface this far along its normal before flying
+SETTLE_TOLERANCE = 2e-4       # m: the dwell starts once the tip rests this close to its target
+SETTLE_LIMIT = 3.0            # s: ... waited for at most this long
+DWELL_TOLERANCE = 1e-3        # m: the tip must stay this close to its target during the whole dwell
+NORMAL_SPEED = (0.2, 0.5)     # m/s, m/s^2: retract and approach along the normal
+FLIGHT_SPEED = (0.5, 0.8)     # m/s, m/s^2: free flight
+TURN_RATE = (0.8, 1.5)        # rad/s, rad/s^2: the pointing direction's turn during the flight
+MIN_PIECE = 0.4               # s: the shortest retract, flight or approach
+PHASES = ("contact", "settle", "dwell", "retract", "flight", "approach")
+
+
+@dataclass
+class Segment:
+    """One piece of the mission's motion: its phase, the surface whose closed loop executes it, the task
+    trajectory (controller layout, levels) and the predicted motion."""
+    phase: str
+    surface: str
+    trajectory: PlannedTrajectory
+    motion: SimulationResult
+
+    @property
+    def duration(self) -> float:
+        return float(self.motion.t[-1] - self.motion.t[0])
+
+
+@dataclass
+class SurfaceLoop:
+    """A surface's scenario (only it flagged inspection), closed loop, search space and planner."""
+    name: str
+    scenario: Scenario
+    loop: ClosedLoop
+    space: SearchSpace
+    planner: ControlAwarePlanner
+
+
+class LegFailure(RuntimeError):
+    """A leg that could not be planned; `reason` says why, `segments` holds what was simulated validly."""
+
+    def __init__(self, reason: str, segments: list | None = None):
+        super().__init__(reason)
+        self.reason = reason
+        self.segments = segments or []
+
+
+@dataclass
+class Legs:
+    """Builds the legs of a mission in one scene: one SurfaceLoop per inspection surface (built on first use)."""
+    scenario: Scenario
+    config: PlannerConfig = field(default_factory=PlannerConfig)
+    loops: dict = field(default_factory=dict)
+    warm_up_s: float = 0.0
+
+    def surface(self, name: str) -> SurfaceLoop:
+        if name not in self.loops:
+            scenario = self.scenario.on_surface(name)
+            loop = ClosedLoop.build(scenario)
+            planner = ControlAwarePlanner(loop, self.config)
+            self.loops[name] = SurfaceLoop(name, scenario, loop, SearchSpace.of(scenario), planner)
+        return self.loops[name]
+
+    def warm_up(self, name: str, state: ClosedLoopState) -> None:
+        """Compile or load the kernels and build the surface's lead grids, outside the planning time."""
+        began = time.perf_counter()
+        self.surface(name).planner.warm_up(state)
+        self.warm_up_s += time.perf_counter() - began
+
+    @property
+    def dt(self) -> float:
+        return self.surface(self.scenario.inspection.name).loop.simulator.config.dt
+
+    # ------------------------------------------------------------------ states
+    def rest_state(self, name: str, tip: np.ndarray) -> ClosedLoopState:
+        """The robot at rest in contact at `tip` on surface `name`, validated."""
+        sl = self.surface(name)
+        state = sl.loop.rest_state(tip)
+        problem = sl.loop.state_problem(state.q)
+        if problem:
+            raise LegFailure(f"the robot cannot rest at {np.round(tip, 3).tolist()} on {name!r}: {problem}")
+        return state
+
+    # ------------------------------------------------------------------ contact pieces
+    def slide(self, name: str, state: ClosedLoopState, target_tip: np.ndarray, should_stop=None) -> tuple:
+        """The planner's plan on surface `name` from `state` to `target_tip`, then the settle onto the target;
+        returns (segments, plan)."""
+        sl = self.surface(name)
+        plan = sl.planner.solve(state, target_tip, should_stop)
+        if not plan.success:
+            raise LegFailure(f"slide on {name!r}: {plan.failure_reason}")
+        segments = [Segment("contact", name, plan.trajectory, plan.motion)]
+        segments.append(self.settle(name, plan.motion.final, target_tip))
+        return segments, plan
+
+    def settle(self, name: str, state: ClosedLoopState, target_tip: np.ndarray) -> Segment:
+        """From the current surface point onto the target (minimum jerk in surface coordinates, base task), then
+        held until the tip rests within SETTLE_TOLERANCE of it (SETTLE_LIMIT at most)."""
+        sl = self.surface(name)
+        model = sl.loop.plant_model
+        tip_now = model.end_effector(model.create_data(), state.q).position
+        s0 = sl.space.surface_coordinates(tip_now)
+        s1 = sl.space.surface_coordinates(target_tip)
+        ds = _angle_delta(s1 - s0, sl.space.wrap[:2])
+        s1 = s0 + ds
+        lim = sl.scenario.limits
+        duration = max(0.2, max(_mj_time(abs(d), v, a) for d, v, a in zip(ds, lim.velocity, lim.acceleration)))
+        dt = self.dt
+        n = int(round(duration / dt))
+        n_hold = int(round(SETTLE_LIMIT / dt))
+        t = np.arange(n + n_hold + 1) * dt
+        x, xd, xdd = minimum_jerk(t, s0, s1, duration)
+        base = sl.space.task_space(0)
+        reference = base.reference(state.t + t, x, xd, xdd)
+        with sl.loop.switching_task_space(base):
+            motion = sl.loop.simulator.run(state, reference)
+        if not motion.valid:
+            raise LegFailure(f"settle on {name!r}: {motion.violation}")
+        # cut the hold where the tip rests at the target (the first instant after the move within the tolerance)
+        error = np.linalg.norm(motion.tip - sl.scenario.tip_surface.point(s1), axis=1)
+        moving = motion.t <= state.t + duration + 1e-9
+        calm = np.flatnonzero((~moving) & (error < SETTLE_TOLERANCE))
+        k = int(calm[0]) if calm.size else motion.t.shape[0] - 1
+        return self._segment("settle", name, reference, motion.truncated(k), state.t)
+
+    def dwell(self, name: str, state: ClosedLoopState, target_tip: np.ndarray, duration: float) -> Segment:
+        """The target's surface coordinates held for `duration` (base task)."""
+        sl = self.surface(name)
+        s = sl.space.surface_coordinates(target_tip)
+        n = max(1, int(round(duration / self.dt)))
+        t = state.t + np.arange(n + 1) * self.dt
+        base = sl.space.task_space(0)
+        reference = base.hold(t, s)
+        with sl.loop.switching_task_space(base):
+            motion = sl.loop.simulator.run(state, reference)
+        if not motion.valid:
+            raise LegFailure(f"dwell on {name!r}: {motion.violation}")
+        return self._segment("dwell", name, reference, motion, state.t)
+
+    # ------------------------------------------------------------------ lift
+    def lift(self, from_name: str, state: ClosedLoopState, to_name: str, target_tip: np.ndarray) -> list:
+        """Retract from `from_name`, fly, approach `to_name` at `target_tip` (module docstring)."""
+        a, b = self.surface(from_name), self.surface(to_name)
+        model = a.loop.plant_model
+        tip0 = model.end_effector(model.create_data(), state.q).position
+        n_a = a.scenario.tip_surface.normal_at(a.space.surface_coordinates(tip0))
+        s_b = b.space.surface_coordinates(target_tip)
+        p_b = b.scenario.tip_surface.point(s_b)
+        n_b = b.scenario.tip_surface.normal_at(s_b)
+        up_a, up_b = tip0 + RETRACT_DISTANCE * n_a, p_b + RETRACT_DISTANCE * n_b
+        segments = [self._line("retract", a, state, tip0, up_a, -n_a, -n_a, NORMAL_SPEED)]
+        _ok(segments[-1], segments)
+        flights, reasons = [], []
+        for route in self._routes(up_a, up_b):
+            pieces, current, failed = [], segments[-1].motion.final, None
+            directions = _turns(-n_a, -n_b, route)
+            for (p, q), (d0, d1) in zip(zip(route[:-1], route[1:]), directions):
+                piece = self._line("flight", b, current, p, q, d0, d1, FLIGHT_SPEED)
+                if not piece.motion.valid:
+                    failed = f"{piece.motion.violation}"
+                    break
+                pieces.append(piece)
+                current = piece.motion.final
+            if failed is None:
+                flights = pieces
+                break
+            reasons.append(failed)
+        if not flights:
+            raise LegFailure(f"flight from {from_name!r} to {to_name!r} blocked on every route tried: "
+                             f"{'; '.join(reasons)}", segments)
+        segments += flights
+        segments.append(self._line("approach", b, segments[-1].motion.final, up_b, p_b, -n_b, -n_b, NORMAL_SPEED))
+        _ok(segments[-1], segments)
+        return segments
+
+    def _routes(self, p0: np.ndarray, p1: np.ndarray) -> list:
+        """The straight line, then the detour over the obstacles at the top of the workspace."""
+        top = float(self.scenario.limits.workspace_max[2]) - 0.05
+        routes = [[p0, p1]]
+        if top > max(p0[2], p1[2]) + 0.05:
+            a, b = p0.copy(), p1.copy()
+            a[2] = b[2] = top
+            routes.append([p0, a, b, p1])
+        return routes
+
+    def _line(self, phase: str, sl: SurfaceLoop, state: ClosedLoopState, p0, p1, d0, d1, speed) -> Segment:
+        """A rest-to-rest minimum-jerk line of the tip p0 -> p1, the pointing turned d0 -> d1 (base task)."""
+        length = float(np.linalg.norm(p1 - p0))
+        angle = float(np.arccos(np.clip(d0 @ d1, -1.0, 1.0)))
+        duration = max(MIN_PIECE, _mj_time(length, *speed), _mj_time(angle, *TURN_RATE))
+        dt = self.dt
+        n = int(round(duration / dt))
+        t = np.arange(n + 1) * dt
+        p, pd, pdd = minimum_jerk(t, p0, p1, duration)
+        columns = [p], [pd], [pdd]
+        if sl.scenario.pointing:
+            d, dd, ddd = _turn(t, d0, d1, duration)
+            for c, v in zip(columns, (d, dd, ddd)):
+                c.append(v)
+        reference = TaskReference(state.t + t, np.hstack(columns[0]), np.hstack(columns[1]), np.hstack(columns[2]))
+        base = sl.space.task_space(0)
+        with sl.loop.switching_task_space(base):
+            motion = sl.loop.simulator.run(state, reference)
+        return self._segment(phase, sl.name, reference, motion, state.t)
+
+    def _segment(self, phase: str, name: str, reference: TaskReference, motion: SimulationResult,
+                 t0: float) -> Segment:
+        sl = self.surface(name)
+        n = int(round((motion.t[-1] - t0) / self.dt)) + 1
+        cut = TaskReference(reference.t[:n], reference.y[:n], reference.yd[:n], reference.ydd[:n])
+        components = sl.space.base.controller_task().names + sl.space.names
+        return Segment(phase, name, PlannedTrajectory.join([(0, cut)], components), motion)
+
+
+def _ok(segment: Segment, segments: list) -> None:
+    if not segment.motion.valid:
+        raise LegFailure(f"{segment.phase} at {segment.surface!r}: {segment.motion.violation}", segments[:-1])
+
+
+def _mj_time(distance: float, v_max: float, a_max: float) -> float:
+    """Duration of a rest-to-rest minimum-jerk move over `distance` within a peak speed and acceleration
+    (peaks 1.875 d / T and 5.774 d / T^2)."""
+    if distance <= 0.0:
+        return 0.0
+    return max(1.875 * distance / v_max, math.sqrt(5.7735 * distance / a_max))
+
+
+def _angle_delta(delta: np.ndarray, wrap) -> np.ndarray:
+    out = np.array(delta, dtype=float)
+    for i, w in enumerate(wrap):
+        if w:
+            out[i] = (out[i] + np.pi) % (2 * np.pi) - np.pi
+    return out
+
+
+def _turns(d0: np.ndarray, d1: np.ndarray, route: list) -> list:
+    """Pointing directions at the ends of each piece of a route: turned on the longest piece, held on the rest."""
+    lengths = [float(np.linalg.norm(q - p)) for p, q in zip(route[:-1], route[1:])]
+    turn = int(np.argmax(lengths))
+    return [(d0, d0) if k < turn else (d0, d1) if k == turn else (d1, d1) for k in range(len(lengths))]
+
+
+def _turn(t: np.ndarray, d0: np.ndarray, d1: np.ndarray, duration: float):
+    """The unit direction d0 rotated towards d1 about their common normal by a minimum-jerk angle, with its first
+    and second time derivatives."""
+    axis = np.cross(d0, d1)
+    sin = float(np.linalg.norm(axis))
+    angle = float(np.arctan2(sin, d0 @ d1))
+    n = t.shape[0]
+    if angle < 1e-9:
+        return np.tile(d0, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
+    if sin < 1e-9:                     # opposite directions: any axis normal to d0
+        axis = np.cross(d0, [1.0, 0.0, 0.0] if abs(d0[0]) < 0.9 else [0.0, 1.0, 0.0])
+    k = axis / np.linalg.norm(axis)
+    phi, phid, phidd = (a[:, 0] for a in minimum_jerk(t, np.zeros(1), np.array([angle]), duration))
+    e1, e2 = d0, np.cross(k, d0)       # d(phi) = cos(phi) e1 + sin(phi) e2
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    d = c * e1 + s * e2
+    dperp = -s * e1 + c * e2
+    dd = phid[:, None] * dperp
+    ddd = phidd[:, None] * dperp - (phid ** 2)[:, None] * d
+    return d, dd, ddd
+
+
+def joined_motion(segments: list) -> SimulationResult:
+    return concatenate_motions([s.motion for s in segments])

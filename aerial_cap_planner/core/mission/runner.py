@@ -1,0 +1,85 @@
+"""Planning a mission: the targets in their order, leg after leg, each from the previous leg's end state.
+
+A target whose leg cannot be planned is reported with the reason; the robot stays where the previous leg left
+it, and the mission goes on with the next target (on_failure: continue) or stops there (on_failure: stop).
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from aerial_cap_planner.core.mission.file import Mission, MissionPoint, Target
+from aerial_cap_planner.core.mission.legs import LegFailure, Legs
+from aerial_cap_planner.core.mission.result import Leg, MissionResult, TargetOutcome, max_dwell_error
+from aerial_cap_planner.core.planning.planner import PlannerConfig
+
+RETURN = "return_to"      # the name of the leg to the mission's return point
+
+
+def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), order: list | None = None,
+                 on_leg: Callable[[Leg, TargetOutcome], None] | None = None, legs: Legs | None = None,
+                 should_stop: Callable[[], bool] | None = None) -> MissionResult:
+    """Plan every leg of `mission` in `order` (target names; default: the file's order, or the optimized one the
+    caller computed). `on_leg(leg, outcome)` is called as soon as each leg is planned (an executor may start it)."""
+    legs = legs or Legs(mission.scenario, config)
+    names = list(order) if order is not None else [t.name for t in mission.targets]
+    start = legs.rest_state(mission.start.surface, mission.start.tip)
+    for surface in sorted({mission.start.surface, *(t.surface for t in mission.targets)}):
+        legs.warm_up(surface, start)
+    began = time.perf_counter()
+    result = MissionResult(order=names, outcomes=[], legs=[], start=start, warm_up_s=legs.warm_up_s)
+    state, here = start, mission.start
+    visits = [mission.target(n) for n in names]
+    if mission.return_to is not None:
+        visits.append(Target(RETURN, mission.return_to, 0.0, "lift", len(mission.targets)))
+    for k, target in enumerate(visits):
+        if should_stop is not None and should_stop():
+            result.stopped = "cancelled"
+            break
+        outcome = TargetOutcome(target.name, target.surface, target.index, k)
+        t0 = time.perf_counter()
+        try:
+            leg = plan_leg(legs, state, here, target, outcome, should_stop)
+        except LegFailure as exc:
+            outcome.reason = exc.reason
+            outcome.planning_time_s = time.perf_counter() - t0
+            result.outcomes.append(outcome)
+            if on_leg is not None:
+                on_leg(None, outcome)
+            if mission.on_failure == "stop":
+                result.stopped = f"target {target.name!r} not reached: {exc.reason}"
+                break
+            continue
+        outcome.planning_time_s = time.perf_counter() - t0
+        outcome.reached = True
+        result.legs.append(leg)
+        result.outcomes.append(outcome)
+        if result.first_leg_ready_s is None:
+            result.first_leg_ready_s = time.perf_counter() - began
+        if on_leg is not None:
+            on_leg(leg, outcome)
+        state, here = leg.segments[-1].motion.final, target.point
+    result.planning_time_s = time.perf_counter() - began
+    return result
+
+
+def plan_leg(legs: Legs, state, here: MissionPoint, target: Target, outcome: TargetOutcome, should_stop=None) -> Leg:
+    """The leg from `state` (the tip at `here`) to `target`: slide or lift, settle, dwell."""
+    leg = Leg(target.name, state)
+    lift = target.surface != here.surface or target.arrive == "lift"
+    outcome.arrive = "lift" if lift else "slide"
+    if lift:
+        leg.segments += legs.lift(here.surface, state, target.surface, target.point.tip)
+        leg.segments.append(legs.settle(target.surface, leg.segments[-1].motion.final, target.point.tip))
+    else:
+        segments, _ = legs.slide(target.surface, state, target.point.tip, should_stop)
+        leg.segments += segments
+    if target.dwell > 0:
+        dwell = legs.dwell(target.surface, leg.segments[-1].motion.final, target.point.tip, target.dwell)
+        leg.segments.append(dwell)
+        outcome.dwell_s = target.dwell
+        outcome.dwell_start_s = float(dwell.motion.t[0])
+        outcome.dwell_max_tip_error_m = max_dwell_error(dwell.motion, target.point.tip)
+    outcome.leg_duration_s = leg.duration
+    outcome.time_in_contact_s = sum(s.duration for s in leg.segments if s.phase in ("contact", "settle", "dwell"))
+    return leg
