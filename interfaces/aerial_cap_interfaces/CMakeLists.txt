@@ -10,14 +10,20 @@ find_package(geometry_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
 find_package(action_msgs REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(shape_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ErrorCode.msg"
   "msg/PlanningStatistics.msg"
+  "msg/CollisionObject.msg"
+  "msg/Scene.msg"
+  "srv/ApplyScene.srv"
+  "srv/GetScene.srv"
   "srv/PlanTaskTrajectory.srv"
   "action/ExecuteTaskTrajectory.action"
   "action/PlanAndExecute.action"
-  DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs trajectory_msgs action_msgs
+  DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs trajectory_msgs action_msgs std_msgs shape_msgs
 )
 
 # ROS 2 Jazzy from PyPI wheels: the wheels were built in manylinux, and their exported

@@ -16,6 +16,8 @@
   <depend>nav_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>action_msgs</depend>
+  <depend>std_msgs</depend>
+  <depend>shape_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -14,5 +14,16 @@ int32 INVALID_TRAJECTORY=-9  # the controller refused the trajectory (format, ti
 int32 CANCELED=-10           # canceled: the robot was brought to rest holding the tip where it was
 int32 ABORTED=-11            # execution ended early (the reference was replaced, the state went stale, ...)
 int32 CONTROLLER_LOST=-12    # the controller's action server went away during execution (crash, restart)
+int32 MOTION_PLAN_INVALIDATED_BY_ENVIRONMENT_CHANGE=-13  # a scene change put an obstacle on the rest of the motion
+# scene changes (apply_scene, collision_object, point clouds): refused, the scene unchanged
+int32 INVALID_OBJECT=-20     # empty id, unknown operation, no shapes on ADD / APPEND, shapes on REMOVE / MOVE
+int32 UNKNOWN_OBJECT=-21     # REMOVE / MOVE of an id the scene does not hold
+int32 INVALID_POSE=-22       # NaN / inf position or orientation, a zero quaternion
+int32 INVALID_SHAPE=-23      # a primitive's dimensions (count, NaN, <= 0), an unknown primitive type, a plane's normal
+int32 INVALID_MESH=-24       # empty, indices out of range, NaN vertices, degenerate (no area)
+int32 ROBOT_IN_COLLISION=-25 # the change would put the robot, at its current state, inside an object
+int32 UNKNOWN_FRAME=-26      # a header.frame_id the scene does not know
+int32 INVALID_INSPECTION=-27 # the inspection surface removed, a second one, or not a plane / cylinder
+int32 INVALID_CLOUD=-28      # a point cloud refused (too many points, missing x/y/z fields, unknown frame)
 
 int32 val

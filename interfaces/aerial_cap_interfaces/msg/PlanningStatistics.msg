@@ -23,3 +23,4 @@ float64 clearance              # m, the safety margin the plan keeps from every 
 float64 min_clearance          # m, smallest obstacle distance of a robot shape along the plan (NaN on failure)
 float64 settle_time            # s from the tip's arrival until the whole robot rests (NaN: not within the limit)
 float64 final_speed            # largest generalized velocity at the plan's end, m/s or rad/s (NaN on failure)
+uint64 scene_version          # the live scene's version the plan was made (and checked) in
