@@ -12,6 +12,8 @@
   <exec_depend>aerial_cap_interfaces</exec_depend>
   <exec_depend>action_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>          <!-- launch/demo.launch.py (not on PyPI: a ROS install's) -->
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

@@ -23,6 +23,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # `ros2 launch aerial_cap_planner demo.launch.py`
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         *config_files(),
     ],
     install_requires=["setuptools"],

@@ -22,7 +22,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PACKAGE = "aerial_cap_planner"
 INTERFACES = "aerial_cap_interfaces"
 EXECUTABLES = ("simulator_node", "controller_node", "planner_node")
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config", "interfaces")
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config", "launch", "interfaces", "LICENSE")
 PY = f"python{sys.version_info.major}.{sys.version_info.minor}"
 
 
@@ -78,6 +78,9 @@ def test_executables_marker_and_share(workspace):
     for name in EXECUTABLES:
         assert (prefix / "share" / PACKAGE / "config" / "params" / f"{name}.yaml").is_file(), name
     assert (prefix / "share" / PACKAGE / "config" / "scenarios" / "pipe.yaml").is_file()
+    # where `ros2 launch aerial_cap_planner demo.launch.py` looks (test_launch.py checks its content)
+    launch = prefix / "share" / PACKAGE / "launch" / "demo.launch.py"
+    assert launch.is_file() and launch.read_bytes() == (REPO / "launch" / "demo.launch.py").read_bytes()
 
 
 def test_interface_package_installed(workspace):
