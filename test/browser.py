@@ -38,7 +38,7 @@ def find_chromium(log: Path | None = None) -> tuple[str | None, str]:
         return None, "no chromium on PATH, and installing it needs root and apt-get"
     env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
     output = []
-    for command in (["apt-get", "update"], ["apt-get", "install", "-y", "--no-install-recommends", "chromium"]):
+    for command in (["apt-get", "update"], ["apt-get", "install", "-y", "chromium"]):
         result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=900)
         output.append(f"$ {' '.join(command)}\n{result.stdout}\n{result.stderr}")
         if result.returncode != 0:

@@ -224,6 +224,18 @@ def wait_until(predicate, timeout: float, period: float = 0.02, what: str = "con
             step()
 
 
+def publish_until(publisher, message, recorder, topic: str, predicate, timeout: float, what: str = "condition"):
+    """Publish `message`, then wait on the next `topic` message the recorder receives and publish it again while
+    `predicate()` does not hold (a best-effort subscription may lose one); returns its value, as wait_until."""
+    def next_message_then_resend():
+        since = time.perf_counter()
+        wait_until(lambda: recorder.get(topic, since), timeout, what=f"the next {topic} message")
+        if not predicate():
+            publisher.publish(message)
+    publisher.publish(message)
+    return wait_until(predicate, timeout, what=what, step=next_message_then_resend)
+
+
 def spin_until(executor, predicate, timeout: float, what: str = "condition"):
     """Spin `executor` in this thread until `predicate()` holds (returned) or raise after `timeout` s."""
     return wait_until(predicate, timeout, what=what, step=lambda: executor.spin_once(timeout_sec=0.02))

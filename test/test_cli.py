@@ -58,7 +58,8 @@ def test_plan_writes_the_documented_plan_file(tmp_path):
     for key in ("planning_time_s", "accepted_nodes", "rejected_nodes", "trajectory_time_s", "path_length_m"):
         assert stats[key] > 0, key
     assert set(stats["time_share"]) == {"steering", "collision", "neighbor", "path", "guide"}
-    assert sum(stats["time_share"].values()) == pytest.approx(1.0)
+    assert set(stats["time_s"]) == set(stats["time_share"])
+    assert 0.5 * stats["planning_time_s"] <= sum(stats["time_s"].values()) <= stats["planning_time_s"]
     assert stats["clearance_m"] == 0.0 and plan["scenario"]["task"]["clearance"] == 0.0
     assert stats["min_clearance_m"] > 0.0 and "-" in stats["min_clearance_pair"]
     task, robot = plan["task_trajectory"], plan["robot_trajectory"]

@@ -26,7 +26,9 @@ def test_pipe_plan_reaches_the_goal_on_the_surface(pipe, scenarios):
     assert plan.success, plan.failure_reason
     s = plan.stats
     assert s.accepted_nodes >= 1 and s.trajectory_time_s > 0 and s.path_length_m > 0
-    assert sum(s.time_share.values()) == pytest.approx(1.0)
+    # the timed parts (steering, collision, neighbour search, path, guide) lie within the planning time and
+    # account for most of it (92-93 % on this query, 2026-12-22): the rest is sampling and bookkeeping
+    assert 0.5 * s.planning_time_s <= sum(s.time_s.values()) <= s.planning_time_s
     goal = scenarios["pipe"].tip_surface.point(scenarios["pipe"].tip_surface.coordinates(scenarios["pipe"].goal))
     assert np.linalg.norm(plan.motion.tip[-1] - goal) < BUDGET.goal_tolerance
     # the desired tip never leaves the pipe: planned in surface coordinates

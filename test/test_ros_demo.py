@@ -52,10 +52,17 @@ def test_demo_runs_to_success_and_writes_its_report(tmp_path):
     assert report["execution"]["feedback"]["messages"] >= 5 and report["execution"]["feedback"]["rate_hz"] >= 5.0
     assert "executing" in output and "%" in output
     execution = report["execution"]
-    print(f"\ndemo: executed vs predicted max {execution['executed_vs_predicted_tip']['max_m'] * 1000:.2f} mm, "
+    print(f"\ndemo: executed vs predicted max {execution['executed_vs_predicted_tip']['max_m'] * 1000:.4f} mm "
+          f"({execution['executed_vs_predicted_tip_at_predicted_instants']['max_m']:.2e} m at the predicted instants), "
           f"real-time factor {execution['simulator_real_time_factor']['overall']:.3f}, "
           f"{report['wall_time_s']:.1f} s")
-    assert execution["executed_vs_predicted_tip"]["max_m"] < 0.02       # generous: a loaded machine
+    # Lockstep (the demo's default) integrates every control period with the controller's command for that
+    # period's state: at the predicted instants the executed states are the predicted ones, to rounding, whatever
+    # the machine's load (3.5e-10 m). Between them the comparison interpolates the 10 ms prediction linearly, which
+    # alone errs by 0.0108 mm on this motion (the same in three runs at load averages 6-10, docs/testing.md).
+    exact = execution["executed_vs_predicted_tip_at_predicted_instants"]
+    assert exact["samples"] > 50 and exact["max_m"] < 1e-7
+    assert execution["executed_vs_predicted_tip"]["max_m"] < 2e-5
     assert execution["executed_vs_predicted_tip"]["samples"] > 100
     assert report["node_exit_status"] == {"simulator_node": 0, "controller_node": 0, "planner_node": 0}, output
     for key in ("tracking", "plan"):

@@ -212,9 +212,14 @@ class TestPlanTaskTrajectory:
             assert abs(stats.path_length - 0.3) < 0.1 and stats.trajectory_time > 0.5
             duration = seconds(trajectory.points[-1].time_from_start)
             assert stats.trajectory_time <= duration + 1e-6
-            shares = [stats.time_share_steering, stats.time_share_collision, stats.time_share_neighbor,
-                      stats.time_share_path, stats.time_share_guide]
-            assert abs(sum(shares) - 1.0) < 1e-6
+            # the search's own timers within its wall times: the search, then shortcutting, inside core_time
+            assert stats.planning_time + stats.shortcut_time <= stats.core_time
+            # each share in its field: simulating the closed loop of an edge costs more than checking its samples
+            # for collisions and than finding the nearest vertex
+            assert stats.time_share_steering > max(stats.time_share_collision, stats.time_share_neighbor)
+            assert all(0.0 <= share < 1.0 for share in (stats.time_share_steering, stats.time_share_collision,
+                                                        stats.time_share_neighbor, stats.time_share_path,
+                                                        stats.time_share_guide))
             # the plan keeps the margin (this system's: none) and ends with the whole robot at rest
             assert stats.clearance == 0.0 and 0.0 <= stats.min_clearance < 5.0
             assert 0.0 <= stats.settle_time < 10.0 and stats.final_speed <= 1e-3
@@ -275,6 +280,7 @@ class TestExecuteTaskTrajectory:
             trajectory = response.trajectory
             duration = seconds(trajectory.points[-1].time_from_start)
             feedback, second_feedback = [], []
+            sent = time.perf_counter()
             handle = system.send(system.execute, ExecuteTaskTrajectory.Goal(trajectory=trajectory), feedback)
             assert handle.accepted
             # a second goal while the first executes: rejected, the first goes on
@@ -286,8 +292,16 @@ class TestExecuteTaskTrajectory:
             result = outcome.result
             assert result.error_code.val == ErrorCode.SUCCESS, result.message
             assert duration <= result.executed_duration <= duration + 0.5
-            assert abs(seconds(result.origin) - seconds(trajectory.header.stamp)) < 1e-6 or \
-                seconds(result.origin) > seconds(trajectory.header.stamp)   # on receipt when the stamp was past
+            # The origin is the stamp when it was in the future on receipt, else the receipt (the plan's stamp is
+            # its start state's time, past after planning): then the first feedback, sent once the goal is
+            # accepted, is at or after the origin on the controller's clock. Either way no feedback is further from
+            # the origin than the simulated time since the goal was sent (at most real time, plus the simulator's
+            # 50 ms catch-up and 0.5 s for the controller's clock lagging the simulation's).
+            origin, stamp = seconds(result.origin), seconds(trajectory.header.stamp)
+            if abs(origin - stamp) > 1e-6:
+                assert origin > stamp and feedback[0][1].state == "executing"
+                assert all(m.time_from_start >= 0.0 for _, m in feedback)
+            assert all(m.time_from_start <= w - sent + 0.55 for w, m in feedback)
             assert not second_feedback
             # feedback at >= 5 Hz over the whole execution (10 Hz configured), with its fields consistent
             times = np.array([w for w, _ in feedback])

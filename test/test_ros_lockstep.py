@@ -24,8 +24,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
-from ros_helpers import (REPO, Processes, Recorder, executed_error, latest_status, ros_env, seconds,  # noqa: E402
-                         status_of, surface_move, tip_position, wait_for_subscribers, wait_until)
+from ros_helpers import (REPO, Processes, Recorder, executed_error, latest_status, publish_until, ros_env,  # noqa: E402
+                         seconds, status_of, surface_move, tip_position, wait_for_subscribers, wait_until)
 
 pytestmark = pytest.mark.ros
 
@@ -120,11 +120,12 @@ class TestLockstep:
                 wait_for_subscribers(stale)
                 names = C.input_names(loop.plant_model)
                 message = C.actuator_command_stamped_msg(np.zeros(len(names)), names, C.time_msg(0.001))
-                stale.publish(message)
-                # The subscription is best effort: a first message right after matching may be lost; resend.
-                after = wait_until(lambda: int(sim_status(recorder)["commands_stale"]) > int(before["commands_stale"])
-                                   and sim_status(recorder), 60.0, what="the stale command counted", period=0.5,
-                                   step=lambda: (stale.publish(message), time.sleep(0.5)))
+                # The subscription is best effort: a first message right after matching may be lost; resent after
+                # each simulator status that does not count it.
+                stale_before = int(before["commands_stale"])
+                after = publish_until(stale, message, recorder, "simulator_status",
+                                      lambda: int(sim_status(recorder)["commands_stale"]) > stale_before
+                                      and sim_status(recorder), 60.0, what="the stale command counted")
                 assert "stale" in after["last_rejection"]
                 t0 = sim_now(recorder)
                 wait_until(lambda: sim_now(recorder) > t0 + 1.0, 30.0, what="simulated time going on")

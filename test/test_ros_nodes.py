@@ -33,9 +33,9 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop  # noqa: E402
 from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
-from ros_helpers import (ExecutorThread, Processes, Recorder, executed_error, latest_status, rate_over,  # noqa: E402
-                         seconds, status_of, stop_in_process, surface_move, tip_position, wait_for_subscribers,
-                         wait_until)
+from ros_helpers import (ExecutorThread, Processes, Recorder, executed_error, latest_status,  # noqa: E402
+                         publish_until, rate_over, seconds, status_of, stop_in_process, surface_move, tip_position,
+                         wait_for_subscribers, wait_until)
 
 pytestmark = pytest.mark.ros
 
@@ -402,24 +402,27 @@ class TestProcesses:
             before = status_of(recorder.last("simulator_status"))
             start = time.perf_counter()
             last = recorder.last("actuator_commands")
-            for _ in range(3):      # the simulator keeps only the latest command: space them out
-                publisher.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))                  # wrong length
-                time.sleep(0.05)
-                bad = list(last.data)
-                bad[2] = float("nan")
-                publisher.publish(Float64MultiArray(layout=last.layout, data=bad))          # NaN
-                time.sleep(0.05)
-            saturating = list(recorder.last("actuator_commands").data)
+            nan = list(last.data)
+            nan[2] = float("nan")
+            saturating = list(last.data)
             saturating[0] = -0.5                                                            # below f_min = 0
-            publisher.publish(Float64MultiArray(layout=last.layout, data=saturating))
+            # One malformed command after the other, each seen rejected with its own reason (the controller's
+            # valid commands in between reject nothing), then a saturating one seen saturated.
+            malformed = ((Float64MultiArray(data=[1.0, 2.0, 3.0]), "expected 8 values"),
+                         (Float64MultiArray(layout=last.layout, data=nan), "NaN"))
+            for k, (message, reason) in enumerate(malformed):
+                def rejected(reason=reason, count=int(before["commands_rejected"]) + k + 1):
+                    s = status_of(recorder.last("simulator_status"))
+                    return int(s["commands_rejected"]) >= count and reason in s["last_rejection"] and s
+                publish_until(publisher, message, recorder, "simulator_status", rejected, 30.0,
+                              what=f"the command rejected for {reason!r}")
 
-            def counted():
+            def saturated():
                 s = status_of(recorder.last("simulator_status"))
-                return (int(s["commands_rejected"]) >= int(before["commands_rejected"]) + 3
-                        and int(s["commands_saturated"]) > int(before["commands_saturated"]) and s)
-            sim = wait_until(counted, 30.0, what="the rejected and saturated commands counted")
-            assert "NaN" in sim["last_rejection"] or "expected 8 values" in sim["last_rejection"]
-            assert "rotor_1" in sim["last_saturation"]
+                return int(s["commands_saturated"]) > int(before["commands_saturated"]) and s
+            sim = publish_until(publisher, Float64MultiArray(layout=last.layout, data=saturating), recorder,
+                                "simulator_status", saturated, 30.0, what="the saturating command counted")
+            assert "NaN" in sim["last_rejection"] and "rotor_1" in sim["last_saturation"]
             assert all(p.alive() for p in processes.started)
             observe(recorder, 1.0)                                                          # still integrating
             assert tip_drift(recorder, start) < 0.01

@@ -695,13 +695,19 @@ class TestProcesses:
             client = recorder.node.create_client(GetPlan, "plan")
             try:
                 assert client.wait_for_service(timeout_sec=30)
+                # Two requests back to back through one client (delivered in order): whichever the planner takes
+                # first is served, the other is answered busy at once, before the plan (a search of seconds).
                 sent = time.perf_counter()
-                first = client.call_async(plan_request(FAR_GOAL))
-                time.sleep(0.3)
-                second = client.call_async(plan_request(NEAR_GOAL))
-                wait_until(lambda: first.done() and second.done(), 90.0, what="both responses")
-                outcomes = sorted(bool(f.result().plan.poses) for f in (first, second))
-                assert outcomes == [False, True]          # one planned, the other answered busy
+                answered = {}
+                futures = {"far": client.call_async(plan_request(FAR_GOAL)),
+                           "near": client.call_async(plan_request(NEAR_GOAL))}
+                for name, future in futures.items():
+                    future.add_done_callback(lambda _, name=name: answered.setdefault(name, time.perf_counter()))
+                wait_until(lambda: len(answered) == 2, 90.0, what="both responses")
+                planned = {name: bool(f.result().plan.poses) for name, f in futures.items()}
+                assert sorted(planned.values()) == [False, True], planned     # one planned, the other busy
+                busy, served = sorted(planned, key=planned.get)
+                assert answered[busy] < answered[served]
                 planner_status_after(recorder, sent, outcome="busy")
             finally:
                 recorder.node.destroy_client(client)

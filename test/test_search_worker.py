@@ -42,7 +42,9 @@ def worker():
 def test_the_worker_plans_what_this_process_plans(loop, worker):
     job = SearchJob(loop.start_state(), NEAR_GOAL, PlannerConfig(seed=3, time_limit=120.0), ShortcutConfig(seed=3))
     assert worker.wait_ready(300.0) and worker.warm_up_s is not None
+    began = time.perf_counter()
     remote = worker.search(job)
+    round_trip = time.perf_counter() - began
     local = run_search(ControlAwarePlanner(loop, job.config), job)
     assert remote.plan.success and local.plan.success
     assert remote.plan.stats.iterations == local.plan.stats.iterations
@@ -50,7 +52,9 @@ def test_the_worker_plans_what_this_process_plans(loop, worker):
     np.testing.assert_allclose(remote.plan.motion.q, local.plan.motion.q, atol=1e-12)
     assert remote.plan.tree_vertices.shape == local.plan.tree_vertices.shape
     assert remote.plan.edges == []                    # the per-edge simulations stay in the worker
-    assert 0 < remote.search_time_s <= remote.core_time_s
+    # The worker's wall times: the planner's own planning time within the worker's search time, the worker's core
+    # time (search + shortcutting) within this process's round trip.
+    assert remote.plan.stats.planning_time_s <= remote.search_time_s <= remote.core_time_s < round_trip
 
 
 def test_a_dead_worker_is_reported_and_replaced(loop, worker):

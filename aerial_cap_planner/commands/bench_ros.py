@@ -90,24 +90,12 @@ def run(args) -> int:
 
 
 def _at_predicted_instants(client, predicted_msg, execution, lockstep: bool) -> dict:
-    """Executed versus predicted tip where an executed sample and a predicted one (every 10 ms) are at the same
-    instant of the motion: no interpolation of the prediction in between (which alone errs by ~0.01 mm at
-    the pipe's speeds). Targets (issue 10): < 0.01 mm in lockstep, < 1 mm on the wall clock."""
-    import numpy as np
-
-    from aerial_cap_planner.ros.conversions import path_arrays
-    t_pred, p_pred, _ = path_arrays(predicted_msg)
-    t_pred = t_pred + execution.shift
-    tip, _, _, _ = client.arrays()
-    index = np.searchsorted(tip[:, 1], t_pred)
-    index = np.clip(index, 0, tip.shape[0] - 1)
-    same = np.abs(tip[index, 1] - t_pred) < 1e-6
-    error = np.linalg.norm(tip[index[same], 2:5] - p_pred[same], axis=1)
+    """client.compare_at_predicted_instants with its target: < 0.01 mm in lockstep, < 1 mm on the wall clock."""
+    from aerial_cap_planner.ros.client import compare_at_predicted_instants
     target = 1e-5 if lockstep else 1e-3
-    figures = {"mode": "lockstep" if lockstep else "wall clock", "samples": int(error.size),
-               "max_m": float(error.max()) if error.size else float("nan"),
-               "rms_m": float(np.sqrt(np.mean(error ** 2))) if error.size else float("nan"), "target_max_m": target}
-    figures["met"] = bool(error.size and figures["max_m"] < target)
+    figures = {"mode": "lockstep" if lockstep else "wall clock",
+               **compare_at_predicted_instants(client, predicted_msg, execution), "target_max_m": target}
+    figures["met"] = bool(figures["samples"] and figures["max_m"] < target)
     say(f"  executed vs predicted at the predicted instants ({figures['mode']}): max {figures['max_m'] * 1000:.4f} mm, "
         f"rms {figures['rms_m'] * 1000:.4f} mm over {figures['samples']} instants (target < {target * 1000:g} mm)")
     return figures

@@ -279,34 +279,44 @@ def _print_planning(s: dict, response_time: float) -> None:
 
 def _figures(out: Path, scenario, client, comparison, execution, response, predicted_msg, base_msg, tree_msg) -> dict:
     """tracking (executed vs predicted tip, error, vehicle, joints, thrusts), the plan tree figure and the 3-D page."""
+    from aerial_cap_planner.ros.tracking import tracking_series
+    _, odom, joints, commands = client.arrays()
+    series = tracking_series(comparison, execution.origin, odom, joints, commands, scenario.robot)
+    return write_run_figures(out, f"demo_{scenario.name}", scenario, series, comparison, response.trajectory,
+                             predicted_msg, base_msg, tree_msg,
+                             ("planning_tree, the PlanTaskTrajectory response", "the demo through the ROS nodes"))
+
+
+def write_run_figures(out: Path, prefix: str, scenario, series, comparison, trajectory_msg, predicted_msg, base_msg,
+                      tree_msg, sources: tuple[str, str]) -> dict:
+    """OUT/PREFIX_tracking.png (+ its arrays, _tracking.npz), _plan.png and _view.html (the 3-D page) of an executed
+    run: what the demo writes live and `aerial-cap replay` from a bag. `sources` name where the plan figure's and the
+    page's data came from (their titles)."""
     from types import SimpleNamespace
 
     import numpy as np
 
     from aerial_cap_planner.plots import plan_figure
     from aerial_cap_planner.ros.conversions import path_arrays, trajectory_tip_positions, tree_from_markers
-    from aerial_cap_planner.ros.tracking import tracking_series
-    _, odom, joints, commands = client.arrays()
-    series = tracking_series(comparison, execution.origin, odom, joints, commands, scenario.robot)
+    from aerial_cap_planner.viz.run_view import RunRecord, write_run_page
     name = scenario.name
     files = {}
-    files["tracking"] = str(series.figure(out / f"demo_{name}_tracking.png", scenario.robot, tracking_title(name)))
-    files["tracking_data"] = str(series.save(out / f"demo_{name}_tracking.npz"))
-    tree = tree_from_markers(tree_msg)
-    path_xyz = trajectory_tip_positions(response.trajectory)
+    files["tracking"] = str(series.figure(out / f"{prefix}_tracking.png", scenario.robot, tracking_title(name)))
+    files["tracking_data"] = str(series.save(out / f"{prefix}_tracking.npz"))
+    tree = tree_from_markers(tree_msg) if tree_msg is not None else {"vertices": None, "edges": [], "goal": None}
+    path_xyz = trajectory_tip_positions(trajectory_msg)
     base_xyz = path_arrays(base_msg)[1] if base_msg is not None else np.zeros((0, 3))
     plan_like = SimpleNamespace(tree_vertices=tree["vertices"], tree_parents=None, tree_edges=tree["edges"],
                                 success=True, trajectory=SimpleNamespace(tip=path_xyz),
                                 motion=SimpleNamespace(q=base_xyz if base_xyz.shape[0] else path_xyz),
                                 goal=tree["goal"])
-    files["plan"] = str(plan_figure(out / f"demo_{name}_plan.png", scenario, plan_like,
-                                    f"{name}: search tree and plan (planning_tree, the PlanTaskTrajectory response)"))
-    from aerial_cap_planner.viz.run_view import RunRecord, write_run_page
+    files["plan"] = str(plan_figure(out / f"{prefix}_plan.png", scenario, plan_like,
+                                    f"{name}: search tree and plan ({sources[0]})"))
     predicted_tip = path_arrays(predicted_msg)[1] if predicted_msg is not None else path_xyz
     run = RunRecord(series.t, series.q, series.executed, predicted_tip, base_xyz, tree["vertices"], tree["edges"],
                     tree["goal"])
     files["view"] = str(write_run_page(
-        out / f"demo_{name}_view.html", scenario, run, f"{name}: the demo through the ROS nodes",
+        out / f"{prefix}_view.html", scenario, run, f"{name}: {sources[1]}",
         (f"executed (robot, black tip path) vs predicted tip (red): max {1000 * comparison['max_m']:.3f} mm",
          "Drag to rotate, scroll to zoom, click a legend entry to hide it; play, pause and the slider move the "
          "robot along the executed motion.")).path)

@@ -1,4 +1,5 @@
-"""`aerial-cap replay BAG`: the figures of a recorded run (`aerial-cap demo --record BAG`) from the bag alone.
+"""`aerial-cap replay BAG`: the figures and the 3-D page of a recorded run (`aerial-cap demo --record BAG`) from the
+bag alone.
 
 From the rosbag2 MCAP bag (ros/bag.py): the executed streams (end_effector_pose, odom, joint_states,
 actuator_commands_stamped), the executed reference (reference_trajectory, stamped with the origin the controller
@@ -114,14 +115,8 @@ def scenario_of(args, path: Path):
 
 
 def run(args) -> int:
-    from types import SimpleNamespace
-
-    import numpy as np
-
-    from aerial_cap_planner.commands.demo import tracking_title
-    from aerial_cap_planner.plots import plan_figure
+    from aerial_cap_planner.commands.demo import write_run_figures
     from aerial_cap_planner.ros.bag import BagError
-    from aerial_cap_planner.ros.conversions import path_arrays, trajectory_tip_positions, tree_from_markers
     from aerial_cap_planner.ros.tracking import NoExecutionData, compare_tip, tracking_series
 
     bag = Path(args.bag)
@@ -138,17 +133,9 @@ def run(args) -> int:
         fail(f"{bag}: {exc}", status=1)
     name = scenario.name
     series = tracking_series(comparison, plan["origin"], odom, joints, commands, scenario.robot)
-    files = {"tracking": str(series.figure(out / f"{name}_tracking.png", scenario.robot, tracking_title(name))),
-             "tracking_data": str(series.save(out / f"{name}_tracking.npz"))}
-    base = path_arrays(plan["predicted_base_path"])[1] if plan["predicted_base_path"] is not None else np.zeros((0, 3))
-    tip_path = trajectory_tip_positions(plan["planned_trajectory"])
-    tree = tree_from_markers(plan["planning_tree"]) if plan["planning_tree"] is not None else {
-        "vertices": None, "edges": [], "goal": None}
-    plan_like = SimpleNamespace(tree_vertices=tree["vertices"], tree_parents=None, tree_edges=tree["edges"],
-                                success=True, trajectory=SimpleNamespace(tip=tip_path),
-                                motion=SimpleNamespace(q=base if base.shape[0] else tip_path), goal=tree["goal"])
-    files["plan"] = str(plan_figure(out / f"{name}_plan.png", scenario, plan_like,
-                                    f"{name}: search tree and plan (replayed from {bag.name})"))
+    files = write_run_figures(out, name, scenario, series, comparison, plan["planned_trajectory"],
+                              plan["predicted_path"], plan["predicted_base_path"], plan["planning_tree"],
+                              (f"replayed from {bag.name}", f"the run replayed from the bag {bag.name}"))
     counts = {topic: len(items) for topic, items in sorted(topics.items())}
     summary = {"bag": str(bag), "scenario": name, "messages": counts, "files": files,
                "executed_vs_predicted_tip": {k: comparison[k] for k in ("max_m", "rms_m", "final_m", "samples")}}
