@@ -1,6 +1,7 @@
 """launch/demo.launch.py without launch itself (not on PyPI; docs/ros_interfaces.md, "Launch file", says where it
-was run): the file compiles, declares its arguments, starts the three executables setup.py installs with their
-shipped parameter files, and sets only parameters those files have. test_colcon.py checks that it is installed."""
+was run): the file compiles, declares its arguments, starts every node executable setup.py installs under the
+node's own name with its shipped parameter file (viz_node only with `viz:=true`), and sets only parameters those
+files have. test_colcon.py checks that it is installed."""
 from __future__ import annotations
 
 import ast
@@ -35,11 +36,20 @@ def launch_tree() -> ast.Module:
     return ast.parse(source)
 
 
-def node_executables_of_setup() -> set[str]:
-    """The console scripts of setup.py other than the CLI: the node executables (lib/aerial_cap_planner/)."""
+def node_executables_of_setup() -> dict[str, str]:
+    """The console scripts of setup.py other than the CLI (the node executables, lib/aerial_cap_planner/), each
+    with the NODE_NAME its module gives the node."""
     setup = next(iter(calls(ast.parse((REPO / "setup.py").read_text()), "setup")))
     scripts = ast.literal_eval(keyword(setup, "entry_points"))["console_scripts"]
-    return {entry.split("=")[0].strip() for entry in scripts} - {"aerial-cap"}
+    names = {}
+    for entry in scripts:
+        executable, target = (part.strip() for part in entry.split("="))
+        if executable == "aerial-cap":
+            continue
+        module = REPO.joinpath(*target.split(":")[0].split(".")).with_suffix(".py")
+        names[executable] = next(ast.literal_eval(n.value) for n in ast.walk(ast.parse(module.read_text()))
+                                 if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", None) == "NODE_NAME")
+    return names
 
 
 def parameter_keys(executable: str) -> set[str]:
@@ -52,17 +62,17 @@ def test_generates_a_description_of_declared_arguments():
     functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert "generate_launch_description" in functions
     declared = {c.args[0].value: keyword(c, "default_value").value for c in calls(tree, "DeclareLaunchArgument")}
-    assert declared == {"scenario": "pipe", "scenario_file": "", "lockstep": "true"}
+    assert declared == {"scenario": "pipe", "scenario_file": "", "lockstep": "true", "viz": "false"}
     # every LaunchConfiguration refers to a declared argument
-    used = {c.args[0].value for c in calls(tree, "LaunchConfiguration")}
-    assert used == set(declared)
+    used = {c.args[0].value for c in calls(tree, "LaunchConfiguration") if isinstance(c.args[0], ast.Constant)}
+    assert used | set(assigned(tree, "OPTIONAL").values()) == set(declared)
 
 
 def test_starts_the_installed_executables_with_their_parameter_files():
     tree = launch_tree()
     nodes = assigned(tree, "NODES")
-    assert set(nodes) == node_executables_of_setup() == {"simulator_node", "controller_node", "planner_node"}
-    assert nodes == {"simulator_node": "simulator", "controller_node": "controller", "planner_node": "planner"}
+    assert nodes == node_executables_of_setup()
+    assert set(nodes) == {"simulator_node", "controller_node", "planner_node", "viz_node"}
     # one Node action per executable, of this package, parameter file first
     (node,) = calls(tree, "Node")
     assert keyword(node, "package").id == "PACKAGE" and assigned(tree, "PACKAGE") == "aerial_cap_planner"
@@ -73,6 +83,20 @@ def test_starts_the_installed_executables_with_their_parameter_files():
                for c in calls(tree, "join"))
     for executable in nodes:
         assert (REPO / "config" / "params" / f"{executable}.yaml").is_file(), executable
+
+
+def test_viz_node_only_on_request():
+    """viz_node (a WebSocket server) starts only with viz:=true; the three nodes of the demo always start."""
+    tree = launch_tree()
+    optional = assigned(tree, "OPTIONAL")
+    assert optional == {"viz_node": "viz"}
+    declared = {c.args[0].value: c for c in calls(tree, "DeclareLaunchArgument")}
+    assert keyword(declared["viz"], "default_value").value == "false"
+    assert ast.literal_eval(keyword(declared["viz"], "choices")) == ["true", "false"]
+    (node,) = calls(tree, "Node")
+    condition = keyword(node, "condition")
+    assert ast.unparse(condition) == (
+        "IfCondition(LaunchConfiguration(OPTIONAL[executable])) if executable in OPTIONAL else None")
 
 
 def test_sets_only_parameters_the_nodes_have():
