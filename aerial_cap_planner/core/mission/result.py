@@ -24,6 +24,8 @@ class TargetOutcome:
     dwell_s: float = 0.0
     dwell_max_tip_error_m: float | None = None   # largest tip distance to the target during the dwell
     dwell_start_s: float | None = None   # mission time the dwell starts
+    min_clearance_m: float | None = None  # smallest robot-obstacle distance of this leg (the margin's pairs)
+    min_clearance_pair: str | None = None
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -68,6 +70,7 @@ class MissionResult:
 
     def statistics(self) -> dict:
         errors = [o.dwell_max_tip_error_m for o in self.outcomes if o.dwell_max_tip_error_m is not None]
+        clearances = [o.min_clearance_m for o in self.outcomes if o.min_clearance_m is not None]
         phases: dict = {}
         for s in self.segments:
             phases[s.phase] = phases.get(s.phase, 0.0) + s.duration
@@ -79,7 +82,7 @@ class MissionResult:
             "mission_duration_s": self.duration, "time_by_phase_s": phases,
             "dwell_max_tip_error_m": max(errors) if errors else None,
             "legs": len(self.legs), "segments": len(self.segments),
-            "min_clearance_m": None,
+            "min_clearance_m": min(clearances) if clearances else None,
         }
 
 

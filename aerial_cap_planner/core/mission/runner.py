@@ -52,6 +52,7 @@ def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), orde
             continue
         outcome.planning_time_s = time.perf_counter() - t0
         outcome.reached = True
+        record_clearance(legs, leg, outcome)
         result.legs.append(leg)
         result.outcomes.append(outcome)
         if result.first_leg_ready_s is None:
@@ -61,6 +62,20 @@ def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), orde
         state, here = leg.segments[-1].motion.final, target.point
     result.planning_time_s = time.perf_counter() - began
     return result
+
+
+def record_clearance(legs: Legs, leg: Leg, outcome: TargetOutcome) -> None:
+    """The leg's smallest distance between a robot shape and an obstacle over its recorded motion (every 10 ms),
+    each segment against its own surface's obstacles (the margin's pairs, CollisionChecker.clearance_at)."""
+    best, pair = float("inf"), ("", "")
+    for segment in leg.segments:
+        checker = legs.surface(segment.surface).loop.checker
+        for q in segment.motion.q:
+            distance, where = checker.clearance_at(q)
+            if distance < best:
+                best, pair = distance, where
+    outcome.min_clearance_m = float(best)
+    outcome.min_clearance_pair = f"{pair[0]}-{pair[1]}"
 
 
 def plan_leg(legs: Legs, state, here: MissionPoint, target: Target, outcome: TargetOutcome, should_stop=None) -> Leg:
