@@ -29,6 +29,8 @@ SUBCOMMANDS = {
                                        "per scene and disturbance level: tip error, contact force, collisions"),
     "replay": ("replay", "the figures of a run recorded with `demo --record BAG`, from the bag alone"),
     "view": ("view", "a plan in 3-D as one self-contained HTML page: scene, tree, paths, the robot animated"),
+    "mission": ("mission", "an inspection mission (contact points on several surfaces): DIR/mission.json, the legs "
+                           "in the plan format, a figure"),
 }
 
 

@@ -159,3 +159,43 @@ def test_every_leg_keeps_the_safety_margin(two_surfaces):
     for outcome in result.outcomes:
         assert outcome.min_clearance_m >= mission.scenario.clearance - 1e-9, outcome.min_clearance_pair
     assert result.statistics()["min_clearance_m"] == min(o.min_clearance_m for o in result.outcomes)
+
+
+def test_the_mission_command_writes_mission_json_the_legs_and_a_figure(tmp_path, capsys):
+    import json
+
+    import yaml
+
+    from aerial_cap_planner.cli import main
+    data = copy.deepcopy(TWO_SURFACES)
+    data["targets"] = [data["targets"][0], UNDER_THE_TANK, data["targets"][2]]
+    mission_file = tmp_path / "m.yaml"
+    mission_file.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    status = main(["mission", "--mission-file", str(mission_file), "--out", str(out), "--seed", "1"])
+    printed = capsys.readouterr().out
+    assert status == 2                                  # not every target reached
+    assert "[1/3] pipe_a on low_pipe: slide" in printed and "[2/3] under_tank on floor: NOT REACHED" in printed
+    result = json.loads((out / "mission.json").read_text())
+    assert result["order"] == ["pipe_a", "under_tank", "tank_top"]
+    assert [o["reached"] for o in result["outcomes"]] == [True, False, True]
+    assert result["outcomes"][1]["reason"]
+    assert [leg["file"] for leg in result["legs"]] == ["legs/01_pipe_a.json", "legs/03_tank_top.json"]
+    assert result["reexecution"]["valid"] and result["reexecution"]["max_tip_deviation_m"] < 1e-6
+    phases = {s["phase"] for leg in result["legs"] for s in leg["segments"]}
+    assert {"contact", "dwell", "retract", "flight", "approach"} <= phases
+    for leg in result["legs"]:
+        assert read_trajectory(out / leg["file"]).t[-1] == pytest.approx(leg["end_s"])
+    assert (out / "mission.png").stat().st_size > 10_000
+
+
+def test_the_mission_command_refuses_a_bad_file_naming_the_key(tmp_path, capsys):
+    import yaml
+
+    from aerial_cap_planner.cli import main
+    mission_file = tmp_path / "m.yaml"
+    mission_file.write_text(yaml.safe_dump(_bad(lambda d: d["targets"][1].update(dwell=-2))))
+    with pytest.raises(SystemExit) as exc:
+        main(["mission", "--mission-file", str(mission_file), "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2
+    assert "targets[1].dwell" in capsys.readouterr().err

@@ -1,0 +1,98 @@
+"""`aerial-cap mission`: plan an inspection mission (a tour of contact points on several surfaces, docs/file_formats.md
+"Mission file"); writes DIR/mission.json, DIR/legs/NN_<target>.json (the plan format) and DIR/mission.png."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from aerial_cap_planner.commands.options import add_parameter_arguments, fail, parameter_values
+
+
+def mission_parameters():
+    """The planner's options the slides use: seed, budget per slide, iterations."""
+    from aerial_cap_planner.core.parameters import declared
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
+    return declared(PlannerConfig, "seed", "time_limit", "max_iterations")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mission-file", type=Path, required=True, metavar="PATH",
+                        help="the mission YAML (e.g. config/missions/inspection_plant.yaml)")
+    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--order", choices=("given", "optimize"), default=None,
+                        help="visiting order; default: the mission file's `order`")
+    add_parameter_arguments(parser, mission_parameters())
+    parser.add_argument("--no-verify", action="store_true",
+                        help="skip re-executing the written legs from their files (the deviation from the "
+                             "prediction goes to mission.json `reexecution`)")
+
+
+def run(args) -> int:
+    import time
+    from dataclasses import replace
+
+    from aerial_cap_planner.core.config import ConfigError
+    from aerial_cap_planner.core.mission.file import load_mission
+    from aerial_cap_planner.core.mission.legs import Legs
+    from aerial_cap_planner.core.mission.record import read_legs, reexecute, write_mission
+    from aerial_cap_planner.core.mission.runner import plan_mission
+    from aerial_cap_planner.core.planning.planner import PlannerConfig
+    from aerial_cap_planner.mission_plots import mission_figure
+
+    try:
+        mission = load_mission(args.mission_file)
+    except ConfigError as exc:
+        fail(f"invalid mission file {args.mission_file}: {exc}")
+    if args.order is not None:
+        mission = replace(mission, order=args.order)
+    config = PlannerConfig(**parameter_values(args, mission_parameters()))
+    legs = Legs(mission.scenario, config)
+    surfaces = sorted({t.surface for t in mission.targets})
+    print(f"mission {args.mission_file}: {len(mission.targets)} targets on {len(surfaces)} surfaces of "
+          f"{mission.scenario.name!r} ({', '.join(surfaces)}), order {mission.order}, seed {config.seed}", flush=True)
+    order, ordering = None, None
+    if mission.order == "optimize":
+        from aerial_cap_planner.core.mission.order import optimize_order
+        began = time.perf_counter()
+        order, ordering = optimize_order(mission, legs)
+        print(f"optimized order in {time.perf_counter() - began:.2f} s: {' '.join(order)} (estimated "
+              f"{ordering['estimated_cost_s']:.1f} s, the given order {ordering['given_estimated_cost_s']:.1f} s)",
+              flush=True)
+    count = len(mission.targets) + (mission.return_to is not None)
+
+    def progress(leg, outcome):
+        head = f"[{outcome.order + 1}/{count}] {outcome.name} on {outcome.surface}"
+        if outcome.reached:
+            print(f"{head}: {outcome.arrive}, planned in {outcome.planning_time_s:.2f} s, "
+                  f"leg {outcome.leg_duration_s:.1f} s, "
+                  f"dwell error {1e3 * (outcome.dwell_max_tip_error_m or 0.0):.3f} mm", flush=True)
+        else:
+            print(f"{head}: NOT REACHED after {outcome.planning_time_s:.2f} s: {outcome.reason}", flush=True)
+
+    result = plan_mission(mission, config, order=order, on_leg=progress, legs=legs)
+    if ordering is not None:
+        ordering["planned_cost_s"] = result.duration
+        result.ordering = ordering
+    path = write_mission(args.out, result, mission, config)
+    s = result.statistics()
+    print(f"{s['reached']}/{s['targets']} targets reached{'' if s['stopped'] is None else ' (' + s['stopped'] + ')'};"
+          f" planned in {s['planning_time_s']:.2f} s (first leg ready after {s['first_leg_ready_s'] or 0.0:.2f} s,"
+          f" warm-up {s['warm_up_s']:.1f} s not counted); mission {s['mission_duration_s']:.1f} s", flush=True)
+    if not args.no_verify and result.legs:
+        replayed = reexecute(mission, read_legs(path), legs)
+        replayed.pop("motion")
+        _add_to_json(path, "reexecution", replayed)
+        print(f"re-executed from the leg files: max tip deviation {replayed['max_tip_deviation_m']:.1e} m, "
+              f"{'valid' if replayed['valid'] else 'INVALID: ' + str(replayed['violation'])}", flush=True)
+    figure = mission_figure(args.out / "mission.png", mission, result,
+                            f"{mission.scenario.name}: {s['reached']}/{s['targets']} targets, "
+                            f"mission {s['mission_duration_s']:.0f} s")
+    print(f"wrote {path}, {args.out / 'legs'}/ ({len(result.legs)} legs) and {figure}")
+    return 0 if result.complete else 2
+
+
+def _add_to_json(path: Path, key: str, value) -> None:
+    import json
+    data = json.loads(path.read_text())
+    data[key] = value
+    path.write_text(json.dumps(data, allow_nan=False, indent=1))
