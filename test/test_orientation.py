@@ -195,3 +195,112 @@ def test_a_pitched_hover_within_the_thrust_limits_is_accepted_and_one_beyond_the
     else:
         assert motion.violation.kind == verdict
         assert "thrust" in str(motion.violation)
+
+
+PITCH = {"component": "base_pitch", "min": -0.15, "max": 0.15, "velocity": 0.3, "acceleration": 0.6, "jerk": 2.0,
+         "snap": 10.0}
+
+
+def _with_flexible(name: str, *entries) -> dict:
+    data = yaml.safe_load(load_scenario(name).source.read_text())
+    data["task"]["flexible"] = [dict(e) for e in entries]
+    return data
+
+
+def test_tilt_components_are_flexible_components_with_ranges():
+    """task.flexible accepts base_pitch and base_roll with their ranges (searched, not wrapped); a range reaching
+    the Euler singularity is refused naming the key."""
+    scenario = parse_scenario(_with_flexible("vertical_wall", PITCH, dict(PITCH, component="base_roll")))
+    space = SearchSpace.of(scenario)
+    assert space.names == ("base_pitch", "base_roll") and space.wrap[2:] == (False, False)
+    np.testing.assert_allclose(space.lower[2:], [-0.15, -0.15])
+    np.testing.assert_allclose(space.upper[2:], [0.15, 0.15])
+    assert space.task_space(2).controller_task().names[-2:] == ("base_pitch", "base_roll")
+    with pytest.raises(ConfigError, match=r"task.flexible\[0\].max.*base_pitch must stay within"):
+        parse_scenario(_with_flexible("vertical_wall", dict(PITCH, max=1.5)))
+
+
+def test_the_leads_postures_carry_the_pitch_and_a_height_moved_with_the_tip():
+    """A posture's guess is the configuration tilted to its pitch (yaw kept); on a wall a posture height found at
+    the start's tip is, at a tip 0.3 m higher, 0.3 m higher too (the footprint moves the robot rigidly)."""
+    from aerial_cap_planner.core.planning.guide import FlexibleRange, _Footprint, _Posture, _PostureFootprint
+    from aerial_cap_planner.core.planning.search_space import euler_zyx
+    loop = ClosedLoop.build(parse_scenario(_with_flexible("vertical_wall", PITCH)))
+    start = loop.start_state()
+    q = _Posture(("base_pitch",), np.array([-0.2])).guess(start.q)
+    angles = euler_zyx(loop.plant_model.base_rotation(q), np.zeros(3))[0]
+    np.testing.assert_allclose(angles, [0.0, -0.2, 0.0], atol=1e-12)
+    s0 = loop.search_point(loop.scenario.start_tip, start.q)[:2]
+    nominal = _Footprint(loop, start.q, s0)
+    posture = _PostureFootprint(nominal, (FlexibleRange("base_height", 0.5, 2.0),), 5)
+    s = s0 + np.array([0.3, 0.4])                        # 0.3 m higher on the wall, 0.4 m along it
+    np.testing.assert_allclose(nominal.displacement(s)[2], 0.3, atol=1e-12)
+    mask = np.array([False, True, True, False, False])   # heights 0.875 and 1.25 fit at their template
+    np.testing.assert_allclose(posture.span(s, mask, False), [[1.175, 1.55]], atol=1e-12)
+    np.testing.assert_allclose(posture.span(s, mask, True), [[0.5, 2.0]])    # the nominal posture fits: all
+
+
+@pytest.fixture(scope="module")
+def pitched_plan():
+    """A plan on the pipe whose search took over base_pitch right away (stalled after one iteration) and kept it."""
+    loop = ClosedLoop.build(parse_scenario(_with_flexible("pipe", PITCH), load_scenario("pipe").source))
+    planner = ControlAwarePlanner(loop, PlannerConfig(seed=0, time_limit=120.0, max_iterations=1500,
+                                                      stall_iterations=1, shrink_distance=100.0))
+    plan = planner.solve(loop.start_state(), loop.scenario.goal)
+    assert plan.success, plan.failure_reason
+    return loop, planner, plan
+
+
+def test_a_plan_with_base_pitch_round_trips_through_the_plan_file(pitched_plan, tmp_path):
+    """The pitch is planned (finite, within its range, varying) after the switch; the plan file gives the trajectory
+    back, and re-executed from its 10 ms samples the plan matches the prediction to < 1e-6 m (the sample at the
+    switch of level keeps its rates: no jump in the reference there)."""
+    from aerial_cap_planner.core.plan.file_format import read_trajectory, write_plan
+    from aerial_cap_planner.core.plan.result import replay
+    from aerial_cap_planner.core.plan.verification import max_deviation, replay_from_file_samples
+    loop, planner, plan = pitched_plan
+    trajectory = plan.trajectory
+    assert trajectory.components[-1] == "base_pitch"
+    pitched = trajectory.level >= 1
+    assert pitched.any() and not pitched.all()
+    pitch = trajectory.y[pitched, -1]
+    assert np.all(np.isfinite(pitch)) and np.all(np.abs(pitch) <= 0.15 + 1e-9) and np.ptp(pitch) > 0.02
+    assert np.all(np.isnan(trajectory.y[trajectory.level == 0, -1][:-1]))
+    exact = replay(loop, plan.start, trajectory, planner.space)
+    assert exact.valid and max_deviation(exact.t, exact.tip, plan.motion.t, plan.motion.tip) < 1e-9
+    from_file = replay_from_file_samples(loop, plan)
+    assert from_file["valid"], from_file["violation"]
+    assert from_file["max_tip_deviation_m"] < 1e-6
+    path = tmp_path / "plan.json"
+    write_plan(path, plan, loop.scenario, planner.config)
+    back = read_trajectory(path)
+    coarse = trajectory.every(0.01)
+    assert back.components == coarse.components
+    np.testing.assert_array_equal(back.level, coarse.level)
+    np.testing.assert_array_equal(np.isnan(back.y), np.isnan(coarse.y))
+    np.testing.assert_allclose(back.y, coarse.y, atol=0.0, equal_nan=True)
+    np.testing.assert_allclose(back.yd, coarse.yd, atol=0.0, equal_nan=True)
+
+
+def test_a_plan_with_base_pitch_round_trips_through_the_ros_messages(pitched_plan):
+    """The planner node's reference (planned_reference, then the MultiDOFJointTrajectory) carries the pitch in the
+    base_link entry, and the controller node reads back the same reference in its task layout."""
+    pytest.importorskip("rclpy")
+    from aerial_cap_planner.ros import conversions as C
+    from aerial_cap_planner.ros.conversions.reference import _pitch
+    loop, planner, plan = pitched_plan
+    reference, task = C.planned_reference(plan.trajectory, plan.motion, planner.space, loop.plant_model)
+    assert task.names == ("tip_position", "tip_pointing", "base_pitch")
+    col = task.slice("base_pitch").start
+    msg = C.reference_to_msg(reference, task, stamp=4.0, position=plan.start.q[:2])
+    assert msg.joint_names == ["end_effector", "base_link"]
+    rotations = np.array([[p.transforms[1].rotation.x, p.transforms[1].rotation.y, p.transforms[1].rotation.z,
+                           p.transforms[1].rotation.w] for p in msg.points])
+    np.testing.assert_allclose(_pitch(rotations), reference.y[:, col], atol=1e-12)
+    np.testing.assert_allclose([p.velocities[1].angular.y for p in msg.points], reference.yd[:, col], atol=1e-15)
+    base = loop.task_space.controller_task()
+    parsed = C.reference_from_msg(msg, base, tuple(c.name for c in loop.scenario.flexible))
+    assert parsed.has_base and parsed.task == task
+    np.testing.assert_allclose(parsed.reference.y, reference.y, atol=1e-12)
+    np.testing.assert_allclose(parsed.reference.yd, reference.yd, atol=1e-12)
+    np.testing.assert_allclose(parsed.reference.ydd, reference.ydd, atol=1e-12)

@@ -288,9 +288,9 @@ class ControllerNode(Node):
             elif name == "base_height":
                 gap, what = abs(float(d[0] - m[0])), "first base height from the vehicle's"
                 setting = "max_start_deviation"
-            else:
+            else:   # base_yaw, base_pitch, base_roll
                 gap = abs(float((d[0] - m[0] + np.pi) % (2 * np.pi) - np.pi))
-                what, setting = "first base yaw from the vehicle's", "max_start_angle"
+                what, setting = f"first base {name[5:]} from the vehicle's", "max_start_angle"
             limit = self._max_start_deviation if setting == "max_start_deviation" else self._max_start_angle
             if gap > limit:
                 head, tail = what.split(" from ")

@@ -23,6 +23,9 @@ def upsample(trajectory: PlannedTrajectory, base_dim: int, dt: float) -> Planned
     for level, segment in trajectory.segments(base_dim):
         n = int(round((segment.t[-1] - segment.t[0]) / dt))
         t = segment.t[0] + np.arange(n + 1) * dt
+        # the segment's own end instant: t_0 + n dt rounds past it by an ulp at times, and an instant after t_N is
+        # interpolated as the reference at rest there (zero rates: a jump in the reference where the task switches)
+        t[-1] = segment.t[-1]
         runs.append((level, TaskReference(t, *segment.interpolate(t))))
     return PlannedTrajectory.join(runs, trajectory.components)
 

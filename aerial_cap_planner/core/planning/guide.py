@@ -33,7 +33,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
+from aerial_cap_planner.core.model.robot import RobotModel
+from aerial_cap_planner.core.planning.search_space import euler_zyx
 from aerial_cap_planner.core.scene.collision import tip_obstruction
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface, PlaneSurface
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
@@ -135,11 +138,18 @@ class _Posture:
     values: np.ndarray
 
     def guess(self, q: np.ndarray) -> np.ndarray:
-        """q with the vehicle moved to the posture's height (the settling finds the arm and the rest)."""
+        """q with the vehicle moved to the posture's height and tilted to its pitch and roll (the settling finds the
+        arm and the rest)."""
         q = q.copy()
+        current = euler_zyx(RobotModel.base_rotation(q), np.zeros(3))[0]
+        angles = dict(zip(("base_roll", "base_pitch", "base_yaw"), current))
         for name, value in zip(self.names, self.values):
             if name == "base_height":
                 q[2] = value
+            else:
+                angles[name] = value
+        q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(angles["base_roll"], angles["base_pitch"],
+                                                    angles["base_yaw"])).coeffs()
         return q
 
 
@@ -194,6 +204,13 @@ class _Footprint:
                 self._templates[key] = None
         return self._templates[key]
 
+    def displacement(self, s: np.ndarray) -> np.ndarray:
+        """The rigid move (world, 3) of the rest configuration serving s to s: the vehicle of a posture held at a
+        height stands this much higher at s than at its template."""
+        if isinstance(self.surface, PlaneSurface):
+            return self.surface.point(s) - self.surface.point(self.start_s)
+        return (s[0] - self.start_s[0]) * self.surface.axis
+
     def free(self, s: np.ndarray) -> bool:
         key = (float(s[0]), float(s[1]))
         if key not in self._free:      # the posture footprint asks again where this one found no path
@@ -235,12 +252,20 @@ class _PostureFootprint:
         is then free to choose) or nothing tried fits (the start and goal cells, validated elsewhere). Not wider
         than the values that fit: the band that fits may end anywhere between a value that fits and the next one,
         and a motion needs the margin inside it."""
+        return self.span(s, np.array([f.free(s) for f in self.footprints]), self.nominal.free(s))
+
+    def span(self, s: np.ndarray, mask: np.ndarray, nominal_free: bool) -> np.ndarray:
+        """range_at from the verdicts of the postures (mask) and of the nominal posture at s. A posture's height is
+        that of its template, which the footprint moves rigidly to s: at s it is higher by the move's z (a wall's
+        tip climbing 0.3 m lifts the vehicle of every posture by 0.3 m)."""
         lower = np.array([f.lower for f in self.flexible])
         upper = np.array([f.upper for f in self.flexible])
-        mask = np.array([f.free(s) for f in self.footprints])
-        if self.nominal.free(s) or not mask.any():
+        if nominal_free or not mask.any():
             return np.stack([lower, upper], axis=1)
-        fit = self.values[mask]
+        fit = self.values[mask].copy()
+        for k, f in enumerate(self.flexible):
+            if f.name == "base_height":
+                fit[:, k] = np.clip(fit[:, k] + self.nominal.displacement(s)[2], f.lower, f.upper)
         return np.stack([fit.min(axis=0), fit.max(axis=0)], axis=1)
 
 

@@ -196,17 +196,8 @@ class SceneLead:
         posture = self.postures[level]
         each = self.grids[f"posture{level}_each"]
         nominal = self.footprint("robot").free
-        lower = np.array([f.lower for f in posture.flexible])
-        upper = np.array([f.upper for f in posture.flexible])
         cells = [self.grid.cell_of(p) for p in lead.points]
-        ranges = []
-        for c in cells:
-            mask = each[(slice(None), *c)]
-            if nominal[c] or not mask.any():
-                ranges.append(np.stack([lower, upper], axis=1))
-            else:
-                fit = posture.values[mask]
-                ranges.append(np.stack([fit.min(axis=0), fit.max(axis=0)], axis=1))
+        ranges = [posture.span(p, each[(slice(None), *c)], bool(nominal[c])) for p, c in zip(lead.points, cells)]
         lead.posture_level = level
         lead.posture_range = np.array(ranges)
         lead.needs_posture = np.array([not nominal[c] for c in cells])

@@ -31,6 +31,9 @@ YAW_MODES = ("nominal", "follow", "free")
 # task.yaw follow: the horizontal part of the normal must be at least this long over the task region (the follow
 # yaw is undefined where the normal is vertical and turns fast near it)
 FOLLOW_MIN_HORIZONTAL = 0.25
+# task.flexible base_pitch / base_roll: the vehicle's tilt (Z-Y-X Euler angles), within this bound [rad]
+TILT_COMPONENTS = ("base_pitch", "base_roll")
+TILT_LIMIT = 1.2
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,7 @@ class TaskLimits:
 @dataclass(frozen=True)
 class FlexibleComponent:
     """An extra task component the planner may take over from the controller (Sec. IV), with its range."""
-    name: str                  # a tasks.COMPONENTS name: base_height, base_yaw
+    name: str                  # a tasks.COMPONENTS name: base_height, base_yaw, base_pitch, base_roll
     minimum: float
     maximum: float
     velocity: float
@@ -445,4 +448,8 @@ def _flexible(section: Section) -> FlexibleComponent:
     section.close()
     if component.minimum >= component.maximum:
         raise ConfigError(section.key("min"), "must be below max")
+    if name in TILT_COMPONENTS and max(abs(component.minimum), abs(component.maximum)) >= TILT_LIMIT:
+        raise ConfigError(section.key("min" if abs(component.minimum) >= TILT_LIMIT else "max"),
+                          f"{name} must stay within +-{TILT_LIMIT:.2f} rad (Z-Y-X Euler angles are singular at a "
+                          "pitch of +-pi/2); the rotors' thrust limits bound it much closer to level")
     return component
