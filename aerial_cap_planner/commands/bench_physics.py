@@ -18,6 +18,8 @@ from pathlib import Path
 from aerial_cap_planner.commands.options import fail, suite_scenarios, write_json
 
 START_ATTEMPTS = 10
+# The tip commanded 0.05 mm into the surface (core/physics/preload.py; docs/physics.md "Contact preload").
+PRELOAD = 0.00005
 # Disturbance levels (simulator_node parameters). Wind along (1, 1, 0)/sqrt(2): across most paths.
 DIAGONAL = 0.7071067811865476
 LEVELS = {
@@ -48,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--engine", choices=("mujoco", "native"), default="mujoco",
                         help="simulator_node engine (native: the same runs on the planner's own model, for comparison; "
                              "friction does not apply there)")
+    parser.add_argument("--contact-preload", type=float, default=PRELOAD, metavar="M",
+                        help=f"controller_node contact_preload: the tip commanded this deep [m] into the surface "
+                             f"(default {PRELOAD:g}; 0: the plan's reference, the paper's, as an ablation)")
     parser.add_argument("--seed", type=int, default=1, help="planner seed and disturbance seed")
     parser.add_argument("--time-limit", type=float, default=30.0, help="planning budget per plan [s]")
     parser.add_argument("--startup-timeout", type=float, default=120.0, help="s to wait for the nodes")
@@ -63,9 +68,12 @@ def run(args) -> int:
     scenarios = args.scenarios or [s for suite in args.suites for s in suite_scenarios(suite)]
     if args.time_limit <= 0:
         fail("--time-limit must be > 0")
+    if not 0.0 <= args.contact_preload <= 0.005:
+        fail("--contact-preload must be in [0, 0.005] m")
     env = ros_environment()
     out = Path(args.out)
-    report = {"ros": env, "levels": {k: LEVELS[k] for k in args.levels}, "seed": args.seed, "runs": []}
+    report = {"ros": env, "levels": {k: LEVELS[k] for k in args.levels}, "seed": args.seed,
+              "contact_preload_m": args.contact_preload, "runs": []}
     began = time.perf_counter()
     try:
         for name in dict.fromkeys(scenarios):
@@ -88,7 +96,8 @@ def _one_run(args, name: str, level: str, out: Path) -> dict:
     from aerial_cap_planner.core.scene.scenario import load_scenario
     from aerial_cap_planner.ros.launcher import DemoError, NodeLauncher
     scenario = load_scenario(name)
-    summary = {"scenario": name, "level": level, "engine": args.engine, "success": False}
+    summary = {"scenario": name, "level": level, "engine": args.engine, "contact_preload_m": args.contact_preload,
+               "success": False}
     series = {}
     launcher = NodeLauncher(out / "logs" / f"{name}_{level}", {"scenario": name})
     client = None
@@ -96,7 +105,8 @@ def _one_run(args, name: str, level: str, out: Path) -> dict:
     try:
         simulator = {"engine": args.engine, "lockstep": True, "real_time_factor": 0.0, "disturbance_seed": args.seed,
                      **{k: _param(v) for k, v in LEVELS[level].items()}}
-        for executable, parameters in (("simulator_node", simulator), ("controller_node", {}),
+        controller = {"contact_preload": _param(args.contact_preload)}
+        for executable, parameters in (("simulator_node", simulator), ("controller_node", controller),
                                        ("planner_node", {"time_limit": args.time_limit, "seed": args.seed,
                                                          **PLANNER_AT_LEVEL.get(level, {})})):
             launcher.start(executable, parameters)

@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     # sensing errors (simulator_node's parameters of the same names).
     add_parameter_arguments(parser, declared(SimulatorNodeSettings, "engine", "contact_friction")
                             + declared(DisturbanceConfig))
+    parser.add_argument("--contact-preload", type=float, default=0.0, metavar="M",
+                        help="--engine mujoco: the controller's tip reference pressed this deep [m] into the surface "
+                             "(controller_node's contact_preload; 0: the plan's reference, the paper's)")
     parser.add_argument("--dt", type=float, default=1e-3, help="integration and control step [s]")
     add_model_error_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("out"), help="directory for the plot and JSON")
@@ -140,14 +143,17 @@ def _run_mujoco(args, loop, start, reference) -> int:
         contact = dataclasses.replace(contact, friction=args.contact_friction)
     plant = MujocoPlant(robot, scenario.obstacles, tuple(args.disturbance), dt=args.dt,
                         model_error=model_error_from_args(args), contact_properties=contact)
-    run = execute_on_mujoco(loop, plant, start, reference, args.dt, disturbances, loop.simulator.config.check_every)
+    if args.contact_preload < 0:
+        fail("--contact-preload must be >= 0")
+    run = execute_on_mujoco(loop, plant, start, reference, args.dt, disturbances, loop.simulator.config.check_every,
+                            args.contact_preload)
     error = run.tip_error
     touching = run.in_contact
     summary = {
         "scenario": scenario.name, "engine": "mujoco", "simulated_s": float(run.t[-1] - run.t[0]),
         "wall_clock_s": run.wall_time, "us_per_step": run.us_per_step,
         "max_tip_error_m": float(error.max()), "rms_tip_error_m": float(np.sqrt(np.mean(error ** 2))),
-        "final_tip_error_m": float(error[-1]), "friction": contact.friction,
+        "final_tip_error_m": float(error[-1]), "friction": contact.friction, "contact_preload_m": args.contact_preload,
         "tip_in_contact_share": float(touching.mean()),
         "positive_normal_force_share": float((run.normal_force > 0).mean()),
         "max_normal_force_N": float(run.normal_force.max()),

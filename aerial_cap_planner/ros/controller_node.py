@@ -69,6 +69,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from aerial_cap_planner.core.physics.preload import press_task
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.planning.search_space import flexible_components
 from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
@@ -124,6 +125,7 @@ class ControllerNode(Node):
         self._rest_speed = p["rest_speed"]
         self._rest_tolerance = p["rest_tolerance"]
         self._rest_timeout = p["rest_timeout"]
+        self._preload = p["contact_preload"]
         return p["status_rate"]
 
     def _build_controller(self, scenario) -> None:
@@ -395,7 +397,10 @@ class ControllerNode(Node):
                                           f"(reset or disturbance?): holding where it is")
                 self._start_hold(q, v, f"state jump of {jump:.3f} m")
         self._t_last = t
-        u, worst = self._ctrl.step(q, v, self._current_reference_row(t), dt)
+        row = self._current_reference_row(t)
+        if self._preload:       # the tip commanded into the surface (contact_preload); tracked: the plan's
+            row = press_task(row, self._ctrl.task, self._loop.task_space.surface, self._preload)
+        u, worst = self._ctrl.step(q, v, row, dt)
         if worst >= 0:
             self._saturated += 1
         self._pub_stamped.publish(C.actuator_command_stamped_msg(u, self._names, stamp))

@@ -121,6 +121,9 @@ class ControllerNodeSettings:
         unit="m", help="canceled: at rest when the tip is also this close to the held point", check=positive))
     rest_timeout: float = field(default=10.0, metadata=param(
         unit="s, node clock", help="canceled: the result is sent at rest or after this", check=positive))
+    contact_preload: float = field(default=0.0, metadata=param(
+        unit="m", help="command the tip this deep into the inspection surface along its normal (a contact preload; "
+                       "0: the plan's reference, the paper's)", check=within(0.0, 0.005)))
 
 
 CONTROLLER = declared(ControllerNodeSettings)

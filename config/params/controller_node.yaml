@@ -18,4 +18,5 @@
     rest_speed: 0.01             # canceled goal: at rest below this vehicle [m/s] and joint [rad/s] speed
     rest_tolerance: 0.005        # ... and with the tip this close to the held point [m]
     rest_timeout: 10.0           # ... or after this [s]: then the CANCELED result is sent
+    contact_preload: 0.0         # m: tip reference pressed this deep into the surface (bench-physics: 0.00005 on MuJoCo)
     executor: events             # events | single_threaded | multi_threaded

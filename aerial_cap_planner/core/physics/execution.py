@@ -14,6 +14,7 @@ import numpy as np
 from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.physics.disturbances import DisturbanceConfig, StateSensor, Wind, generators
 from aerial_cap_planner.core.physics.mujoco_plant import MujocoPlant
+from aerial_cap_planner.core.physics.preload import press_task
 
 
 @dataclass
@@ -43,9 +44,11 @@ class PhysicsRun:
 
 
 def execute_on_mujoco(loop, plant: MujocoPlant, start, reference: TaskReference, dt: float = 1e-3,
-                      disturbances: DisturbanceConfig = DisturbanceConfig(), record_every: int = 10) -> PhysicsRun:
+                      disturbances: DisturbanceConfig = DisturbanceConfig(), record_every: int = 10,
+                      contact_preload: float = 0.0) -> PhysicsRun:
     """Track `reference` (sampled every dt) from `start` with loop.controller on `plant`; the controller sees the
-    measured state (latency, noise) and the wind acts on the vehicle."""
+    measured state (latency, noise) and the wind acts on the vehicle. `contact_preload` [m]: the controller is
+    given the reference pressed this deep into the surface (preload.py); `tip_desired` stays the reference's."""
     ctrl = loop.controller
     ctrl.state = start.controller.copy()
     robot, data = ctrl.robot, ctrl.robot.create_data()
@@ -54,6 +57,7 @@ def execute_on_mujoco(loop, plant: MujocoPlant, start, reference: TaskReference,
     wind = Wind(disturbances, dt, wind_rng) if disturbances.wind else None
     sensor = StateSensor(disturbances, dt, sensor_rng, robot.n_arm) if disturbances.sensing else None
     packed, tip_slice = reference.packed(), ctrl.task.slice("tip_position")
+    commanded = press_task(packed, ctrl.task, loop.task_space.surface, contact_preload)
     n = packed.shape[0]
     rows = []
     collisions, collision_steps, touching = [], 0, set()
@@ -63,7 +67,7 @@ def execute_on_mujoco(loop, plant: MujocoPlant, start, reference: TaskReference,
     for k in range(n):
         if k % control_every == 0:
             q_m, v_m = (q, v) if sensor is None else sensor.measure(q, v)
-            u, _ = ctrl.step(q_m, v_m, packed[k], dt * control_every)
+            u, _ = ctrl.step(q_m, v_m, commanded[k], dt * control_every)
         if wind is not None:
             plant.external_wrench = np.concatenate([wind.force(robot.base_rotation(q) @ v[:3]), np.zeros(3)])
         q_next, v_next, _, u_applied = plant.step(q, v, u, dt)
