@@ -75,6 +75,7 @@ from aerial_cap_planner.core.planning.search_space import flexible_components
 from aerial_cap_planner.core.simulation.compiled_loop import main_task_values
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import CONTROLLER
+from aerial_cap_planner.ros.scene_server import SceneMirror
 from aerial_cap_planner.ros.node_runtime import (
     COMMAND,
     LATCHED,
@@ -188,6 +189,8 @@ class ControllerNode(Node):
         self.create_timer(self._period, self._tick)
         self.create_timer(1.0 / status_rate, self._publish_status)
         self._watchdog = InputWatchdog(self, ("odom", "joint_states", "/clock"))
+        # The planner's live scene: its version reported (the planner checks motions against it, scene_server.py).
+        self._scene = SceneMirror(self)
         # The action on a companion node with an executor and thread of its own: an execution waits (feedback
         # loop) without ever blocking the control timer. Its name is resolved here (remaps, namespace).
         self._action_name = self.resolve_service_name("execute_task_trajectory")
@@ -445,7 +448,7 @@ class ControllerNode(Node):
             reference_origin=self._origin if reference is not None else 0.0,
             elapsed=(self._now() - self._origin) if reference is not None else 0.0,
             task="+".join(self._ctrl.task.names), rate=self._rate_clock, rate_wall=self._rate_wall,
-            saturated_steps=self._saturated, last_rejection=self._last_rejection,
+            saturated_steps=self._saturated, last_rejection=self._last_rejection, scene_version=self._scene.version,
         )
         level = "warn" if mode == REJECTED or (mode == IDLE and reason) else "ok"
         try:

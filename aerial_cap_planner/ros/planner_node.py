@@ -80,6 +80,7 @@ from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import PLANNER, PLANNER_READ_ONLY
+from aerial_cap_planner.ros.scene_server import SceneServer
 from aerial_cap_planner.ros.task_execution import TaskExecutionClient
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
@@ -230,6 +231,8 @@ class PlannerNode(Node):
             self._server, PlanAndExecute, self._action_name, goal_callback=gate.on_goal,
             execute_callback=gate.serving(self._plan_and_execute, self._plan_and_execute_failed),
             cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
+        # The live scene (scene_server.py): apply_scene / get_scene / collision_object; plans use its snapshot.
+        self._scene = SceneServer(self, self._scenario, self._robot, lambda: (self._odom, self._joints))
         # The controller's action client on a node and thread of its own (`<name>_execution`).
         self._execution = TaskExecutionClient(self, self.resolve_service_name("execute_task_trajectory"))
 
@@ -375,7 +378,8 @@ class PlannerNode(Node):
         shortcut_config = (ShortcutConfig(attempts=settings["shortcut_attempts"],
                                           time_budget=settings["shortcut_time_limit"], seed=settings["seed"])
                            if settings["shortcut_attempts"] > 0 else None)
-        result = self._worker.search(SearchJob(start, goal, config, shortcut_config), stop, progress)
+        result = self._worker.search(SearchJob(start, goal, config, shortcut_config, self._scene.held(self._loop)),
+                                     stop, progress)
         plan, core_time = result.plan, result.core_time_s
         values.update(self._statistics(plan, result.search_time_s, core_time))
         now = self._now()
@@ -387,6 +391,7 @@ class PlannerNode(Node):
     def _prepare(self, request: PlanRequest, values: dict, received: float):
         """The request's settings, goal, planner configuration and start state; RequestError says why not."""
         settings = self._request_settings(request)
+        values["scene_version"] = self._scene.use_in(self._loop).version    # planned and checked in this scene
         deadline = received + settings["time_limit"]
         goal = self._goal(request.goal)
         values.update(goal_x=goal[0], goal_y=goal[1], goal_z=goal[2])

@@ -28,6 +28,7 @@ import numpy as np
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
 from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
 from aerial_cap_planner.core.plan.result import Plan
+from aerial_cap_planner.core.scene.live_scene import SceneSnapshot, use_scene
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 
 POLL_PERIOD = 0.02       # s between checks of the worker's liveness while waiting for a result
@@ -46,6 +47,7 @@ class SearchJob:
     goal: np.ndarray
     config: PlannerConfig
     shortcut: ShortcutConfig | None        # None: no shortcutting
+    scene: SceneSnapshot | None = None     # the live scene to plan in (None: the one the worker holds)
 
 
 @dataclass
@@ -102,6 +104,7 @@ def _worker_main(conn, source: ScenarioSource, niceness: int, stop, cancel) -> N
         began = time.perf_counter()
         ControlAwarePlanner(loop).warm_up(loop.start_state())
         conn.send(("ready", time.perf_counter() - began))
+        version = 0                        # the live scene's version 0 is the scenario's
     except Exception as exc:  # noqa: BLE001 - reported to the node, which cannot plan without it
         conn.send(("error", f"the search process could not start: {exc!r}"))
         return
@@ -113,6 +116,10 @@ def _worker_main(conn, source: ScenarioSource, niceness: int, stop, cancel) -> N
         if job is None:
             return
         try:
+            if job.scene is not None and job.scene.version != version:
+                use_scene(loop, job.scene)         # a changed scene: its checker, and its lead grids (warm-up)
+                ControlAwarePlanner(loop, job.config).prepare_lead()
+                version = job.scene.version
             result = run_search(ControlAwarePlanner(loop, job.config), job,
                                 lambda: stop.is_set() or cancel.is_set())
             result.plan = dataclasses.replace(result.plan, edges=[])
@@ -142,6 +149,7 @@ class SearchWorker:
         self._process.start()
         child.close()
         self._ready = False
+        self._scene_version = 0            # a new worker holds the scenario's scene
 
     def _replace(self) -> SearchWorkerError:
         """A new worker for the next request (unless stopping); the error describing the dead one."""
@@ -206,8 +214,12 @@ class SearchWorker:
         with self._lock:
             self._wait_ready(None)
             self._cancel.clear()
+            if job.scene is not None and job.scene.version == self._scene_version:
+                job = dataclasses.replace(job, scene=None)         # the worker holds it: not pickled again
             try:
                 self._conn.send(job)
+                if job.scene is not None:
+                    self._scene_version = job.scene.version
             except OSError:              # the worker has gone (its end of the pipe is closed)
                 self._process.join(1.0)
                 raise self._replace() from None

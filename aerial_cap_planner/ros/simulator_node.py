@@ -58,6 +58,7 @@ from aerial_cap_planner.core.model.robot import ModelError
 from aerial_cap_planner.core.simulation.simulator import SimulationConfig
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import SIMULATOR, SIMULATOR_RUN_TIME
+from aerial_cap_planner.ros.scene_server import SceneMirror
 from aerial_cap_planner.ros.simulator_engine import EngineError, SimulationEngine
 from aerial_cap_planner.ros.node_runtime import (
     LATCHED,
@@ -214,6 +215,8 @@ class SimulatorNode(Node):
                             if settings.engine == "mujoco" else None)
         self._pub_description.publish(C.robot_description_msg(self._robot.urdf))
         self._pub_markers.publish(C.scene_markers(scenario))
+        # The planner's live scene: the native collision check uses it (MuJoCo keeps the start-up scene).
+        self._scene = SceneMirror(self, loop=self._loop, markers=self._pub_markers)
         # Lockstep matches commands to states by stamp: only the stamped topic can advance it.
         if settings.lockstep:
             self.create_subscription(JointState, "actuator_commands_stamped", self._on_stamped_command, QUEUED)
@@ -338,7 +341,8 @@ class SimulatorNode(Node):
                           last_rejection=self._last_rejection, last_saturation=self._last_saturation,
                           state_problem=self._state_problem or "none", lockstep=str(self._lockstep).lower(),
                           max_step_gap_ms=1000.0 * self._gaps["step"],
-                          max_command_gap_ms=1000.0 * self._gaps["command"], **self._engine.status_values())
+                          max_command_gap_ms=1000.0 * self._gaps["command"], scene_version=self._scene.version,
+                          **self._engine.status_values())
             self._gaps = dict(step=0.0, command=0.0)
         message = "failsafe" if self._failsafe_active else "running"
         slow = values["real_time_factor"] < 0.95 * values["real_time_factor_target"]

@@ -194,8 +194,12 @@ class ControlAwarePlanner:
             nearest(np.zeros((2, 3 * (2 + top))), np.ones(k), limits, self.space.axis_wrap(level), columns=columns)
             VertexIndex(columns, limits, self.space.axis_wrap(level), IndexConfig(exact_below=1)).query(
                 np.arange(2 * 3 * (2 + top), dtype=float).reshape(2, -1), 2, np.ones(k))
+        self.prepare_lead()
+
+    def prepare_lead(self) -> None:
+        """The lead's per-scene grids, once per scene and process (lead_cache.py), and its kernels: at the warm-up,
+        and when the loop's scene changes (a live scene), outside any planning budget."""
         if self.config.guide != "off" and self.config.lead == "fast":
-            # The lead's per-scene grids, once per scene and process (lead_cache.py), and its kernels.
             with self.loop.switching_task_space(self.space.task_space(0)):
                 self.lead_build_s = prepare_scene_lead(self.loop, self.space.lower[:2], self.space.upper[:2],
                                                        self._lead_flexible(),

@@ -254,9 +254,16 @@ class CollisionChecker:
         self._models: OrderedDict[tuple[int, ...], _LocalModel] = OrderedDict()
         self._center: tuple[float, float, float] | None = None
         self._local: _LocalModel = self._model(self._always)
-        full = self._model(tuple(range(len(self.obstacles))))
-        self.geometry_model = full.model       # every obstacle: drawing, replay tools, the pairwise reference
-        self.pair_names = full.pairs
+
+    @property
+    def geometry_model(self) -> pin.GeometryModel:
+        """Every obstacle (drawing, replay tools, the pairwise reference): built on first use, as it costs seconds
+        with a thousand obstacles (a live scene rebuilds the checker at every change)."""
+        return self._model(tuple(range(len(self.obstacles)))).model
+
+    @property
+    def pair_names(self) -> list[tuple[str, str]]:
+        return self._model(tuple(range(len(self.obstacles)))).pairs
 
     # ------------------------------------------------------------------ local models
     def _candidates(self, position: np.ndarray, radius: float) -> tuple[int, ...]:

@@ -26,7 +26,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from aerial_cap_planner.core.scene.collision import Obstacle, TriangleMesh, robot_geometry
+from aerial_cap_planner.core.scene.collision import CollisionChecker, Obstacle, TriangleMesh, robot_geometry
 from aerial_cap_planner.core.scene.scenario import Scenario, inspection_surface
 
 WORLD_FRAME = "world"
@@ -83,6 +83,9 @@ class Pose:
         norm = math.sqrt(x * x + y * y + z * z + w * w)
         return pin.SE3(pin.Quaternion(w / norm, x / norm, y / norm, z / norm).matrix(),
                        np.asarray(self.position, dtype=float))
+
+
+IDENTITY = Pose()
 
 
 @dataclass(frozen=True)
@@ -161,6 +164,26 @@ def scenario_in_scene(scenario: Scenario, snapshot: SceneSnapshot) -> Scenario:
     corner = scenario.corner is not None
     return replace(scenario, obstacles=obstacles, inspection=inspections[0],
                    corner=inspections[1] if corner else None)
+
+
+def snapshot_of(objects, version: int) -> SceneSnapshot:
+    """The scene made of `objects` (every one an ADD; a received `scene` message), validated as `apply` validates
+    a change (SceneError names the first bad one), at `version`: a mirror of the scene another node owns."""
+    entries: dict[str, SceneEntry] = {}
+    for k, obj in enumerate(objects):
+        entries[obj.id] = _applied(entries, replace(obj, operation=Operation.ADD), k, (obj.frame_id,))
+    return SceneSnapshot(int(version), tuple(entries.values()))
+
+
+def use_scene(loop, snapshot: SceneSnapshot) -> None:
+    """Put the scene's obstacles in the closed loop `loop` (core ClosedLoop), in place: its scenario, its collision
+    checker and its simulator's (the steering engine then checks every motion against this scene). The task
+    space and the controller stay the ones the loop was built with (the inspection surface is the task's)."""
+    scenario = scenario_in_scene(loop.scenario, snapshot)
+    checker = CollisionChecker(loop.plant_model, scenario.obstacles, clearance=scenario.clearance)
+    loop.scenario, loop.checker = scenario, checker
+    if loop.simulator.checker is not None:
+        loop.simulator.checker = checker
 
 
 class LiveScene:
@@ -278,6 +301,8 @@ def _finite(values, n: int | None, oid: str, name: str, code: SceneErrorCode) ->
 
 
 def _checked_pose(pose: Pose, oid: str, name: str) -> Pose:
+    if pose == IDENTITY:             # the usual shape pose: nothing to check (a NaN never compares equal)
+        return IDENTITY
     position = _finite(pose.position, 3, oid, f"{name}.position", SceneErrorCode.INVALID_POSE)
     orientation = _finite(pose.orientation, 4, oid, f"{name}.orientation", SceneErrorCode.INVALID_POSE)
     norm = math.sqrt(sum(c * c for c in orientation))
@@ -344,17 +369,21 @@ def _check_inspection_shape(obstacle: Obstacle) -> None:
 
 
 # ------------------------------------------------------------------------------------------------ obstacles
+def _placed(world: pin.SE3, pose: Pose) -> pin.SE3:
+    return world if pose == IDENTITY else world * pose.se3()
+
+
 def _entry(oid: str, pose: Pose, primitives, meshes, planes, inspection: bool) -> SceneEntry:
     world = pose.se3()
     count = len(primitives) + len(meshes) + len(planes)
     names = iter([oid] if count == 1 else [f"{oid}/{k}" for k in range(count)])
     obstacles = []
     for p in primitives:
-        obstacles.append(Obstacle(next(names), p.kind, world * p.pose.se3(), size=tuple(p.dimensions),
+        obstacles.append(Obstacle(next(names), p.kind, _placed(world, p.pose), size=tuple(p.dimensions),
                                   inspection=inspection))
     for m in meshes:
         mesh = TriangleMesh(source=None, scale=(1.0, 1.0, 1.0), vertices=m.vertices, triangles=m.triangles)
-        obstacles.append(Obstacle(next(names), "mesh", world * m.pose.se3(), mesh=mesh, inspection=inspection))
+        obstacles.append(Obstacle(next(names), "mesh", _placed(world, m.pose), mesh=mesh, inspection=inspection))
     for p in planes:
         n_local = np.asarray(p.coefficients[:3], dtype=float)
         scale = float(np.linalg.norm(n_local))

@@ -30,7 +30,9 @@ One module per topic: `frames` (frame names, stamps), `state` (state and actuato
 (robot description, obstacle markers), `reference` (reference trajectories, the controller side), `plans`
 (paths, the planned reference, tree markers), `status` (diagnostics), `actions` (the service and action
 messages of aerial_cap_interfaces: error codes, planning statistics). Everything is re-exported here, except
-`foxglove` (the Foxglove schemas of viz_node, imported from its module: only viz_node needs foxglove-sdk).
+`foxglove` (the Foxglove schemas of viz_node, imported from its module: only viz_node needs foxglove-sdk) and
+`live_scene` (the live planning scene's CollisionObject / Scene messages, imported from its module by
+ros/scene_server.py).
 """
 from aerial_cap_planner.ros.conversions.frames import (  # noqa: F401
     WORLD_FRAME,

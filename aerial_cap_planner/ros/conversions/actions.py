@@ -20,7 +20,7 @@ _STATISTICS = {
     "closest_goal_distance": "closest_goal_distance_m",
     "rejections": "rejections", "enlargements": "enlargements", "shortcut_attempts": "shortcut_attempts",
     "shortcut_accepted": "shortcut_accepted", "clearance": "clearance_m", "min_clearance": "min_clearance_m",
-    "settle_time": "settle_time_s", "final_speed": "final_speed",
+    "settle_time": "settle_time_s", "final_speed": "final_speed", "scene_version": "scene_version",
 }
 
 
