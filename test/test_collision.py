@@ -45,7 +45,7 @@ def test_vehicle_inside_an_obstacle_collides(checkers, scenarios, robot):
 
 
 def test_shallow_penetration_is_detected(checkers, robot):
-    """With coal's default request a pose 20 mm in penetration was reported free (toolchain notes)."""
+    """With coal's default request a pose 20 mm in penetration was reported free (docs/toolchain.md)."""
     wall_face = 0.9 - 0.05                            # west face of u_bottom
     body_radius = 0.36
     q = robot.configuration([wall_face - body_radius + 0.02, 0.0, 0.6], joints=[1.4, 0.2])

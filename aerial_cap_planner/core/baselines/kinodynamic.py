@@ -4,7 +4,7 @@ space with the actuator inputs as controls (LaValle & Kuffner 2001, the paper's 
 State space (compound, 12 + 2 n dimensions): vehicle position R^3 (the tip workspace grown by the arm's reach),
 vehicle attitude SO(3), arm joints R^n (joint limits), generalized velocity R^(6+n) (Pinocchio's v: body-frame
 linear within +-2 m/s, body-frame angular within +-3 rad/s, joints within their limits). Subspace weights
-1, 0.5, 0.5, 0.2 in OMPL's compound distance (Python cannot override it, toolchain notes).
+1, 0.5, 0.5, 0.2 in OMPL's compound distance (Python cannot override it, docs/toolchain.md).
 
 Controls: the 6 rotor thrusts within [f_min, f_max] and the n joint torques within their limits, sampled
 uniformly by OMPL (a Python control sampler is not possible). Propagation (a Python state propagator, the
@@ -22,7 +22,7 @@ favour the baseline. Goal: the tip within `goal_tolerance` of the goal (no rest 
 KPIECE1 and EST need a projection: the vehicle position (x, y, z), cells of `cell_size` m
 (RealVectorOrthogonalProjectionEvaluator on the position subspace, registered on the compound space through
 SubspaceProjectionEvaluator). The budget is wall-clock time (OMPL's solve(t); a Python termination condition
-can deadlock, toolchain notes). A found plan is an open-loop control sequence; `replay` executes it on any
+can deadlock, docs/toolchain.md). A found plan is an open-loop control sequence; `replay` executes it on any
 plant (nominal: it reproduces the planned motion exactly; with model error: open loop, no feedback).
 """
 from __future__ import annotations

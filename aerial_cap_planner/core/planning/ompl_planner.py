@@ -2,7 +2,7 @@
 
 OMPL sees the search space X_y as a RealVectorStateSpace of dimension 3 D (positions, velocities and
 accelerations of the D search coordinates) and the goal as a region of tip positions. What its Python
-bindings cannot express stays in our code (toolchain notes): the quasi-metric nearest neighbour, vertices
+bindings cannot express stays in our code (docs/toolchain.md): the quasi-metric nearest neighbour, vertices
 that carry closed-loop robot states, the steering by closed-loop simulation. The robot's start state is
 therefore given to the planner object; OMPL's start state is its task state.
 

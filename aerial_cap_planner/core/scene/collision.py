@@ -4,7 +4,7 @@ Robot shapes (vehicle body, link capsules, tip sphere) come from the robot YAML;
 spheres, capsules, triangle meshes, half-spaces) from the scenario. Every robot-obstacle pair is checked,
 except the tool tip against the inspection surface: that contact is the task (its distance is the task error,
 checked separately), every other contact is a collision. `enable_contact` is set on every request: with
-coal's default a pose 20 mm in penetration was reported free (toolchain notes).
+coal's default a pose 20 mm in penetration was reported free (docs/toolchain.md).
 
 Safety margin (issue 9): with `clearance` c > 0 every robot shape must also stay c away from every obstacle,
 except the shapes of the tool's link against the inspection surface (the tip touches it by the task and link 2

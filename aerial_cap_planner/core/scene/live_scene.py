@@ -432,7 +432,7 @@ class _RobotShapes:
         """The first (robot shape, obstacle) pair in contact at q, or None."""
         pin.updateGeometryPlacements(self.robot.model, self.data, self.geometry, self.geometry_data, q)
         request = coal.CollisionRequest()
-        request.enable_contact = True         # coal's default missed a 20 mm penetration (toolchain notes)
+        request.enable_contact = True         # coal's default missed a 20 mm penetration (docs/toolchain.md)
         placed = []
         lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
         for spec, geometry, placement in zip(self.specs, self.shapes, self.geometry_data.oMg):
