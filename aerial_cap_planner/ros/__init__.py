@@ -1,2 +1,2 @@
-"""The ROS 2 side: thin simulator, controller and planner nodes over `core`, their shared runtime and the
-message conversions."""
+"""The ROS 2 side: thin simulator, controller, planner and viz nodes over `core`, their shared runtime and the
+message conversions (README.md beside this file lists the modules)."""
