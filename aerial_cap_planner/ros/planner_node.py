@@ -701,6 +701,7 @@ class PlannerNode(Node):
         self._publisher.join(timeout=5.0)
         self._worker_watch.join(timeout=5.0)
         self._execution.close()
+        self._scene.close()
         self._companion.close(self._action_server)
 
 

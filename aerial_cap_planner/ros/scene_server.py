@@ -63,7 +63,14 @@ class SceneServer:
         node.create_service(GetScene, "get_scene", self._on_get)
         node.create_subscription(CollisionObject, "collision_object", self._on_object, UPDATES)
         self.last_apply_s = 0.0
-        self._publish(self._scene.snapshot)
+        # The scene and its markers (large messages with many objects) are built and published by a thread of their
+        # own, so that apply_scene answers first; it publishes the latest snapshot (versions in between may be
+        # skipped: `scene` is a state, not a log of changes).
+        self._pending: SceneSnapshot | None = self._scene.snapshot
+        self._wake = threading.Condition()
+        self._closed = False
+        self._publisher = threading.Thread(target=self._publish_loop, name="scene-publisher", daemon=True)
+        self._publisher.start()
 
     @property
     def snapshot(self) -> SceneSnapshot:
@@ -83,7 +90,9 @@ class SceneServer:
             except SceneError as exc:
                 return int(exc.code), str(exc), self._scene.version
             self.last_apply_s = time.perf_counter() - began
-            self._publish(snapshot)
+        with self._wake:
+            self._pending = snapshot
+            self._wake.notify()
         for fn in self._listeners:
             fn(snapshot)
         ids = ", ".join(dict.fromkeys(m.id for m in msgs))
@@ -99,10 +108,27 @@ class SceneServer:
         except ValueError:
             return None
 
-    def _publish(self, snapshot: SceneSnapshot) -> None:
-        stamp = self._node.get_clock().now().nanoseconds * 1e-9
-        self._pub_scene.publish(scene_msg(snapshot, self._scenario_name, stamp))
-        self._pub_markers.publish(live_scene_markers(snapshot))
+    def _publish_loop(self) -> None:
+        while True:
+            with self._wake:
+                while self._pending is None and not self._closed:
+                    self._wake.wait()
+                if self._closed:
+                    return
+                snapshot, self._pending = self._pending, None
+            try:
+                stamp = self._node.get_clock().now().nanoseconds * 1e-9
+                self._pub_scene.publish(scene_msg(snapshot, self._scenario_name, stamp))
+                self._pub_markers.publish(live_scene_markers(snapshot))
+            except Exception as exc:  # noqa: BLE001 - the context may be shutting down
+                if not self._closed:
+                    self._node.get_logger().error(f"publishing the scene failed: {exc!r}")
+
+    def close(self) -> None:
+        with self._wake:
+            self._closed = True
+            self._wake.notify()
+        self._publisher.join(timeout=5.0)
 
     def _on_apply(self, request, response):
         code, message, version = self.apply(list(request.objects))

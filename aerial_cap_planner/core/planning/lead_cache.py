@@ -228,6 +228,8 @@ def scene_key(loop: ClosedLoop, lower: np.ndarray, upper: np.ndarray, config: Gu
             add(np.asarray(o.axes))
         if o.mesh is not None:
             add(np.asarray(o.mesh.vertices), np.asarray(o.mesh.triangles))
+        if getattr(o, "voxels", None) is not None:          # a live scene's point cloud (OcTree)
+            add(np.asarray(o.voxels.centres), o.voxels.resolution)
     robot = scenario.robot
     add(robot.urdf, robot.collision_shapes, robot.self_collision, robot.limits, robot.gains, robot.model_error,
         np.asarray(robot.nominal_posture))

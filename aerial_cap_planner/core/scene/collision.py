@@ -76,8 +76,11 @@ class Obstacle:
     inspection: bool = False
     mesh: TriangleMesh | None = None
     axes: np.ndarray | None = None  # planes: (2, 3) unit in-plane axes (e1, e2), or None for the default rule
+    voxels: object = None           # kind `octree` (live scene's point clouds): a point_cloud.VoxelCloud
 
     def geometry(self) -> coal.CollisionGeometry:
+        if self.kind == "octree":
+            return self.voxels.geometry()
         if self.kind == "box":
             return coal.Box(*self.size)
         if self.kind == "cylinder":

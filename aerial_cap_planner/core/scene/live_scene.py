@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from aerial_cap_planner.core.scene.collision import CollisionChecker, Obstacle, TriangleMesh, robot_geometry
+from aerial_cap_planner.core.scene.point_cloud import VoxelCloud
 from aerial_cap_planner.core.scene.scenario import Scenario, inspection_surface
 
 WORLD_FRAME = "world"
@@ -122,10 +123,11 @@ class SceneObject:
     meshes: tuple[Mesh, ...] = ()
     planes: tuple[Plane, ...] = ()
     inspection: bool = False
+    voxels: VoxelCloud | None = None       # occupied voxels in the object's frame (a point cloud's OcTree)
 
     @property
     def shape_count(self) -> int:
-        return len(self.primitives) + len(self.meshes) + len(self.planes)
+        return len(self.primitives) + len(self.meshes) + len(self.planes) + (self.voxels is not None)
 
 
 @dataclass(frozen=True)
@@ -138,6 +140,7 @@ class SceneEntry:
     planes: tuple[Plane, ...]
     inspection: bool
     obstacles: tuple[Obstacle, ...]
+    voxels: VoxelCloud | None = None
 
 
 @dataclass(frozen=True)
@@ -273,18 +276,24 @@ def _applied(entries: dict, obj: SceneObject, k: int, frames: tuple[str, ...]) -
         if operation == Operation.REMOVE:
             return None
         pose = _checked_pose(obj.pose, oid, "pose")
-        return _entry(oid, pose, existing.primitives, existing.meshes, existing.planes, existing.inspection)
+        return _entry(oid, pose, existing.primitives, existing.meshes, existing.planes, existing.inspection,
+                      existing.voxels)
     if obj.shape_count == 0:
         raise SceneError(SceneErrorCode.INVALID_OBJECT, oid, "primitives/meshes/planes",
                          f"{operation.name} needs at least one shape")
     primitives = tuple(_checked_primitive(p, oid, f"primitives[{i}]") for i, p in enumerate(obj.primitives))
     meshes = tuple(_checked_mesh(m, oid, f"meshes[{i}]") for i, m in enumerate(obj.meshes))
     planes = tuple(_checked_plane(p, oid, f"planes[{i}]") for i, p in enumerate(obj.planes))
+    voxels = None if obj.voxels is None else _checked_voxels(obj.voxels, oid)
     if operation == Operation.APPEND and existing is not None:
+        if voxels is not None and existing.voxels is not None:
+            raise SceneError(SceneErrorCode.INVALID_CLOUD, oid, "voxels",
+                             "the object holds voxels already: one cloud per object (ADD replaces it)")
         return _entry(oid, existing.pose, existing.primitives + primitives, existing.meshes + meshes,
-                      existing.planes + planes, existing.inspection or bool(obj.inspection))
+                      existing.planes + planes, existing.inspection or bool(obj.inspection),
+                      existing.voxels if voxels is None else voxels)
     pose = _checked_pose(obj.pose, oid, "pose")
-    return _entry(oid, pose, primitives, meshes, planes, bool(obj.inspection))
+    return _entry(oid, pose, primitives, meshes, planes, bool(obj.inspection), voxels)
 
 
 def _finite(values, n: int | None, oid: str, name: str, code: SceneErrorCode) -> tuple[float, ...]:
@@ -360,6 +369,20 @@ def _checked_plane(p: Plane, oid: str, name: str) -> Plane:
     return Plane(coefficients)
 
 
+def _checked_voxels(v: VoxelCloud, oid: str) -> VoxelCloud:
+    resolution = _finite([v.resolution], 1, oid, "voxel_size", SceneErrorCode.INVALID_CLOUD)[0]
+    if resolution <= 0:
+        raise SceneError(SceneErrorCode.INVALID_CLOUD, oid, "voxel_size", f"must be > 0, got {resolution:g}")
+    centres = np.asarray(v.centres, dtype=float)
+    if centres.ndim != 2 or centres.shape[1] != 3 or not len(centres):
+        raise SceneError(SceneErrorCode.INVALID_CLOUD, oid, "voxels", f"expected (n >= 1, 3) centres, got "
+                         f"{centres.shape}")
+    bad = np.flatnonzero(~np.isfinite(centres).all(axis=1))
+    if bad.size:
+        raise SceneError(SceneErrorCode.INVALID_CLOUD, oid, f"voxels[{bad[0]}]", "must be finite")
+    return v
+
+
 def _check_inspection_shape(obstacle: Obstacle) -> None:
     try:
         inspection_surface(obstacle)
@@ -373,9 +396,9 @@ def _placed(world: pin.SE3, pose: Pose) -> pin.SE3:
     return world if pose == IDENTITY else world * pose.se3()
 
 
-def _entry(oid: str, pose: Pose, primitives, meshes, planes, inspection: bool) -> SceneEntry:
+def _entry(oid: str, pose: Pose, primitives, meshes, planes, inspection: bool, voxels=None) -> SceneEntry:
     world = pose.se3()
-    count = len(primitives) + len(meshes) + len(planes)
+    count = len(primitives) + len(meshes) + len(planes) + (voxels is not None)
     names = iter([oid] if count == 1 else [f"{oid}/{k}" for k in range(count)])
     obstacles = []
     for p in primitives:
@@ -392,7 +415,10 @@ def _entry(oid: str, pose: Pose, primitives, meshes, planes, inspection: bool) -
         offset = -p.coefficients[3] / scale + float(n @ world.translation)
         obstacles.append(Obstacle(next(names), "plane", pin.SE3.Identity(), normal=n, offset=offset,
                                   inspection=inspection))
-    return SceneEntry(oid, pose, tuple(primitives), tuple(meshes), tuple(planes), inspection, tuple(obstacles))
+    if voxels is not None:
+        obstacles.append(Obstacle(next(names), "octree", world, voxels=voxels, inspection=inspection))
+    return SceneEntry(oid, pose, tuple(primitives), tuple(meshes), tuple(planes), inspection, tuple(obstacles),
+                      voxels)
 
 
 def _entry_of_obstacle(o: Obstacle) -> SceneEntry:
