@@ -5,8 +5,8 @@ import copy
 import numpy as np
 import pytest
 
-from aerial_cap_planner.core.config import ConfigError
-from aerial_cap_planner.core.mission.file import parse_mission
+from aerial_cap_planner.core.config import ConfigError, package_config_dir
+from aerial_cap_planner.core.mission.file import load_mission, parse_mission
 from aerial_cap_planner.core.mission.legs import DWELL_TOLERANCE, RETRACT_DISTANCE, Legs
 from aerial_cap_planner.core.mission.record import read_legs, reexecute, write_mission
 from aerial_cap_planner.core.mission.runner import plan_mission
@@ -199,3 +199,25 @@ def test_the_mission_command_refuses_a_bad_file_naming_the_key(tmp_path, capsys)
         main(["mission", "--mission-file", str(mission_file), "--out", str(tmp_path / "out")])
     assert exc.value.code == 2
     assert "targets[1].dwell" in capsys.readouterr().err
+
+
+MISSIONS = package_config_dir() / "missions"
+
+
+@pytest.mark.parametrize("name, targets, surfaces", [("inspection_plant", 12, 3), ("inspection_plant_large", 40, 5)])
+def test_the_shipped_missions_parse(name, targets, surfaces):
+    mission = load_mission(MISSIONS / f"{name}.yaml")
+    assert len(mission.targets) >= targets
+    assert len({t.surface for t in mission.targets}) >= surfaces
+    assert mission.order == "given" and mission.on_failure == "continue"
+
+
+def test_the_large_mission_is_what_its_generator_writes(tmp_path):
+    import runpy
+    generator = runpy.run_path(str(MISSIONS / "generate_large_mission.py"))
+    scene, mission = tmp_path / "scenarios" / "large.yaml", tmp_path / "missions" / "large.yaml"
+    generator["main"](["--seed", "0", "--targets", "40", "--scene", str(scene), "--mission", str(mission)])
+    shipped_scene = package_config_dir() / "scenarios" / "inspection_plant_large.yaml"
+    assert scene.read_text() == shipped_scene.read_text()
+    written = mission.read_text().replace("../scenarios/large.yaml", "../scenarios/inspection_plant_large.yaml")
+    assert written == (MISSIONS / "inspection_plant_large.yaml").read_text()

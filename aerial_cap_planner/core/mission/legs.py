@@ -9,13 +9,15 @@ the previous piece's final closed-loop state, so the mission is one motion:
   goal tolerance) and a hold until the tip rests within SETTLE_TOLERANCE of it;
 - dwell: the surface coordinates of the target held for the target's dwell; the tip error to the target is
   measured over the whole dwell (DWELL_TOLERANCE is the figure the mission reports against);
-- lift: retract along the departing surface's normal by RETRACT_DISTANCE (simulated on that surface's loop: only
-  it may touch the tip), free flight of the tip's 3-D position (the pointing direction turned from one normal to
-  the other) to RETRACT_DISTANCE off the next target, then approach along the next surface's normal to contact
-  (on the arriving surface's loop: only the surface arrived at may touch the tip). The flight is a straight
-  minimum-jerk line; when its simulation is invalid, a detour over the obstacles (up to the top of the workspace,
-  across, down) is tried, each piece simulated and validated the same way. The flight is not searched by the
-  RRT: a flight blocked on both routes fails the target with the violation named.
+- lift: retract along the departing surface's normal by RETRACT_DISTANCE (or the shorter RETRACT_DISTANCES when
+  that is blocked; simulated on that surface's loop: only it may touch the tip), free flight of the tip's 3-D
+  position (the pointing direction turned from one normal to the other) to as far off the next target, then
+  approach along the next surface's normal to contact (on the arriving surface's loop: only the surface arrived at
+  may touch the tip). The flight is a straight minimum-jerk line; when its simulation is invalid, detours over the
+  obstacles are tried (up to the top of the workspace, across, down; the climb and the descent straight above the
+  ends or ESCAPE_OFFSETS aside), every piece a rest-to-rest line simulated and validated the same way. The flight
+  is not searched by the control-aware RRT: a flight blocked on every route fails the target with the violations
+  named.
 """
 from __future__ import annotations
 
@@ -34,7 +36,12 @@ from aerial_cap_planner.core.scene.scenario import Scenario
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
 
-RETRACT_DISTANCE = 0.2        # m: the tip leaves a surface this far along its normal before flying
+RETRACT_DISTANCE = 0.2        # m: the tip leaves a surface this far along its normal before flying ...
+RETRACT_DISTANCES = (RETRACT_DISTANCE, 0.1)   # ... or, when that is blocked, this far (and arrives likewise)
+# m: horizontal offsets of the vertical climb (from the retract point) and descent (to the approach point) of a
+# detour over the top, tried in this order when the straight flight is invalid
+ESCAPE_OFFSETS = ((0.0, 0.0), (0.5, 0.0), (-0.5, 0.0), (0.0, 0.5), (0.0, -0.5), (0.9, 0.0), (-0.9, 0.0),
+                  (0.0, 0.9), (0.0, -0.9))
 SETTLE_TOLERANCE = 2e-4       # m: the dwell starts once the tip rests this close to its target
 SETTLE_LIMIT = 3.0            # s: ... waited for at most this long
 DWELL_TOLERANCE = 1e-3        # m: the tip must stay this close to its target during the whole dwell
@@ -180,41 +187,75 @@ class Legs:
         s_b = b.space.surface_coordinates(target_tip)
         p_b = b.scenario.tip_surface.point(s_b)
         n_b = b.scenario.tip_surface.normal_at(s_b)
-        up_a, up_b = tip0 + RETRACT_DISTANCE * n_a, p_b + RETRACT_DISTANCE * n_b
-        segments = [self._line("retract", a, state, tip0, up_a, -n_a, -n_a, NORMAL_SPEED)]
-        _ok(segments[-1], segments)
-        flights, reasons = [], []
-        for route in self._routes(up_a, up_b):
-            pieces, current, failed = [], segments[-1].motion.final, None
-            directions = _turns(-n_a, -n_b, route)
-            for (p, q), (d0, d1) in zip(zip(route[:-1], route[1:]), directions):
-                piece = self._line("flight", b, current, p, q, d0, d1, FLIGHT_SPEED)
-                if not piece.motion.valid:
-                    failed = f"{piece.motion.violation}"
-                    break
-                pieces.append(piece)
-                current = piece.motion.final
-            if failed is None:
-                flights = pieces
+        reasons = []
+        for distance in RETRACT_DISTANCES:
+            retract = self._line("retract", a, state, tip0, tip0 + distance * n_a, -n_a, -n_a, NORMAL_SPEED)
+            if retract.motion.valid:
                 break
-            reasons.append(failed)
-        if not flights:
-            raise LegFailure(f"flight from {from_name!r} to {to_name!r} blocked on every route tried: "
-                             f"{'; '.join(reasons)}", segments)
-        segments += flights
-        segments.append(self._line("approach", b, segments[-1].motion.final, up_b, p_b, -n_b, -n_b, NORMAL_SPEED))
-        _ok(segments[-1], segments)
-        return segments
+            reasons.append(f"retract {distance:g} m: {retract.motion.violation}")
+        else:
+            raise LegFailure(f"no retract from {from_name!r}: {'; '.join(reasons)}")
+        c0 = tip0 + distance * n_a
+        cache: dict = {}
+        for distance_b in RETRACT_DISTANCES:
+            u_b = p_b + distance_b * n_b
+            for route, turn in self._routes(c0, u_b):
+                pieces, failed = self._fly(b, retract.motion.final, route, turn, -n_a, -n_b, cache)
+                if failed is not None:
+                    reasons.append(failed)
+                    continue
+                approach = self._line("approach", b, pieces[-1].motion.final, u_b, p_b, -n_b, -n_b, NORMAL_SPEED)
+                if approach.motion.valid:
+                    return [retract, *pieces, approach]
+                reasons.append(f"approach {distance_b:g} m: {approach.motion.violation}")
+                break                   # every route ends at rest at u_b: try a shorter approach
+        distinct = list(dict.fromkeys(reasons))
+        raise LegFailure(f"flight from {from_name!r} to {to_name!r} blocked on every route tried "
+                         f"({len(reasons)} failures): {'; '.join(distinct[:3])}"
+                         + (f"; ... ({len(distinct) - 3} more)" if len(distinct) > 3 else ""), [retract])
 
-    def _routes(self, p0: np.ndarray, p1: np.ndarray) -> list:
-        """The straight line, then the detour over the obstacles at the top of the workspace."""
-        top = float(self.scenario.limits.workspace_max[2]) - 0.05
-        routes = [[p0, p1]]
-        if top > max(p0[2], p1[2]) + 0.05:
-            a, b = p0.copy(), p1.copy()
-            a[2] = b[2] = top
-            routes.append([p0, a, b, p1])
-        return routes
+    def _fly(self, sl: SurfaceLoop, state: ClosedLoopState, route: list, turn: int, d0: np.ndarray,
+             d1: np.ndarray, cache: dict) -> tuple:
+        """The route's pieces simulated one after the other (the pointing turned d0 -> d1 on piece `turn`, held
+        before and after); (pieces, None) or (None, the first violation). Pieces are cached by their route prefix:
+        routes sharing a prefix share its simulation."""
+        pieces, current = [], state
+        for k, (p, q) in enumerate(zip(route[:-1], route[1:])):
+            key = (turn > k, turn == k) + tuple(tuple(np.round(w, 9)) for w in route[:k + 2])
+            if key not in cache:
+                directions = (d0, d0) if k < turn else (d0, d1) if k == turn else (d1, d1)
+                cache[key] = self._line("flight", sl, current, p, q, *directions, FLIGHT_SPEED)
+            piece = cache[key]
+            if not piece.motion.valid:
+                return None, f"flight {np.round(p, 2).tolist()} -> {np.round(q, 2).tolist()}: {piece.motion.violation}"
+            pieces.append(piece)
+            current = piece.motion.final
+        return pieces, None
+
+    def _routes(self, p0: np.ndarray, p1: np.ndarray):
+        """(waypoints, index of the piece that turns the pointing): the straight line, then detours over the
+        obstacles at the top of the workspace, each leaving p0 and reaching p1 vertically, first straight above
+        them, then from points ESCAPE_OFFSETS aside (horizontally, inside the workspace)."""
+        yield [p0, p1], 0
+        lim = self.scenario.limits
+        top = float(lim.workspace_max[2]) - 0.05
+        if top <= max(p0[2], p1[2]) + 0.05:
+            return
+
+        def aside(p, offset):
+            q = p + np.array([offset[0], offset[1], 0.0])
+            inside = np.all(q[:2] >= lim.workspace_min[:2] + 0.05) and np.all(q[:2] <= lim.workspace_max[:2] - 0.05)
+            return q if inside else None
+        for o0 in ESCAPE_OFFSETS:
+            e0 = aside(p0, o0)
+            for o1 in ESCAPE_OFFSETS:
+                e1 = aside(p1, o1)
+                if e0 is None or e1 is None:
+                    continue
+                t0, t1 = e0.copy(), e1.copy()
+                t0[2] = t1[2] = top
+                route = [p0] + ([e0] if any(o0) else []) + [t0, t1] + ([e1] if any(o1) else []) + [p1]
+                yield route, 1 + bool(any(o0))
 
     def _line(self, phase: str, sl: SurfaceLoop, state: ClosedLoopState, p0, p1, d0, d1, speed) -> Segment:
         """A rest-to-rest minimum-jerk line of the tip p0 -> p1, the pointing turned d0 -> d1 (base task)."""
@@ -264,13 +305,6 @@ def _angle_delta(delta: np.ndarray, wrap) -> np.ndarray:
         if w:
             out[i] = (out[i] + np.pi) % (2 * np.pi) - np.pi
     return out
-
-
-def _turns(d0: np.ndarray, d1: np.ndarray, route: list) -> list:
-    """Pointing directions at the ends of each piece of a route: turned on the longest piece, held on the rest."""
-    lengths = [float(np.linalg.norm(q - p)) for p, q in zip(route[:-1], route[1:])]
-    turn = int(np.argmax(lengths))
-    return [(d0, d0) if k < turn else (d0, d1) if k == turn else (d1, d1) for k in range(len(lengths))]
 
 
 def _turn(t: np.ndarray, d0: np.ndarray, d1: np.ndarray, duration: float):
