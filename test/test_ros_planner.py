@@ -457,7 +457,7 @@ class TestInProcessSyntheticState:
     """A planner fed a state by the test: the start-up race, a moving start."""
 
     def test_request_before_the_state_is_served_once_it_comes(self, synthetic):
-        """The start-up race of issue 10: the request arrives before any state; the planner waits for it
+        """The start-up race: the request arrives before any state; the planner waits for it
         within the request's budget instead of refusing."""
         planner, recorder, state, prefix = synthetic
         client = recorder.node.create_client(GetPlan, f"{prefix}_plan")

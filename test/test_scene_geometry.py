@@ -1,4 +1,4 @@
-"""Scene geometry (issue 9): the broad phase against the pairwise check, sphere / capsule / mesh obstacles, the
+"""Scene geometry: the broad phase against the pairwise check, sphere / capsule / mesh obstacles, the
 safety margin (`clearance` verdicts) and explicit plane axes."""
 from __future__ import annotations
 

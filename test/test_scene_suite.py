@@ -19,7 +19,7 @@ HARD_SUITE = yaml.safe_load((package_config_dir() / "suites" / "hard.yaml").read
 
 
 def test_the_hard_suite_is_shipped():
-    """Issue 9's list: a door, a slot, a pipe rack, a trap to start in, a wall, a maze, a forest, a large plant."""
+    """The hard suite: a door, a slot, a pipe rack, a trap to start in, a wall, a maze, a forest, a large plant."""
     assert {"two_rooms", "window_slot", "pipe_rack", "trap_start", "vertical_wall", "maze", "forest",
             "large_plant"} <= set(HARD_SUITE) <= set(SHIPPED)
 

@@ -19,7 +19,7 @@ import yaml
 
 from browser import Browser, find_chromium
 
-PAGE_LIMIT = 5_000_000         # bytes: the bound for the demo plan's page
+PAGE_LIMIT = 5_000_000         # bytes: the bound for the demo plan's page (docs/viewing.md)
 ANIMATED_FRAMES = 30           # the browser plays a page with this many frames (software WebGL is slow)
 
 

@@ -1,6 +1,6 @@
 """`aerial-cap load-test`: the demo (or any command) run N times while the machine is loaded on purpose.
 
-The load (issue 10): `--busy K` CPU-bound processes (a Python loop each) and `--burst`, a process that
+The load: `--busy K` CPU-bound processes (a Python loop each) and `--burst`, a process that
 compiles as `make install` does, over and over: numba compiling every kernel into a fresh cache directory
 (`aerial-cap warm-up` with its own NUMBA_CACHE_DIR), then byte-compiling the installed packages. Each run gets a
 ROS domain of its own. Prints one line per run and a summary; writes DIR/load_test.json.

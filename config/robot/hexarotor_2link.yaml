@@ -58,7 +58,8 @@ contact:
 controller:
   # Control rate [Hz]: the planner's closed loop (zero-order hold over the 1 ms plant steps) and controller_node
   # alike, so that the prediction is the execution. Its period must divide the 10 ms check period (1000, 500,
-  # 200, 100 Hz ...). 1000 = the planner's behaviour before issue 10 (Table I of docs/benchmark.md).
+  # 200, 100 Hz ...). 1000 = the 1 kHz loop of the first Table I runs
+  # (docs/results/2026-12-18-planner-table-i-1khz.md).
   rate: 200.0
   damping: 0.001                  # lambda of the damped pseudo-inverse J^T (J J^T + lambda^2 I)^-1
   task:      {kp: 100.0, kd: 20.0}      # eq. (7): K_P, K_D of the main (planner's) task

@@ -6,7 +6,7 @@ except the tool tip against the inspection surface: that contact is the task (it
 checked separately), every other contact is a collision. `enable_contact` is set on every request: with
 coal's default a pose 20 mm in penetration was reported free (docs/toolchain.md).
 
-Safety margin (issue 9): with `clearance` c > 0 every robot shape must also stay c away from every obstacle,
+Safety margin: with `clearance` c > 0 every robot shape must also stay c away from every obstacle,
 except the shapes of the tool's link against the inspection surface (the tip touches it by the task and link 2
 ends 20-30 mm above it): a pair closer than c but not touching is a `clearance` violation. The margin is
 coal's `security_margin` on the request of each such pair.
