@@ -232,6 +232,7 @@ class SimulatorNode(Node):
             self._expect_command(0.0)
         self._publish_state(0.0)
         self._pub_clock.publish(C.clock_msg(0.0))
+        self._publish_observed(0.0)
         target = self._run_lockstep if self._lockstep else self._run
         self._thread = threading.Thread(target=target, name="simulator-integration", daemon=True)
         self._thread.start()
@@ -517,10 +518,15 @@ class SimulatorNode(Node):
             # A reset takes effect on the state of the period's start: the command awaited is computed on it.
             self._take_reset()
             self._expect_command(t)
-        if self._k % self._publish_every == 0:
+        state_due = self._k % self._publish_every == 0
+        if state_due:
             self._publish_state(t)
         if self._k % self._clock_every == 0:
             self._pub_clock.publish(C.clock_msg(t))
+        if state_due:
+            # After the /clock: in lockstep the controller has what it needs (odom, joint_states, /clock) and
+            # computes the command while this thread publishes what only observers read.
+            self._publish_observed(t)
 
     def _note_step_gap(self, gap: float) -> None:
         with self._lock:
@@ -569,11 +575,16 @@ class SimulatorNode(Node):
         return self._failsafe_u
 
     def _publish_state(self, t: float) -> None:
+        """odom and joint_states (the measured state): what the controller computes its command from."""
         q, v, robot = self._q, self._v, self._robot
         q_measured, v_measured = self._engine.measured(q, v)
         self._pub_odom.publish(C.odometry_msg(q_measured, v_measured, t))
         self._pub_joints.publish(C.joint_state_msg(robot.arm_joint_names, q_measured[7:], v_measured[6:],
                                                    self._u_applied[robot.n_rotors:], t))
+
+    def _publish_observed(self, t: float) -> None:
+        """The true tip pose and contact wrench, and the state's check (bounds, collisions)."""
+        q, v, robot = self._q, self._v, self._robot
         tip = robot.end_effector(self._data, q)
         self._pub_tip.publish(C.pose_stamped_msg(tip.position, tip.rotation, t))
         contact = self._engine.tip_contact()
