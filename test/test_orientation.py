@@ -304,3 +304,16 @@ def test_a_plan_with_base_pitch_round_trips_through_the_ros_messages(pitched_pla
     np.testing.assert_allclose(parsed.reference.y, reference.y, atol=1e-12)
     np.testing.assert_allclose(parsed.reference.yd, reference.yd, atol=1e-12)
     np.testing.assert_allclose(parsed.reference.ydd, reference.ydd, atol=1e-12)
+
+
+def test_the_benchmark_refuses_a_start_unreachable_at_the_nominal_yaw(tmp_path):
+    """`--yaw nominal` on the storage tank: refused before any run (exit 2) with the component named, instead of a
+    process pool restarting workers whose start state cannot be solved."""
+    import subprocess
+    import sys
+    result = subprocess.run([sys.executable, "-m", "aerial_cap_planner.cli", "benchmark", "--scenario", "storage_tank",
+                             "--yaw", "nominal", "--runs", "2", "--processes", "1", "--out", str(tmp_path)],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 2, result.stderr
+    assert "refused: the start is unreachable" in result.stderr and "base_yaw" in result.stderr
+    assert not list(tmp_path.iterdir())

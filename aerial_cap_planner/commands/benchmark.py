@@ -113,6 +113,17 @@ def _run_suite(args, config) -> int:
     return 0 if all(t["successes"] == t["runs"] for t in tables.values()) else 1
 
 
+def _check_start(scenario) -> None:
+    """Refuse (exit 2, the reason named) a scenario whose start the robot cannot rest at, before any worker starts:
+    a worker's initializer that raises is started again and again by the process pool (e.g. `--yaw nominal` on a
+    tank whose shell the arm's plane must turn with)."""
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
+    try:
+        ClosedLoop.build(scenario).start_state()
+    except StartStateError as exc:
+        fail(f"scenario {scenario.name!r} refused: the start is unreachable: {exc}")
+
+
 def _yaw_variant(args) -> str:
     """File-name suffix of `--yaw` (the orientation ablation), empty when the scenarios' own task.yaw is used."""
     return f"_yaw_{args.yaw}" if getattr(args, "yaw", None) else ""
@@ -172,6 +183,7 @@ def benchmark_scenario(scenario, ref: tuple[str | None, str | None], config, arg
     goal = args.goal if args.goal is not None else scenario.goal
     if goal is None:
         fail(f"scenario {scenario.name!r} has no default goal: give --goal X Y Z")
+    _check_start(scenario)
     seeds = list(range(args.seed, args.seed + args.runs))
     init_args = (*ref, config, list(map(float, goal)), args.shortcut, scenario.clearance, scenario.yaw)
     records = run_parallel(seeds, _init, init_args, _work, f"benchmark {scenario.name}",
