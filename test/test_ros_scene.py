@@ -85,6 +85,16 @@ def test_collision_object_conversions():
     with pytest.raises(SceneError, match="primitive_poses"):
         scene_objects_from_msgs([extra])
     assert scene.version == 1
+    # a point cloud's OcTree travels as voxel_size + voxels
+    voxels = [Point(x=3.025, y=1.025, z=0.025), Point(x=3.075, y=1.025, z=0.025)]
+    cloud = CollisionObject(id="point_cloud", voxel_size=0.05, voxels=voxels)
+    snapshot = scene.apply(scene_objects_from_msgs([cloud]))
+    back = snapshot_from_scene_msg(scene_msg(snapshot, "pipe")).entry("point_cloud")
+    assert back.obstacles[0].kind == "octree" and back.voxels.resolution == 0.05
+    np.testing.assert_allclose(back.voxels.centres, [[3.025, 1.025, 0.025], [3.075, 1.025, 0.025]])
+    with pytest.raises(SceneError) as error:
+        scene.apply(scene_objects_from_msgs([CollisionObject(id="empty_cloud", voxel_size=0.05)]))
+    assert error.value.code == SceneErrorCode.INVALID_CLOUD and "voxels" in str(error.value)
 
 
 # ====================================================================================================== in-process

@@ -156,6 +156,30 @@ class PlannerNodeSettings:
              "controller keep their CPU share", check=within(0, 19)))
 
 
+@dataclass(frozen=True)
+class PointCloudSettings:
+    """The planner node's point-cloud input (ros/point_cloud_input.py, core/scene/point_cloud.py); read at start-up."""
+
+    point_cloud_topic: str = field(default="", metadata=param(
+        help="sensor_msgs/PointCloud2 topic whose occupancy becomes the scene object `point_cloud` (an OcTree); "
+             "empty: no point cloud input"))
+    point_cloud_resolution: float = field(default=0.02, metadata=param(
+        unit="m", help="voxel side of the cloud's OcTree", check=within(0.005, 1.0)))
+    point_cloud_max_range: float = field(default=5.0, metadata=param(
+        unit="m", help="points farther than this from the sensor's origin are dropped (0: no limit)",
+        check=non_negative))
+    point_cloud_padding: float = field(default=0.03, metadata=param(
+        unit="m", help="self filter: points within the robot's shapes grown by this are dropped", check=non_negative))
+    point_cloud_max_points: int = field(default=300000, metadata=param(
+        help="a larger cloud is decimated to this many points; one over 10 x this is refused", check=positive))
+    point_cloud_period: float = field(default=0.5, metadata=param(
+        unit="s of wall clock", help="at most one cloud per period is taken into the scene (the others are "
+                                     "dropped, the latest kept for the next slot)", check=non_negative))
+    point_cloud_state_tolerance: float = field(default=0.05, metadata=param(
+        unit="s", help="a cloud in the body frame is placed with the recorded state nearest its stamp, at most "
+                       "this far from it (else refused)", check=positive))
+
+
 # All of them can be changed at run time (`ros2 param set /planner ...`); a request uses the values in force when
 # it arrives.
 PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flexible")
@@ -165,7 +189,8 @@ PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flex
            + declared(PlannerNodeSettings, "path_period", "trajectory_period", "execution_delay", "state_timeout",
                       "max_start_speed"))
 PLANNER_READ_ONLY = declared(PlannerNodeSettings, "execution_lost_timeout", "search_niceness")
-PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY
+POINT_CLOUD = declared(PointCloudSettings)
+PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY + POINT_CLOUD
 
 
 # ---------------------------------------------------------------------------- viz_node

@@ -80,6 +80,8 @@ from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import PLANNER, PLANNER_READ_ONLY
+from aerial_cap_planner.ros.execution_monitor import ExecutionMonitor
+from aerial_cap_planner.ros.point_cloud_input import PointCloudInput
 from aerial_cap_planner.ros.scene_server import SceneServer
 from aerial_cap_planner.ros.task_execution import TaskExecutionClient
 from aerial_cap_planner.ros.node_runtime import (
@@ -233,6 +235,9 @@ class PlannerNode(Node):
             cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
         # The live scene (scene_server.py): apply_scene / get_scene / collision_object; plans use its snapshot.
         self._scene = SceneServer(self, self._scenario, self._robot, lambda: (self._odom, self._joints))
+        self._clouds = PointCloudInput(self, self._scene, self._robot)      # point_cloud_topic: the OcTree object
+        self._monitor = ExecutionMonitor(self._scene, self._robot, self._loop.checker.margin, self._now,
+                                         self.get_logger())   # scene changes against the motion being executed
         # The controller's action client on a node and thread of its own (`<name>_execution`).
         self._execution = TaskExecutionClient(self, self.resolve_service_name("execute_task_trajectory"))
 
@@ -517,9 +522,13 @@ class PlannerNode(Node):
             for name in ("state", "time_from_start", "duration", "fraction", "tracking_error", "max_tracking_error"):
                 setattr(feedback, name, getattr(fb, name))
             goal_handle.publish_feedback(feedback)
-        execution = self._execution.execute(
-            trajectory, feedback=execution_progress, lost_timeout=self._lost_timeout,
-            should_cancel=lambda: goal_handle.is_cancel_requested or self._stop.is_set())
+        with self._monitor.watching(outcome.plan.motion, outcome.offset, outcome.values["scene_version"]) as watch:
+            execution = self._execution.execute(
+                trajectory, feedback=execution_progress, lost_timeout=self._lost_timeout,
+                should_cancel=lambda: goal_handle.is_cancel_requested or self._stop.is_set() or watch.invalid.is_set())
+        if watch.invalid.is_set() and not goal_handle.is_cancel_requested:      # stopped by the monitor: why
+            execution.code = ErrorCode.MOTION_PLAN_INVALIDATED_BY_ENVIRONMENT_CHANGE
+            execution.message = f"{watch.reason}; the controller stopped the robot: {execution.message}"
         message = f"planned: {outcome.message}; executed: {C.error_name(execution.code)}: {execution.message}"
         result = self._action_result(execution.code, message, outcome.values, trajectory, execution)
         if execution.code == ErrorCode.SUCCESS:
@@ -701,6 +710,7 @@ class PlannerNode(Node):
         self._publisher.join(timeout=5.0)
         self._worker_watch.join(timeout=5.0)
         self._execution.close()
+        self._clouds.close()
         self._scene.close()
         self._companion.close(self._action_server)
 

@@ -82,22 +82,30 @@ class SceneServer:
     # ------------------------------------------------------------------------------------ changes
     def apply(self, msgs) -> tuple[int, str, int]:
         """Apply CollisionObject messages all or none: (ErrorCode value, message, version after)."""
+        try:
+            objects = scene_objects_from_msgs(msgs)
+        except SceneError as exc:
+            return int(exc.code), str(exc), self._scene.version
+        return self.apply_objects(objects)
+
+    def apply_objects(self, objects, robot_check: bool = True) -> tuple[int, str, int]:
+        """Apply core SceneObjects all or none (robot_check: refuse a change that puts the robot, at the latest
+        state, inside an object); (ErrorCode value, message, version after)."""
         began = time.perf_counter()
         with self._lock:
             try:
-                objects = scene_objects_from_msgs(msgs)
-                snapshot = self._scene.apply(objects, self._robot_q())
+                snapshot = self._scene.apply(objects, self._robot_q() if robot_check else None)
             except SceneError as exc:
                 return int(exc.code), str(exc), self._scene.version
             self.last_apply_s = time.perf_counter() - began
+            for fn in self._listeners:          # in the order of the versions (execution monitoring first)
+                fn(snapshot)
         with self._wake:
             self._pending = snapshot
             self._wake.notify()
-        for fn in self._listeners:
-            fn(snapshot)
-        ids = ", ".join(dict.fromkeys(m.id for m in msgs))
-        return ErrorCode.SUCCESS, f"applied {len(msgs)} change(s) ({ids[:200]}): scene version {snapshot.version}", \
-            snapshot.version
+        ids = ", ".join(dict.fromkeys(o.id for o in objects))
+        return (ErrorCode.SUCCESS, f"applied {len(objects)} change(s) ({ids[:200]}): scene version "
+                f"{snapshot.version}", snapshot.version)
 
     def _robot_q(self):
         odom, joints = self._state()

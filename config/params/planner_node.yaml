@@ -26,3 +26,11 @@
     execution_delay: 0.5         # plan time origin = node clock at publication + this [s]; 0: header.stamp 0
     state_timeout: 0.5           # s: an older current state is waited for, within the request's budget
     max_start_speed: 0.05        # m/s, rad/s: refuse to plan from a robot moving faster (largest |v| component)
+    # Point clouds into the live scene (read at start-up; docs/ros_interfaces.md "The live planning scene")
+    point_cloud_topic: ""        # sensor_msgs/PointCloud2 (frame world or base_link); empty: no cloud input
+    point_cloud_resolution: 0.02 # m: voxel side of the cloud's OcTree (scene object `point_cloud`)
+    point_cloud_max_range: 5.0   # m from the sensor's origin (0: no limit)
+    point_cloud_padding: 0.03    # m: the self filter grows the robot's shapes by this
+    point_cloud_max_points: 300000  # decimated above this; refused above 10 x this
+    point_cloud_period: 0.5      # s of wall clock: at most one cloud per period (the latest kept)
+    point_cloud_state_tolerance: 0.05  # s: a body-frame cloud needs a recorded state this close to its stamp

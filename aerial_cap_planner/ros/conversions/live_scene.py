@@ -8,16 +8,19 @@ cannot hold (more poses than shapes).
 shape_msgs/SolidPrimitive -> Primitive: BOX dimensions [x, y, z] -> box (x, y, z); SPHERE [radius] -> sphere
 (radius,); CYLINDER [height, radius] -> cylinder (radius, length); CAPSULE (CollisionObject.CAPSULE = 100)
 [height, radius] -> capsule (radius, length). shape_msgs/Mesh -> Mesh (vertices, triangles); shape_msgs/Plane ->
-Plane (coef). A missing primitive / mesh pose is the identity.
+Plane (coef). A missing primitive / mesh pose is the identity. `voxel_size` > 0 (or any `voxels`) -> VoxelCloud
+(centres, voxel_size): the object's OcTree (a point cloud's occupancy, core/scene/point_cloud.py).
 """
 from __future__ import annotations
 
 import numpy as np
 from aerial_cap_interfaces.msg import CollisionObject, Scene
 from geometry_msgs.msg import Point, Pose as PoseMsg, Quaternion
+from sensor_msgs.msg import PointCloud2, PointField
 from shape_msgs.msg import Mesh as MeshMsg, MeshTriangle, Plane as PlaneMsg, SolidPrimitive
 from visualization_msgs.msg import Marker, MarkerArray
 
+from aerial_cap_planner.core.scene.point_cloud import VoxelCloud
 from aerial_cap_planner.core.scene.live_scene import (
     Mesh,
     Operation,
@@ -75,9 +78,13 @@ def scene_object_from_msg(msg: CollisionObject) -> SceneObject:
                         np.array([list(t.vertex_indices) for t in m.triangles], dtype=np.int64).reshape(-1, 3), pose)
                    for m, pose in zip(msg.meshes, _poses(msg.mesh_poses, len(msg.meshes), oid, "mesh")))
     planes = tuple(Plane(tuple(float(c) for c in p.coef)) for p in msg.planes)
+    voxels = None
+    if msg.voxel_size != 0.0 or len(msg.voxels):
+        voxels = VoxelCloud(np.array([[p.x, p.y, p.z] for p in msg.voxels], dtype=float).reshape(-1, 3),
+                            float(msg.voxel_size))
     operation = Operation(msg.operation) if msg.operation in Operation._value2member_map_ else msg.operation
     return SceneObject(oid, operation, pose_from_msg(msg.pose), msg.header.frame_id or WORLD_FRAME, primitives,
-                       meshes, planes, bool(msg.inspection))
+                       meshes, planes, bool(msg.inspection), voxels)
 
 
 def scene_objects_from_msgs(msgs) -> list[SceneObject]:
@@ -107,6 +114,9 @@ def collision_object_msg(entry, stamp: float = 0.0) -> CollisionObject:
         msg.mesh_poses.append(pose_msg(m.pose))
     msg.planes = [PlaneMsg(coef=[float(c) for c in p.coefficients]) for p in entry.planes]
     msg.inspection = bool(entry.inspection)
+    if entry.voxels is not None:
+        msg.voxel_size = float(entry.voxels.resolution)
+        msg.voxels = [Point(x=x, y=y, z=z) for x, y, z in np.asarray(entry.voxels.centres, dtype=float).tolist()]
     return msg
 
 
@@ -131,3 +141,15 @@ def live_scene_markers(snapshot: SceneSnapshot) -> MarkerArray:
     clear.header.frame_id = WORLD_FRAME
     markers.markers.insert(0, clear)
     return markers
+
+
+def point_cloud_msg(points: np.ndarray, frame: str = WORLD_FRAME, stamp: float = 0.0) -> PointCloud2:
+    """An unorganized PointCloud2 of float32 x, y, z (point_step 12, little endian)."""
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float32).reshape(-1, 3))
+    msg = PointCloud2(height=1, width=len(points), is_bigendian=False, point_step=12, row_step=12 * len(points),
+                      is_dense=bool(np.isfinite(points).all()))
+    msg.header.frame_id = frame
+    msg.header.stamp = time_msg(stamp)
+    msg.fields = [PointField(name=a, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, a in enumerate("xyz")]
+    msg.data = points.tobytes()
+    return msg

@@ -64,6 +64,11 @@ def scene_markers(scenario, plane_size: float = 12.0, plane_thickness: float = 0
                 m.type = Marker.SPHERE
                 d = 2.0 * float(obstacle.size[0])
                 m.scale = Vector3(x=d, y=d, z=d)
+            elif obstacle.kind == "octree":        # a point cloud's voxels, in the obstacle's frame
+                m.type = Marker.CUBE_LIST
+                side = float(obstacle.voxels.resolution)
+                m.scale = Vector3(x=side, y=side, z=side)
+                m.points = [Point(x=x, y=y, z=z) for x, y, z in np.asarray(obstacle.voxels.centres).tolist()]
             else:                                  # capsule, mesh: their triangles in the obstacle's frame
                 m.type = Marker.TRIANGLE_LIST
                 m.scale = Vector3(x=1.0, y=1.0, z=1.0)

@@ -18,3 +18,5 @@ shape_msgs/Mesh[] meshes
 geometry_msgs/Pose[] mesh_poses           # one per mesh, in the object's frame (missing: the identity)
 shape_msgs/Plane[] planes                 # the solid half-space a x + b y + c z + d <= 0, in the object's frame
 bool inspection                           # the object is the inspection surface (a plane or a cylinder)
+float64 voxel_size                        # > 0: the object also holds an OcTree of `voxels` (a point cloud's)
+geometry_msgs/Point[] voxels              # centres of the occupied voxels (side voxel_size), in the object's frame
