@@ -148,8 +148,9 @@ class _Posture:
                 q[2] = value
             else:
                 angles[name] = value
-        q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(angles["base_roll"], angles["base_pitch"],
-                                                    angles["base_yaw"])).coeffs()
+        if any(name != "base_height" for name in self.names):     # a height alone keeps q's rotation bit for bit
+            q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(angles["base_roll"], angles["base_pitch"],
+                                                        angles["base_yaw"])).coeffs()
         return q
 
 
