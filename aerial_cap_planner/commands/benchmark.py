@@ -31,6 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser, default=None, suites=True)
     add_planner_arguments(parser)
     parser.add_argument("--runs", type=int, default=20)
+    parser.add_argument("--scaling", action="store_true",
+                        help="with --scenario, --scenario-file or --suite: the --halls figures per scene (planning "
+                             "per second of motion, the lead's share, its per-scene grid build, the simulate-once "
+                             "floor) instead of Table I")
     add_backend_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output directory")
 
@@ -86,6 +90,9 @@ def run(args) -> int:
     if args.halls:
         from aerial_cap_planner.commands.scaling import run_halls
         return run_halls(args, config)
+    if args.scaling:
+        from aerial_cap_planner.commands.scaling import run_scenes
+        return run_scenes(args, config, _variant(config) + _yaw_variant(args))
     if args.suite:
         return _run_suite(args, config)
     scenario = apply_clearance(load_scenario_from_args(args), args.clearance, args.yaw)
@@ -100,28 +107,41 @@ def _run_suite(args, config) -> int:
     names = suite_scenarios(args.suite)
     if args.goal is not None:
         fail("--goal does not apply to a suite (each scenario has its own goal)")
-    tables = {}
+    tables, refused = {}, {}
     for name in names:
-        tables[name] = benchmark_scenario(apply_clearance(load_scenario(name), args.clearance, args.yaw), (name, None),
-                                          config, args)
-    text = suite_markdown(args.suite, config, args.runs, tables)
+        scenario = apply_clearance(load_scenario(name), args.clearance, args.yaw)
+        refused[name] = _start_problem(scenario)
+        if refused[name] is None:
+            tables[name] = benchmark_scenario(scenario, (name, None), config, args)
+        else:
+            print(f"{name}: refused, the start is unreachable: {refused[name]}")
+    refused = {name: reason for name, reason in refused.items() if reason is not None}
+    text = suite_markdown(args.suite, config, args.runs, tables, refused)
     out = args.out / f"benchmark_suite_{args.suite}{_variant(config)}{_yaw_variant(args)}.md"
     out.write_text(text)
     write_json(out.with_suffix(".json"), {"suite": args.suite, "config": asdict(config), "summaries": tables})
     print(text)
     print(f"wrote {out} and .json")
-    return 0 if all(t["successes"] == t["runs"] for t in tables.values()) else 1
+    return 0 if all(t["successes"] == t["runs"] for t in tables.values()) and not refused else 1
 
 
-def _check_start(scenario) -> None:
-    """Refuse (exit 2, the reason named) a scenario whose start the robot cannot rest at, before any worker starts:
-    a worker's initializer that raises is started again and again by the process pool (e.g. `--yaw nominal` on a
-    tank whose shell the arm's plane must turn with)."""
+def _start_problem(scenario) -> str | None:
+    """Why the robot cannot rest at the scenario's start, or None; checked before any worker starts: a worker's
+    initializer that raises is started again and again by the process pool (e.g. `--yaw nominal` on a tank whose
+    shell the arm's plane must turn with)."""
     from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
     try:
         ClosedLoop.build(scenario).start_state()
     except StartStateError as exc:
-        fail(f"scenario {scenario.name!r} refused: the start is unreachable: {exc}")
+        return str(exc)
+    return None
+
+
+def _check_start(scenario) -> None:
+    """Refuse (exit 2, the reason named) a scenario whose start the robot cannot rest at."""
+    problem = _start_problem(scenario)
+    if problem is not None:
+        fail(f"scenario {scenario.name!r} refused: the start is unreachable: {problem}")
 
 
 def _yaw_variant(args) -> str:
@@ -215,9 +235,10 @@ def benchmark_scenario(scenario, ref: tuple[str | None, str | None], config, arg
     return table
 
 
-def suite_markdown(suite: str, config, runs: int, tables: dict[str, dict]) -> str:
+def suite_markdown(suite: str, config, runs: int, tables: dict[str, dict], refused: dict[str, str] | None = None
+                   ) -> str:
     """One row per scenario: successes, planning time mean ± σ beside median, p90 and max (failures count their
-    whole budget), the time split."""
+    whole budget), the time split; a scenario refused before any run (`refused`: its reason) says so."""
     lines = [f"### Suite `{suite}`: {runs} runs per scenario (time limit {config.time_limit:g} s, "
              f"{_switches(config)}, seeds {config.seed}..)", "",
              "| scenario | successes | planning time mean ± σ [s] | median | p90 | max | min clearance smallest / "
@@ -228,6 +249,8 @@ def suite_markdown(suite: str, config, runs: int, tables: dict[str, dict]) -> st
         lines.append(f"| `{name}` | {t['successes']}/{t['runs']} | {_fmt(p['mean'])} ± {_fmt(p['std'])} | "
                      f"{_fmt(p['median'])} | {_fmt(p['p90'])} | {_fmt(p['max'])} | "
                      f"{_fmt(c['min'], 3)} / {_fmt(c['median'], 3)} | {share} |")
+    for name, reason in (refused or {}).items():
+        lines.append(f"| `{name}` | refused before any run: the start is unreachable ({reason}) | | | | | | |")
     return "\n".join(lines) + "\n"
 
 
