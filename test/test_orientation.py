@@ -317,3 +317,10 @@ def test_the_benchmark_refuses_a_start_unreachable_at_the_nominal_yaw(tmp_path):
     assert result.returncode == 2, result.stderr
     assert "refused: the start is unreachable" in result.stderr and "base_yaw" in result.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_a_suite_lists_a_refused_scene_with_its_reason():
+    from aerial_cap_planner.commands.benchmark import suite_markdown
+    text = suite_markdown("hard", PlannerConfig(), 20, {}, {"storage_tank": "base_yaw: 83 deg off the normal"})
+    row = "| `storage_tank` | refused before any run: the start is unreachable (base_yaw: 83 deg off the normal)"
+    assert row in text
