@@ -221,3 +221,42 @@ def test_the_large_mission_is_what_its_generator_writes(tmp_path):
     assert scene.read_text() == shipped_scene.read_text()
     written = mission.read_text().replace("../scenarios/large.yaml", "../scenarios/inspection_plant_large.yaml")
     assert written == (MISSIONS / "inspection_plant_large.yaml").read_text()
+
+
+def test_the_open_tour_solver_finds_the_shortest_order_of_a_small_asymmetric_matrix():
+    import itertools
+
+    from aerial_cap_planner.core.mission.order import solve_open_tour, tour_cost
+    rng = np.random.default_rng(3)
+    n = 6
+    cost = rng.uniform(1.0, 20.0, (n + 2, n + 2))
+    cost[:, -1] = 0.0                       # an open tour: the end is free
+    best = min(tour_cost(cost, list(p)) for p in itertools.permutations(range(1, n + 1)))
+    tour = solve_open_tour(cost, time_limit=0.5)
+    assert sorted(tour) == list(range(1, n + 1))
+    assert tour_cost(cost, tour) == pytest.approx(best, abs=2e-3)      # the solver works in whole milliseconds
+
+
+def test_the_lift_estimate_is_the_planned_lift(two_surfaces, legs):
+    from aerial_cap_planner.core.mission.order import leg_estimate
+    mission, result, _, _ = two_surfaces
+    outcome = result.outcomes[2]
+    assert outcome.arrive == "lift"
+    estimate = leg_estimate(legs, mission.target("pipe_b").point, mission.target("tank_top"))
+    assert estimate == pytest.approx(outcome.leg_duration_s - outcome.dwell_s, abs=0.3)
+
+
+def test_order_optimize_groups_the_targets_of_a_surface_and_reports_both_costs(legs):
+    data = copy.deepcopy(TWO_SURFACES)
+    data["order"] = "optimize"
+    data["targets"] = [data["targets"][0], data["targets"][2], data["targets"][1]]   # pipe, tank, pipe
+    mission = parse_mission(data)
+    announced = []
+    result = plan_mission(mission, CONFIG, legs=legs, on_order=lambda names, o: announced.append(names))
+    assert announced == [result.order]
+    assert result.order == ["pipe_a", "pipe_b", "tank_top"]
+    o = result.ordering
+    assert o["estimated_cost_s"] < o["given_estimated_cost_s"]
+    assert o["planned_cost_s"] == pytest.approx(result.duration)
+    assert abs(o["planned_cost_s"] - o["estimated_cost_s"]) < 0.25 * o["planned_cost_s"]
+    assert result.complete

@@ -22,13 +22,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--order", choices=("given", "optimize"), default=None,
                         help="visiting order; default: the mission file's `order`")
     add_parameter_arguments(parser, mission_parameters())
+    parser.add_argument("--shortcut", type=int, default=30, metavar="N",
+                        help="control-aware shortcut attempts on every slide's plan (0: none); default 30")
+    parser.add_argument("--compare-given", action="store_true",
+                        help="with order optimize: also plan the file's order, for its planned cost in mission.json")
     parser.add_argument("--no-verify", action="store_true",
                         help="skip re-executing the written legs from their files (the deviation from the "
                              "prediction goes to mission.json `reexecution`)")
 
 
 def run(args) -> int:
-    import time
     from dataclasses import replace
 
     from aerial_cap_planner.core.config import ConfigError
@@ -46,18 +49,12 @@ def run(args) -> int:
     if args.order is not None:
         mission = replace(mission, order=args.order)
     config = PlannerConfig(**parameter_values(args, mission_parameters()))
-    legs = Legs(mission.scenario, config)
+    if args.shortcut < 0:
+        fail(f"--shortcut must be >= 0, got {args.shortcut}")
+    legs = Legs(mission.scenario, config, shortcut_attempts=args.shortcut)
     surfaces = sorted({t.surface for t in mission.targets})
     print(f"mission {args.mission_file}: {len(mission.targets)} targets on {len(surfaces)} surfaces of "
           f"{mission.scenario.name!r} ({', '.join(surfaces)}), order {mission.order}, seed {config.seed}", flush=True)
-    order, ordering = None, None
-    if mission.order == "optimize":
-        from aerial_cap_planner.core.mission.order import optimize_order
-        began = time.perf_counter()
-        order, ordering = optimize_order(mission, legs)
-        print(f"optimized order in {time.perf_counter() - began:.2f} s: {' '.join(order)} (estimated "
-              f"{ordering['estimated_cost_s']:.1f} s, the given order {ordering['given_estimated_cost_s']:.1f} s)",
-              flush=True)
     count = len(mission.targets) + (mission.return_to is not None)
 
     def progress(leg, outcome):
@@ -69,10 +66,24 @@ def run(args) -> int:
         else:
             print(f"{head}: NOT REACHED after {outcome.planning_time_s:.2f} s: {outcome.reason}", flush=True)
 
-    result = plan_mission(mission, config, order=order, on_leg=progress, legs=legs)
-    if ordering is not None:
-        ordering["planned_cost_s"] = result.duration
-        result.ordering = ordering
+    def announce(names, ordering):
+        if ordering is not None:
+            print(f"optimized order ({ordering['estimate']} estimate, {ordering['time_s']:.2f} s): {' '.join(names)}; "
+                  f"estimated mission {ordering['estimated_cost_s']:.1f} s, the given order "
+                  f"{ordering['given_estimated_cost_s']:.1f} s", flush=True)
+
+    result = plan_mission(mission, config, on_leg=progress, legs=legs, on_order=announce)
+    if result.ordering is not None and args.compare_given:
+        print("planning the given order too (--compare-given) ...", flush=True)
+        given = plan_mission(mission, config, order=[t.name for t in mission.targets], legs=legs)
+        result.ordering["given_planned_cost_s"] = given.duration
+        result.ordering["given_reached"] = given.statistics()["reached"]
+    if result.ordering is not None:
+        o = result.ordering
+        print(f"planned mission {o['planned_cost_s']:.1f} s (estimated {o['estimated_cost_s']:.1f} s); given order: "
+              f"estimated {o['given_estimated_cost_s']:.1f} s"
+              + (f", planned {o['given_planned_cost_s']:.1f} s" if o["given_planned_cost_s"] is not None else ""),
+              flush=True)
     path = write_mission(args.out, result, mission, config)
     s = result.statistics()
     print(f"{s['reached']}/{s['targets']} targets reached{'' if s['stopped'] is None else ' (' + s['stopped'] + ')'};"

@@ -4,9 +4,10 @@ Every piece is a closed-loop simulation (paper Sec. V-VI: the controller trackin
 validated for collisions with the safety margin, bounds, saturation and tracking at every step), started from
 the previous piece's final closed-loop state, so the mission is one motion:
 
-- slide: the control-aware planner (Algorithm 1) on the target's surface from the current state to the target,
-  then `settle`: a minimum-jerk move in surface coordinates onto the target itself (the planner stops within its
-  goal tolerance) and a hold until the tip rests within SETTLE_TOLERANCE of it;
+- slide: the control-aware planner (Algorithm 1) on the target's surface from the current state to the target
+  (its plan shortened by the control-aware shortcut when `shortcut_attempts` > 0), then `settle`: a minimum-jerk
+  move in surface coordinates onto the target itself (the planner stops within its goal tolerance) and a hold
+  until the tip rests within SETTLE_TOLERANCE of it;
 - dwell: the surface coordinates of the target held for the target's dwell; the tip error to the target is
   measured over the whole dwell (DWELL_TOLERANCE is the figure the mission reports against);
 - lift: retract along the departing surface's normal by RETRACT_DISTANCE (or the shorter RETRACT_DISTANCES when
@@ -31,6 +32,7 @@ from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.plan.result import PlannedTrajectory, concatenate_motions
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
 from aerial_cap_planner.core.planning.search_space import SearchSpace
+from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
 from aerial_cap_planner.core.planning.task_space import minimum_jerk
 from aerial_cap_planner.core.scene.scenario import Scenario
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
@@ -92,6 +94,7 @@ class Legs:
     config: PlannerConfig = field(default_factory=PlannerConfig)
     loops: dict = field(default_factory=dict)
     warm_up_s: float = 0.0
+    shortcut_attempts: int = 0      # control-aware shortcut of every slide's plan (shortcut.py; 0: none)
 
     def surface(self, name: str) -> SurfaceLoop:
         if name not in self.loops:
@@ -129,6 +132,8 @@ class Legs:
         plan = sl.planner.solve(state, target_tip, should_stop)
         if not plan.success:
             raise LegFailure(f"slide on {name!r}: {plan.failure_reason}")
+        if self.shortcut_attempts > 0:
+            plan = shortcut(sl.planner, plan, ShortcutConfig(attempts=self.shortcut_attempts, seed=self.config.seed))
         segments = [Segment("contact", name, plan.trajectory, plan.motion)]
         segments.append(self.settle(name, plan.motion.final, target_tip))
         return segments, plan

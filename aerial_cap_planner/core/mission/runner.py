@@ -18,16 +18,28 @@ RETURN = "return_to"      # the name of the leg to the mission's return point
 
 def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), order: list | None = None,
                  on_leg: Callable[[Leg, TargetOutcome], None] | None = None, legs: Legs | None = None,
-                 should_stop: Callable[[], bool] | None = None) -> MissionResult:
-    """Plan every leg of `mission` in `order` (target names; default: the file's order, or the optimized one the
-    caller computed). `on_leg(leg, outcome)` is called as soon as each leg is planned (an executor may start it)."""
+                 should_stop: Callable[[], bool] | None = None,
+                 on_order: Callable[[list, dict | None], None] | None = None) -> MissionResult:
+    """Plan every leg of `mission` in `order` (target names; default: the file's order, or with `order: optimize`
+    the tour order.optimize_order finds, within the planning time). `on_order(names, ordering)` is called once the
+    order is known, `on_leg(leg, outcome)` as soon as each leg is planned (an executor may start it)."""
     legs = legs or Legs(mission.scenario, config)
-    names = list(order) if order is not None else [t.name for t in mission.targets]
     start = legs.rest_state(mission.start.surface, mission.start.tip)
     for surface in sorted({mission.start.surface, *(t.surface for t in mission.targets)}):
         legs.warm_up(surface, start)
     began = time.perf_counter()
-    result = MissionResult(order=names, outcomes=[], legs=[], start=start, warm_up_s=legs.warm_up_s)
+    ordering = None
+    if order is not None:
+        names = list(order)
+    elif mission.order == "optimize":
+        from aerial_cap_planner.core.mission.order import optimize_order
+        names, ordering = optimize_order(mission, legs)
+    else:
+        names = [t.name for t in mission.targets]
+    if on_order is not None:
+        on_order(names, ordering)
+    result = MissionResult(order=names, outcomes=[], legs=[], start=start, warm_up_s=legs.warm_up_s,
+                           ordering=ordering)
     state, here = start, mission.start
     visits = [mission.target(n) for n in names]
     if mission.return_to is not None:
@@ -61,6 +73,8 @@ def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), orde
             on_leg(leg, outcome)
         state, here = leg.segments[-1].motion.final, target.point
     result.planning_time_s = time.perf_counter() - began
+    if ordering is not None:
+        ordering["planned_cost_s"] = result.duration
     return result
 
 
