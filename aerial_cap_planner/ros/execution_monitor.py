@@ -44,6 +44,7 @@ class ExecutionMonitor:
         self._scene, self._robot, self._clearance = scene, robot, float(clearance)
         self._now, self._logger, self._every = now, logger, max(1, int(every))
         self._watch: Watch | None = None
+        self.last: Watch | None = None        # the last execution watched (its verdict, for reports and tests)
         self._previous = scene.snapshot
         scene.add_listener(self._on_scene)
 
@@ -54,7 +55,7 @@ class ExecutionMonitor:
         watch = Watch(np.asarray(motion.t[::self._every], dtype=float) + offset,
                       np.asarray(motion.q[::self._every], dtype=float), int(version))
         current = self._scene.snapshot
-        self._watch = watch
+        self._watch = self.last = watch
         try:
             if current.version != watch.version:                   # changed between planning and execution
                 self._check(watch, current, current.obstacles, time.perf_counter())
