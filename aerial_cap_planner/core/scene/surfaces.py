@@ -240,27 +240,38 @@ class CornerSurface:
     def offset_by(self, distance: float) -> "CornerSurface":
         return replace(self, standoff=self.standoff + distance)
 
+    def _normal_terms(self, s2):
+        """For profile coordinates s2 (...,): the unit normal n, dn/dalpha (..., 3) and alpha's first two derivatives
+        (..., 1)."""
+        _, t_a, beta, *_ = self._frame
+        alpha, d1, d2 = (x[..., None] for x in self._alpha(np.asarray(s2, dtype=float), beta))
+        n = np.cos(alpha) * self.normal_a + np.sin(alpha) * t_a
+        t = -np.sin(alpha) * self.normal_a + np.cos(alpha) * t_a      # dn/dalpha
+        return n, t, d1, d2
+
     def _profile(self, s2):
         """For profile coordinates s2 (...,): the unit normal n, dn/ds2, d2n/ds2^2 and the profile point of the
         corner itself (standoff 0) with dp/ds2 and d2p/ds2^2, all (..., 3)."""
         e, t_a, beta, P_a, P_b, d_b = self._frame
         half = 0.5 * self.length
         s2 = np.asarray(s2, dtype=float)
-        alpha, d1, d2 = (x[..., None] for x in self._alpha(s2, beta))
-        n = np.cos(alpha) * self.normal_a + np.sin(alpha) * t_a
-        t = -np.sin(alpha) * self.normal_a + np.cos(alpha) * t_a      # dn/dalpha
+        n, t, d1, d2 = self._normal_terms(s2)
         dn = t * d1
         ddn = -n * d1 ** 2 + t * d2
         col = s2[..., None]
-        p = np.where(col <= -half, P_a - (col + half) * t_a,
-                     np.where(col >= half, P_b + (col - half) * d_b, P_a + self._integral(s2, t_a, beta)))
+        p = np.where(col <= -half, P_a - (col + half) * t_a, P_b + (col - half) * d_b)
+        # the integral of the tangent (the costly part) only where the point lies on the rounding
+        rounded = (s2 > -half) & (s2 < half)
+        if np.any(rounded):
+            p[rounded] = P_a + self._integral(s2[rounded], t_a, beta)
         dp = -t                                                        # the unit tangent (walls included)
         ddp = n * d1
         return n, dn, ddn, p, dp, ddp
 
     def normal_at(self, s, sd=None, sdd=None):
         s = np.asarray(s, dtype=float)
-        n, dn, ddn, *_ = self._profile(s[..., 1])
+        n, t, d1, d2 = self._normal_terms(s[..., 1])
+        dn, ddn = t * d1, -n * d1 ** 2 + t * d2
         if sd is None:
             return n
         v = np.asarray(sd)[..., 1:2]
