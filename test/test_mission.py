@@ -260,3 +260,26 @@ def test_order_optimize_groups_the_targets_of_a_surface_and_reports_both_costs(l
     assert o["planned_cost_s"] == pytest.approx(result.duration)
     assert abs(o["planned_cost_s"] - o["estimated_cost_s"]) < 0.25 * o["planned_cost_s"]
     assert result.complete
+
+
+def test_mission_bench_plans_each_order_mode_and_summarises(tmp_path):
+    import json
+
+    import yaml
+
+    from aerial_cap_planner.cli import main
+    data = copy.deepcopy(TWO_SURFACES)
+    data["targets"] = [data["targets"][0], data["targets"][2], data["targets"][1]]
+    mission_file = tmp_path / "m.yaml"
+    mission_file.write_text(yaml.safe_dump(data))
+    out = tmp_path / "bench.json"
+    assert main(["mission-bench", "--mission-file", str(mission_file), "--seeds", "1", "--random-orders", "1",
+                 "--shortcut", "0", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert [r["mode"] for r in result["runs"]] == ["given", "optimize", "random"]
+    given, optimized = result["summary"]["given"], result["summary"]["optimize"]
+    assert given["runs"] == optimized["runs"] == 1
+    assert optimized["mission_duration_median_s"] == result["runs"][1]["mission_duration_s"]
+    assert result["summary"]["optimize_over_given"] == pytest.approx(
+        result["runs"][1]["mission_duration_s"] / result["runs"][0]["mission_duration_s"])
+    assert result["runs"][1]["ordering"]["planned_cost_s"] == result["runs"][1]["mission_duration_s"]

@@ -16,9 +16,10 @@ the previous piece's final closed-loop state, so the mission is one motion:
   approach along the next surface's normal to contact (on the arriving surface's loop: only the surface arrived at
   may touch the tip). The flight is a straight minimum-jerk line; when its simulation is invalid, detours over the
   obstacles are tried (up to the top of the workspace, across, down; the climb and the descent straight above the
-  ends or ESCAPE_OFFSETS aside), every piece a rest-to-rest line simulated and validated the same way. The flight
-  is not searched by the control-aware RRT: a flight blocked on every route fails the target with the violations
-  named.
+  ends or ESCAPE_OFFSETS aside; then the same crossing at the lower end's height, under the obstacles; last
+  across at the start's height, then vertically), every piece a rest-to-rest line simulated and validated the same
+  way. The flight is not searched by the control-aware RRT: a flight blocked on every route fails the target with
+  the violations named.
 """
 from __future__ import annotations
 
@@ -50,6 +51,7 @@ DWELL_TOLERANCE = 1e-3        # m: the tip must stay this close to its target du
 NORMAL_SPEED = (0.2, 0.5)     # m/s, m/s^2: retract and approach along the normal
 FLIGHT_SPEED = (0.5, 0.8)     # m/s, m/s^2: free flight
 TURN_RATE = (0.8, 1.5)        # rad/s, rad/s^2: the pointing direction's turn during the flight
+ROUTE_CHECK_STEP = 0.1        # m: spacing of the rigid-pose collision checks that order the flight routes
 MIN_PIECE = 0.4               # s: the shortest retract, flight or approach
 PHASES = ("contact", "settle", "dwell", "retract", "flight", "approach")
 
@@ -202,9 +204,10 @@ class Legs:
             raise LegFailure(f"no retract from {from_name!r}: {'; '.join(reasons)}")
         c0 = tip0 + distance * n_a
         cache: dict = {}
+        poses = (state.q, tip0), self._arrival_pose(b, p_b)
         for distance_b in RETRACT_DISTANCES:
             u_b = p_b + distance_b * n_b
-            for route, turn in self._routes(c0, u_b):
+            for route, turn in self._prefiltered(b, self._routes(c0, u_b), poses):
                 pieces, failed = self._fly(b, retract.motion.final, route, turn, -n_a, -n_b, cache)
                 if failed is not None:
                     reasons.append(failed)
@@ -218,6 +221,45 @@ class Legs:
         raise LegFailure(f"flight from {from_name!r} to {to_name!r} blocked on every route tried "
                          f"({len(reasons)} failures): {'; '.join(distinct[:3])}"
                          + (f"; ... ({len(distinct) - 3} more)" if len(distinct) > 3 else ""), [retract])
+
+    def _arrival_pose(self, sl: SurfaceLoop, tip: np.ndarray):
+        """(the rest configuration in contact at `tip`, tip) for the routes' prefilter; None where there is none."""
+        try:
+            return sl.loop.rest_state(tip, speed_tolerance=1e-4).q, tip
+        except (ValueError, RuntimeError):
+            return None
+
+    def _prefiltered(self, sl: SurfaceLoop, routes, poses: tuple):
+        """The routes, those whose every piece keeps the margin for the robot at rest at the departure (pieces up to
+        the turn) and at the arrival (from the turn on), moved rigidly along it every ROUTE_CHECK_STEP, first; the
+        others after them (the prefilter only orders the simulations, it rejects nothing)."""
+        checked: dict = {}
+        deferred = []
+
+        def piece_clear(p, q, pose) -> bool:
+            if pose is None:
+                return True
+            key = (tuple(np.round(p, 9)), tuple(np.round(q, 9)), id(pose))
+            if key not in checked:
+                q0, tip = pose
+                n = max(2, int(np.ceil(np.linalg.norm(q - p) / ROUTE_CHECK_STEP)) + 1)
+                checked[key] = True
+                for point in np.linspace(p, q, n):
+                    config = q0.copy()
+                    config[:3] += point - tip
+                    if sl.loop.checker.check(config) is not None:
+                        checked[key] = False
+                        break
+            return checked[key]
+        for route, turn in routes:
+            clear = all(piece_clear(p, q, pose)
+                        for k, (p, q) in enumerate(zip(route[:-1], route[1:]))
+                        for pose in ((poses[0],) if k < turn else (poses[1],) if k > turn else poses))
+            if clear:
+                yield route, turn
+            else:
+                deferred.append((route, turn))
+        yield from deferred
 
     def _fly(self, sl: SurfaceLoop, state: ClosedLoopState, route: list, turn: int, d0: np.ndarray,
              d1: np.ndarray, cache: dict) -> tuple:
@@ -238,29 +280,32 @@ class Legs:
         return pieces, None
 
     def _routes(self, p0: np.ndarray, p1: np.ndarray):
-        """(waypoints, index of the piece that turns the pointing): the straight line, then detours over the
-        obstacles at the top of the workspace, each leaving p0 and reaching p1 vertically, first straight above
-        them, then from points ESCAPE_OFFSETS aside (horizontally, inside the workspace)."""
+        """(waypoints, index of the piece that turns the pointing): the straight line, then detours with a
+        horizontal crossing, each leaving p0 and reaching p1 vertically, first straight above (below) them, then
+        from points ESCAPE_OFFSETS aside (horizontally, inside the workspace): all crossing at the top of the
+        workspace (over the obstacles), then all at the lower end's height (under them)."""
         yield [p0, p1], 0
         lim = self.scenario.limits
         top = float(lim.workspace_max[2]) - 0.05
-        if top <= max(p0[2], p1[2]) + 0.05:
-            return
+        low = min(float(p0[2]), float(p1[2]))
+        levels = ([top] if top > max(p0[2], p1[2]) + 0.05 else []) + [low]
 
         def aside(p, offset):
             q = p + np.array([offset[0], offset[1], 0.0])
             inside = np.all(q[:2] >= lim.workspace_min[:2] + 0.05) and np.all(q[:2] <= lim.workspace_max[:2] - 0.05)
             return q if inside else None
-        for o0 in ESCAPE_OFFSETS:
-            e0 = aside(p0, o0)
-            for o1 in ESCAPE_OFFSETS:
-                e1 = aside(p1, o1)
-                if e0 is None or e1 is None:
-                    continue
-                t0, t1 = e0.copy(), e1.copy()
-                t0[2] = t1[2] = top
-                route = [p0] + ([e0] if any(o0) else []) + [t0, t1] + ([e1] if any(o1) else []) + [p1]
-                yield route, 1 + bool(any(o0))
+        for level in levels:
+            for o0 in ESCAPE_OFFSETS:
+                e0 = aside(p0, o0)
+                for o1 in ESCAPE_OFFSETS:
+                    e1 = aside(p1, o1)
+                    if e0 is None or e1 is None:
+                        continue
+                    c0, c1 = np.array([*e0[:2], level]), np.array([*e1[:2], level])
+                    before, after = _distinct([p0, e0, c0]), _distinct([c1, e1, p1])
+                    yield before + after, len(before) - 1
+        if abs(p0[2] - p1[2]) > 1e-6:       # horizontal first, then vertical
+            yield _distinct([p0, np.array([*p1[:2], p0[2]]), p1]), 0
 
     def _line(self, phase: str, sl: SurfaceLoop, state: ClosedLoopState, p0, p1, d0, d1, speed) -> Segment:
         """A rest-to-rest minimum-jerk line of the tip p0 -> p1, the pointing turned d0 -> d1 (base task)."""
@@ -294,6 +339,15 @@ class Legs:
 def _ok(segment: Segment, segments: list) -> None:
     if not segment.motion.valid:
         raise LegFailure(f"{segment.phase} at {segment.surface!r}: {segment.motion.violation}", segments[:-1])
+
+
+def _distinct(points: list) -> list:
+    """The points without consecutive repeats (a zero-length piece)."""
+    out = [points[0]]
+    for p in points[1:]:
+        if np.linalg.norm(p - out[-1]) > 1e-9:
+            out.append(p)
+    return out
 
 
 def _mj_time(distance: float, v_max: float, a_max: float) -> float:
