@@ -7,7 +7,13 @@ import pytest
 
 from aerial_cap_planner.core.config import ConfigError, package_config_dir
 from aerial_cap_planner.core.mission.file import load_mission, parse_mission
-from aerial_cap_planner.core.mission.legs import DWELL_TOLERANCE, RETRACT_DISTANCE, Legs
+from aerial_cap_planner.core.mission.legs import (
+    DWELL_TOLERANCE,
+    JOINT_DWELL_TOLERANCE,
+    RETRACT_DISTANCE,
+    ROBOT_DWELL_TOLERANCE,
+    Legs,
+)
 from aerial_cap_planner.core.mission.record import read_legs, reexecute, write_mission
 from aerial_cap_planner.core.mission.runner import plan_mission
 from aerial_cap_planner.core.plan.file_format import read_trajectory
@@ -83,6 +89,8 @@ def test_contact_is_kept_while_sliding_and_the_dwell_holds_the_tip(two_surfaces,
         error = np.linalg.norm(dwell[0].motion.tip - target, axis=1)
         assert error.max() < DWELL_TOLERANCE
         assert outcome.dwell_max_tip_error_m == pytest.approx(error.max())
+        assert outcome.dwell_max_base_displacement_m < ROBOT_DWELL_TOLERANCE
+        assert outcome.dwell_max_joint_change_rad < JOINT_DWELL_TOLERANCE
         assert outcome.time_in_contact_s >= outcome.dwell_s
 
 

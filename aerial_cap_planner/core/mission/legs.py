@@ -48,6 +48,10 @@ ESCAPE_OFFSETS = ((0.0, 0.0), (0.5, 0.0), (-0.5, 0.0), (0.0, 0.5), (0.0, -0.5), 
 SETTLE_TOLERANCE = 2e-4       # m: the dwell starts once the tip rests this close to its target
 SETTLE_LIMIT = 3.0            # s: ... waited for at most this long
 DWELL_TOLERANCE = 1e-3        # m: the tip must stay this close to its target during the whole dwell
+# ... and the robot this still: its vehicle within ROBOT_DWELL_TOLERANCE of where the dwell began, its joints within
+# JOINT_DWELL_TOLERANCE (measured on the shipped mission: 0.42 mm and 1.2 mrad at most)
+ROBOT_DWELL_TOLERANCE = 1e-3  # m
+JOINT_DWELL_TOLERANCE = 5e-3  # rad
 NORMAL_SPEED = (0.2, 0.5)     # m/s, m/s^2: retract and approach along the normal
 FLIGHT_SPEED = (0.5, 0.8)     # m/s, m/s^2: free flight
 TURN_RATE = (0.8, 1.5)        # rad/s, rad/s^2: the pointing direction's turn during the flight

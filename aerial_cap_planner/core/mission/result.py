@@ -24,6 +24,8 @@ class TargetOutcome:
     dwell_s: float = 0.0
     dwell_max_tip_error_m: float | None = None   # largest tip distance to the target during the dwell
     dwell_start_s: float | None = None   # mission time the dwell starts
+    dwell_max_base_displacement_m: float | None = None   # the vehicle's largest distance from where the dwell began
+    dwell_max_joint_change_rad: float | None = None      # the arm joints' largest change over the dwell
     min_clearance_m: float | None = None  # smallest robot-obstacle distance of this leg (the margin's pairs)
     min_clearance_pair: str | None = None
 
@@ -81,6 +83,8 @@ class MissionResult:
             "warm_up_s": self.warm_up_s,
             "mission_duration_s": self.duration, "time_by_phase_s": phases,
             "dwell_max_tip_error_m": max(errors) if errors else None,
+            "dwell_max_base_displacement_m": max((o.dwell_max_base_displacement_m for o in self.outcomes
+                                                  if o.dwell_max_base_displacement_m is not None), default=None),
             "legs": len(self.legs), "segments": len(self.segments),
             "min_clearance_m": min(clearances) if clearances else None,
         }

@@ -8,6 +8,8 @@ from __future__ import annotations
 import time
 from typing import Callable
 
+import numpy as np
+
 from aerial_cap_planner.core.mission.file import Mission, MissionPoint, Target
 from aerial_cap_planner.core.mission.legs import LegFailure, Legs
 from aerial_cap_planner.core.mission.result import Leg, MissionResult, TargetOutcome, max_dwell_error
@@ -109,6 +111,9 @@ def plan_leg(legs: Legs, state, here: MissionPoint, target: Target, outcome: Tar
         outcome.dwell_s = target.dwell
         outcome.dwell_start_s = float(dwell.motion.t[0])
         outcome.dwell_max_tip_error_m = max_dwell_error(dwell.motion, target.point.tip)
+        q = dwell.motion.q
+        outcome.dwell_max_base_displacement_m = float(np.linalg.norm(q[:, :3] - q[0, :3], axis=1).max())
+        outcome.dwell_max_joint_change_rad = float(np.abs(q[:, 7:] - q[0, 7:]).max())
     outcome.leg_duration_s = leg.duration
     outcome.time_in_contact_s = sum(s.duration for s in leg.segments if s.phase in ("contact", "settle", "dwell"))
     return leg
