@@ -60,10 +60,30 @@ def run(args) -> int:
               f"{s['mission_duration_s']:.1f} s (load {load:.1f})", flush=True)
         return record
 
-    runs = [one(mode, seed) for mode in args.orders for seed in range(args.seeds)]
+    runs: list = []
+    header = {"mission_file": str(args.mission_file), "shortcut": args.shortcut, "time_limit_s": args.time_limit}
+
+    def record(run: dict) -> None:     # every run written at once: an interrupted campaign keeps what it measured
+        runs.append(run)
+        write_json(args.out, {**header, "summary": None, "runs": runs})
+    for mode in args.orders:
+        for seed in range(args.seeds):
+            record(one(mode, seed))
     rng = np.random.default_rng(0)
     names = [t.name for t in mission.targets]
-    runs += [one("random", k, [names[i] for i in rng.permutation(len(names))]) for k in range(args.random_orders)]
+    for k in range(args.random_orders):
+        record(one("random", k, [names[i] for i in rng.permutation(len(names))]))
+    summary = summarise(runs)
+    write_json(args.out, {**header, "summary": summary, "runs": runs})
+    for mode, s in summary.items():
+        print(f"{mode}: {s}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def summarise(runs: list) -> dict:
+    """Per order mode: completions, medians and maxima of the times, the planned durations; the ratios."""
+    import statistics
     summary = {}
     for mode in ("given", "optimize", "random"):
         rows = [r for r in runs if r["mode"] == mode]
@@ -91,9 +111,4 @@ def run(args) -> int:
     if "optimize" in summary and "given" in summary and summary["given"]["complete"]:
         summary["optimize_over_given"] = (summary["optimize"]["mission_duration_median_s"]
                                           / summary["given"]["mission_duration_median_s"])
-    write_json(args.out, {"mission_file": str(args.mission_file), "shortcut": args.shortcut,
-                          "time_limit_s": args.time_limit, "summary": summary, "runs": runs})
-    for mode, s in summary.items():
-        print(f"{mode}: {s}")
-    print(f"wrote {args.out}")
-    return 0
+    return summary
