@@ -134,7 +134,12 @@ def test_a_cloud_in_the_live_scene(pipe):
     cloud = crate_object("octree")
     snapshot = scene.apply([cloud], start.q)
     tree = snapshot.obstacles[-1]
-    assert tree.kind == "octree" and tree.name == "crate"
+    # the crate straddles y = 0: two 1 m tiles (one OcTree obstacle each), all its voxels between them
+    tiles = [o for o in snapshot.obstacles if o.name.startswith("crate")]
+    assert [o.name for o in tiles] == ["crate/0", "crate/1"] and all(o.kind == "octree" for o in tiles)
+    together = np.concatenate([o.voxels.centres for o in tiles])
+    np.testing.assert_array_equal(np.unique(together, axis=0), np.unique(cloud.voxels.centres, axis=0))
+    assert all(len(set(np.floor(o.voxels.centres[:, 1]).tolist())) == 1 for o in tiles)
     restored = pickle.loads(pickle.dumps(snapshot))            # as the search process receives it
     np.testing.assert_array_equal(restored.obstacles[-1].voxels.centres, tree.voxels.centres)
     assert restored.obstacles[-1].geometry().getResolution() == pytest.approx(RESOLUTION)

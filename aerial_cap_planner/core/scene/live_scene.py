@@ -398,7 +398,8 @@ def _placed(world: pin.SE3, pose: Pose) -> pin.SE3:
 
 def _entry(oid: str, pose: Pose, primitives, meshes, planes, inspection: bool, voxels=None) -> SceneEntry:
     world = pose.se3()
-    count = len(primitives) + len(meshes) + len(planes) + (voxels is not None)
+    tiles = voxels.tiles() if voxels is not None else ()     # one OcTree obstacle per 1 m cube (broad phase)
+    count = len(primitives) + len(meshes) + len(planes) + len(tiles)
     names = iter([oid] if count == 1 else [f"{oid}/{k}" for k in range(count)])
     obstacles = []
     for p in primitives:
@@ -415,8 +416,8 @@ def _entry(oid: str, pose: Pose, primitives, meshes, planes, inspection: bool, v
         offset = -p.coefficients[3] / scale + float(n @ world.translation)
         obstacles.append(Obstacle(next(names), "plane", pin.SE3.Identity(), normal=n, offset=offset,
                                   inspection=inspection))
-    if voxels is not None:
-        obstacles.append(Obstacle(next(names), "octree", world, voxels=voxels, inspection=inspection))
+    for tile in tiles:
+        obstacles.append(Obstacle(next(names), "octree", world, voxels=tile, inspection=inspection))
     return SceneEntry(oid, pose, tuple(primitives), tuple(meshes), tuple(planes), inspection, tuple(obstacles),
                       voxels)
 

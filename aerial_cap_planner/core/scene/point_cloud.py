@@ -4,7 +4,8 @@ In the manner of MoveIt's occupancy map (octomap): a cloud in `world` (or alread
 frame) is cut to `max_range` from the sensor's origin, the points within the robot's collision shapes grown by
 `padding` are dropped (the self filter: the robot must not become its own obstacle), the rest voxelized at
 `resolution` (the centres of the occupied cells of a grid aligned on the world origin) and kept as ONE obstacle,
-an `octree` (coal.makeOctree of those centres) that replaces the previous cloud's. A cloud of more than
+an `octree` (coal.makeOctree of those centres) that replaces the previous cloud's; in the collision model that
+object is split by 1 m cubes (`VoxelCloud.tiles`, one OcTree obstacle each) for the broad phase. A cloud of more than
 `max_points` points is decimated (every k-th point) to at most that many; one of more than `REFUSE_FACTOR` x
 `max_points` is refused (CloudError, nothing changes).
 
@@ -21,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 REFUSE_FACTOR = 10          # clouds above REFUSE_FACTOR x max_points are refused, not decimated
+TILE = 1.0                  # m: side of the cubes a cloud's OcTree is split by (one obstacle each)
 
 
 class CloudError(ValueError):
@@ -56,6 +58,22 @@ class VoxelCloud:
             tree = self._tree["tree"] = coal.makeOctree(np.ascontiguousarray(self.centres, dtype=float),
                                                         float(self.resolution))
         return tree
+
+    def tiles(self, size: float = TILE) -> tuple["VoxelCloud", ...]:
+        """The voxels split by cubes of `size` m aligned on the origin (one VoxelCloud each, in the same frame), so
+        that the collision checker's broad phase gathers only the tiles near the robot: one OcTree of a whole room
+        costs milliseconds per exact distance (coal), a tile a fraction of it."""
+        tiles = self._tree.get(("tiles", size))
+        if tiles is None:
+            keys = np.floor(np.asarray(self.centres) / size).astype(np.int64)
+            _, inverse = np.unique(keys, axis=0, return_inverse=True)
+            inverse = inverse.ravel()
+            order = np.argsort(inverse, kind="stable")
+            bounds = np.searchsorted(inverse[order], np.arange(inverse.max() + 2)) if len(inverse) else [0]
+            tiles = tuple(VoxelCloud(np.asarray(self.centres)[order[bounds[k]:bounds[k + 1]]], self.resolution)
+                          for k in range(len(bounds) - 1))
+            self._tree[("tiles", size)] = tiles
+        return tiles
 
     def __getstate__(self):
         return {"centres": self.centres, "resolution": self.resolution, "_tree": {}}
