@@ -108,7 +108,9 @@ def test_free_yaw_is_searched_from_the_first_iteration(tank):
     loop = ClosedLoop.build(free)
     start = loop.start_state()
     assert np.allclose(start.q[:7], follow_start.q[:7], atol=1e-4)
-    plan = ControlAwarePlanner(loop, PlannerConfig(max_iterations=3, time_limit=10.0)).solve(start, free.goal)
+    planner = ControlAwarePlanner(loop, PlannerConfig(max_iterations=3, time_limit=10.0))
+    planner.warm_up(start)          # the kernels compiled outside the budget (a fresh checkout has no numba cache)
+    plan = planner.solve(start, free.goal)
     assert all(change["level"] >= 1 for change in plan.stats.enlargements)
     assert plan.stats.iterations == 3
 
