@@ -48,6 +48,31 @@ def test_the_batch_check_gives_the_checkers_verdicts(hall):
     assert 0 < expected.sum() < len(qs)
 
 
+def test_a_rigid_move_checked_at_once_gives_the_checkers_verdicts(hall):
+    scenario, loop, planner, start = hall
+    rng = np.random.default_rng(3)
+    # Along the floor (a plane checked once) over the whole hall, and off it (the floor checked at every position).
+    for offsets in (np.c_[rng.uniform(-1.0, 13.0, 1500), rng.uniform(-3.5, 3.5, 1500), np.zeros(1500)],
+                    np.c_[rng.uniform(-1.0, 13.0, 300), rng.uniform(-3.5, 3.5, 300), rng.uniform(-0.6, 0.3, 300)]):
+        qs = np.repeat(start.q[None], len(offsets), axis=0)
+        qs[:, :3] += offsets
+        expected = loop.checker.free_many(qs, 3.0)
+        np.testing.assert_array_equal(loop.checker.free_translated(start.q, offsets, 3.0), expected)
+        np.testing.assert_array_equal(loop.checker.free_translated(start.q, offsets, 1.0), expected)
+        assert 0.2 * len(qs) < expected.sum() < 0.9 * len(qs)
+        for k in rng.choice(len(qs), 40, replace=False):
+            assert expected[k] == (loop.checker.check(qs[k]) is None)
+    # A cylinder (pipe: the inspected pipe is bounded, checked at every position) moved along its axis.
+    pipe = ClosedLoop.build(load_scenario("pipe"))
+    q0 = pipe.start_state().q
+    offsets = np.outer(np.linspace(-2.0, 2.0, 200), pipe.scenario.tip_surface.axis)
+    qs = np.repeat(q0[None], len(offsets), axis=0)
+    qs[:, :3] += offsets
+    expected = pipe.checker.free_many(qs, 3.0)
+    np.testing.assert_array_equal(pipe.checker.free_translated(q0, offsets), expected)
+    assert 0 < expected.sum() < len(qs)
+
+
 def test_the_scene_grid_holds_the_reference_footprints_verdicts(hall):
     scenario, loop, planner, start = hall
     lead_cache.clear_cache()

@@ -12,8 +12,10 @@ worker that plans in the same scene):
 * the rest configurations the footprints move rigidly (`guide._Footprint`: on a plane the robot at rest at the
   scenario's start, on a cylinder or a corner one per grid column), solved once;
 * per footprint (the robot at its nominal posture, each posture of the flexible components the lead tries, the tip
-  sphere) the free-space grid: every cell checked with the robot moved rigidly there, in batches that gather the
-  obstacles once per metre of vehicle positions (`CollisionChecker.free_many`, the same verdicts as `check`),
+  sphere) the free-space grid: every cell checked with the robot moved rigidly there, the moves of one rest
+  configuration at once (`CollisionChecker.free_translated`, the same verdicts as `check`: the obstacles gathered
+  once per BATCH_TILE of vehicle positions, the pairs the move cannot change checked once, the others only where
+  their boxes meet; 0.3-0.5 s CPU instead of 0.6-0.8 s on the 400-column hall, 0.66 s instead of 1.74 s on 1000),
   and which cells are next to a blocked one (the wall penalty);
 
 A query then costs an A* over those grids (numba, warmed up with the closed loop), and the free width of the cells
@@ -111,35 +113,25 @@ class SceneLead:
         return g.lower + (np.stack([i, j], axis=-1) + 0.5) * g.step
 
     def _footprint_grid(self, footprint: _Footprint) -> np.ndarray:
-        """Free cells of a footprint: its rest configurations moved rigidly to every cell, checked in batches (the
-        verdicts of `_Footprint.free`, which checks one cell at a time)."""
+        """Free cells of a footprint: its rest configurations moved rigidly to every cell (the verdicts of
+        `_Footprint.free`, which checks one cell at a time), a rest configuration's moves checked at once
+        (`CollisionChecker.free_translated`)."""
         centres = self._centres()
         shape = tuple(self.grid.shape)
         surface = footprint.surface
         free = np.zeros(shape, dtype=bool)
         plane = isinstance(surface, PlaneSurface)
-        columns = [slice(None)] if plane else range(shape[1])
-        qs, where = [], []
-        for j in columns:
+        for j in [slice(None)] if plane else range(shape[1]):
             cells = centres[:, j].reshape(-1, 2)
             template = footprint._template(cells[0])
             if template is None:
                 continue
             q_ref, s_ref = template
-            q = np.repeat(q_ref[None, :], len(cells), axis=0)
             if plane:
-                q[:, :3] += surface.point(cells) - surface.point(s_ref)
+                offsets = surface.point(cells) - surface.point(s_ref)
             else:
-                q[:, :3] += (cells[:, 0:1] - s_ref[0]) * surface.axis
-            qs.append(q)
-            where.append(j)
-        if not qs:
-            return free
-        verdicts = self.loop.checker.free_many(np.concatenate(qs), BATCH_TILE)
-        k = 0
-        for q, j in zip(qs, where):
-            free[:, j] = verdicts[k:k + len(q)].reshape(free[:, j].shape)
-            k += len(q)
+                offsets = (cells[:, 0:1] - s_ref[0]) * surface.axis
+            free[:, j] = self.loop.checker.free_translated(q_ref, offsets, BATCH_TILE).reshape(free[:, j].shape)
         return free
 
     # ------------------------------------------------------------------ a query

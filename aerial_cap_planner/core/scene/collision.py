@@ -155,12 +155,14 @@ class Contact:
 
 class ObstacleGrid:
     """Spatial hashing of axis-aligned boxes: cell -> indices of the boxes overlapping it. `near` costs the cells
-    it visits and the boxes found there, whatever the number of boxes elsewhere."""
+    it visits and the boxes found there, whatever the number of boxes elsewhere (or, for a radius of many cells,
+    one comparison per box; either once per cell and radius)."""
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray, cell: float):
         self.lower, self.upper, self.cell = np.asarray(lower), np.asarray(upper), float(cell)
         self.cells: dict[tuple[int, int, int], list[int]] = {}
-        for i, (lo, hi) in enumerate(zip(self._index(self.lower), self._index(self.upper))):
+        self._lower_index, self._upper_index = self._index(self.lower), self._index(self.upper)
+        for i, (lo, hi) in enumerate(zip(self._lower_index, self._upper_index)):
             for key in _cell_range(lo, hi):
                 self.cells.setdefault(key, []).append(i)
         # (cell of the query point, radius) -> sorted indices of the boxes in the cells a query from anywhere in
@@ -176,12 +178,19 @@ class ObstacleGrid:
         key = (int(c[0]), int(c[1]), int(c[2]), float(radius))
         candidates = self._around.get(key)
         if candidates is None:
-            # A point in cell c reaches, within radius, only cells c - k .. c + k (k = ceil(radius / cell)).
+            # A point in cell c reaches, within radius, only cells c - k .. c + k (k = ceil(radius / cell)): the
+            # boxes overlapping one of them. Visiting the cells costs microseconds a cell in Python; comparing every
+            # box's cell range with them at once, nanoseconds a box (a radius of 4 cells, as the lead's batches of
+            # positions ask for, free_many: 729 cells, 0.9 s of the 1.6 s CPU of a 400-column hall's grid).
             k = math.ceil(radius / self.cell)
-            found: set[int] = set()
-            for cell in _cell_range(c - k, c + k):
-                found.update(self.cells.get(cell, ()))
-            candidates = np.array(sorted(found), dtype=np.int64)
+            if 64 * (2 * k + 1) ** 3 > len(self.lower):
+                inside = np.all((self._lower_index <= c + k) & (self._upper_index >= c - k), axis=1)
+                candidates = np.flatnonzero(inside).astype(np.int64)
+            else:
+                found: set[int] = set()
+                for cell in _cell_range(c - k, c + k):
+                    found.update(self.cells.get(cell, ()))
+                candidates = np.array(sorted(found), dtype=np.int64)
             self._around[key] = candidates
         if candidates.size == 0:
             return ()
@@ -363,6 +372,89 @@ class CollisionChecker:
             local = self._model(self._candidates((key + 0.5) * tile, radius))
             for k in order[bounds[g]:bounds[g + 1]]:
                 free[k] = not pin.computeCollisions(model, data, local.model, local.margin_data, qs[k], True)
+        return free
+
+    def free_translated(self, q: np.ndarray, offsets: np.ndarray, tile: float = 3.0) -> np.ndarray:
+        """`free_many` of q with its vehicle moved by each of `offsets` (n, 3): the same verdicts, for a rigid move
+        of one configuration (the lead's footprints). Pairs whose verdict the move cannot change are checked once:
+        the self-collision pairs, and those with an obstacle checked at every call (not in the broad-phase grid)
+        that is a plane parallel to every offset (a floor under a move along it). The other pairs are checked only
+        where the shape's box, grown by the margin, meets the obstacle's box (beyond, the distance exceeds the
+        margin), each by coal with the request the pair has in `check`: at a position of the hall of 400 columns
+        about 1 pair instead of 62, and no local model built."""
+        q = np.asarray(q, dtype=float)
+        offsets = np.asarray(offsets, dtype=float).reshape(-1, 3)
+        free = np.ones(len(offsets), dtype=bool)
+        if not len(offsets):
+            return free
+        invariant = [i for i in self._always if self.obstacles[i].kind == "plane"
+                     and float(np.max(np.abs(offsets @ np.asarray(self.obstacles[i].normal, dtype=float)))) <= 1e-12]
+        fixed = self._model(tuple(invariant))        # the robot, its self-collision pairs and those planes
+        if pin.computeCollisions(self.robot.model, self._data, fixed.model, fixed.margin_data, q, True):
+            return ~free
+        placements = fixed.margin_data.oMg[:len(self._robot_objects)]      # updated by computeCollisions
+        specs = self.robot.collision_shapes
+        shapes = []
+        for r, (obj, placement) in enumerate(zip(self._robot_objects, placements)):
+            box = coal.CollisionObject(obj.geometry, coal.Transform3s(placement.rotation, placement.translation))
+            box.computeAABB()
+            shapes.append((obj.geometry, placement.rotation.copy(), placement.translation.copy(),
+                           np.array(box.getAABB().min_), np.array(box.getAABB().max_)))
+        shape_lower = np.array([s[3] for s in shapes]) - self.margin - 1e-9
+        shape_upper = np.array([s[4] for s in shapes]) + self.margin + 1e-9
+        moving = [i for i in self._always if i not in invariant]
+        lower = np.full((len(self.obstacles), 3), -np.inf)        # obstacles' boxes (unbounded: everything)
+        upper = np.full((len(self.obstacles), 3), np.inf)
+        if self._grid is not None:
+            lower[self._gridded], upper[self._gridded] = self._grid.lower, self._grid.upper
+        for i in moving:
+            box = _world_aabb(self._obstacle_objects[i])
+            if box is not None:
+                lower[i], upper[i] = box
+        # Per margin: a request without contacts, whose "collision" is reliable (a few us; GJK alone), then for a
+        # "free" check's (enable_contact, EPA: 46 us for a vehicle in a column, but with the default request a pose
+        # 20 mm in penetration was reported free).
+        requests = {}
+        for margin in {self.margin, 0.0}:
+            requests[margin] = []
+            for contact in (False, True):
+                request = coal.CollisionRequest()
+                request.enable_contact = contact
+                request.security_margin = margin
+                requests[margin].append(request)
+        tool_tip = [spec.tool_tip for spec in specs]
+        placed: dict[int, tuple] = {}            # obstacle -> its geometry and coal transform
+        result = coal.CollisionResult()
+        keys = np.floor((q[:3] + offsets) / tile).astype(np.int64)
+        groups, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(len(groups) + 1))
+        radius = self.reach + self.margin + 0.5 * math.sqrt(3.0) * tile
+        for g, key in enumerate(groups):
+            cells = order[bounds[g]:bounds[g + 1]]
+            near = () if self._grid is None else self._grid.near((key + 0.5) * tile, radius)
+            candidates = np.array(self._gridded[list(near)].tolist() + moving, dtype=np.int64)
+            if not len(candidates):
+                continue
+            d = offsets[cells][:, None, None, :]                               # (cells, 1, 1, 3)
+            meets = np.all((shape_lower[None, :, None] + d <= upper[candidates][None, None])
+                           & (shape_upper[None, :, None] + d >= lower[candidates][None, None]), axis=-1)
+            tested = np.nonzero(meets)
+            for c, r, i in zip(cells[tested[0]].tolist(), tested[1].tolist(), candidates[tested[2]].tolist()):
+                if not free[c] or (tool_tip[r] and self.obstacles[i].inspection):
+                    continue
+                o = placed.get(i)
+                if o is None:
+                    o = placed[i] = (self._obstacle_objects[i].geometry, coal.Transform3s(
+                        self._obstacle_objects[i].placement.rotation, self._obstacle_objects[i].placement.translation))
+                geometry, rotation, translation = shapes[r][:3]
+                quick, full = requests[0.0 if self.obstacles[i].inspection and self._tool_shape[r] else self.margin]
+                pose = coal.Transform3s(rotation, translation + offsets[c])
+                if (coal.collide(geometry, pose, o[0], o[1], quick, result)
+                        or coal.collide(geometry, pose, o[0], o[1], full, result)):
+                    free[c] = False
+                    result.clear()
         return free
 
     def first_collision(self, q: np.ndarray) -> tuple[str, str] | None:
