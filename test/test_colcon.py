@@ -21,7 +21,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 PACKAGE = "aerial_cap_planner"
 INTERFACES = "aerial_cap_interfaces"
-EXECUTABLES = ("simulator_node", "controller_node", "planner_node")
+EXECUTABLES = ("simulator_node", "controller_node", "planner_node", "viz_node")   # what launch/demo.launch.py starts
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PACKAGE, "config", "launch", "interfaces", "LICENSE")
 PY = f"python{sys.version_info.major}.{sys.version_info.minor}"
 
