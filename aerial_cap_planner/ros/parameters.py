@@ -148,6 +148,11 @@ class PlannerNodeSettings:
     max_start_speed: float = field(default=0.05, metadata=param(
         unit="m/s, rad/s", help="refuse to plan from a current state moving faster than this (largest |v| "
                                 "component)", check=positive))
+    replan: bool = field(default=False, metadata=param(
+        help="plan_and_execute: a plan a scene change invalidates during its execution is planned again from the "
+             "stopped robot in the new scene"))
+    replan_attempts: int = field(default=3, metadata=param(
+        help="plan_and_execute with replan: at most this many new plans per goal", check=within(0, 100)))
     execution_lost_timeout: float = field(default=5.0, metadata=param(
         unit="s of wall clock", help="plan_and_execute: the controller is lost after this long without feedback",
         check=positive))
@@ -187,7 +192,7 @@ PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flex
                       rename={"attempts": "shortcut_attempts", "time_budget": "shortcut_time_limit"})
            + declared(PlannerConfig, "goal_tolerance")
            + declared(PlannerNodeSettings, "path_period", "trajectory_period", "execution_delay", "state_timeout",
-                      "max_start_speed"))
+                      "max_start_speed", "replan", "replan_attempts"))
 PLANNER_READ_ONLY = declared(PlannerNodeSettings, "execution_lost_timeout", "search_niceness")
 POINT_CLOUD = declared(PointCloudSettings)
 PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY + POINT_CLOUD

@@ -494,51 +494,68 @@ class PlannerNode(Node):
         return result
 
     def _plan_and_execute(self, goal_handle):
+        """Plan, execute under the execution monitor; with `replan`, a plan a scene change invalidated is planned
+        again from the stopped robot in the new scene, at most `replan_attempts` times."""
         began = time.perf_counter()
         feedback = PlanAndExecute.Feedback(phase="planning")
+        settings = self._settings()
+        replans = settings["replan_attempts"] if settings["replan"] else 0
+        history = []                        # why each earlier plan was given up
 
         def planning_progress():
             feedback.planning_time = time.perf_counter() - began
             goal_handle.publish_feedback(feedback)
-        planning_progress()
-        outcome, rid = self._served_request(PlanRequest.of(goal_handle.request, start=PoseStamped()),
-                                            should_stop=lambda: goal_handle.is_cancel_requested,
-                                            progress=planning_progress)
-        if outcome.code != ErrorCode.SUCCESS:
-            if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-                return self._action_result(ErrorCode.CANCELED, f"canceled while planning: {outcome.message}",
-                                           outcome.values)
-            goal_handle.abort()
-            return self._action_result(outcome.code, outcome.message, outcome.values)
-        trajectory = C.reference_to_msg(outcome.reference, outcome.task, stamp=outcome.origin, stride=outcome.stride)
-        tip_path, base_path = C.predicted_paths(outcome.plan.motion, self._robot, outcome.offset)
-        self._after_response(rid, self._pub_trajectory.publish, trajectory)
-        self._after_response(rid, self._publish_paths, tip_path, base_path)
-        feedback.phase = "executing"
-        feedback.planning_time = time.perf_counter() - began
+        while True:
+            feedback.phase = "planning"
+            planning_progress()
+            outcome, rid = self._served_request(PlanRequest.of(goal_handle.request, start=PoseStamped()),
+                                                should_stop=lambda: goal_handle.is_cancel_requested,
+                                                progress=planning_progress)
+            before = f"replanned {len(history)} time(s) after: {'; '.join(history)}; " if history else ""
+            if outcome.code != ErrorCode.SUCCESS:
+                if goal_handle.is_cancel_requested:
+                    goal_handle.canceled()
+                    return self._action_result(ErrorCode.CANCELED, f"{before}canceled while planning: "
+                                               f"{outcome.message}", outcome.values)
+                goal_handle.abort()
+                return self._action_result(outcome.code, before + outcome.message, outcome.values)
+            trajectory = C.reference_to_msg(outcome.reference, outcome.task, stamp=outcome.origin,
+                                            stride=outcome.stride)
+            tip_path, base_path = C.predicted_paths(outcome.plan.motion, self._robot, outcome.offset)
+            self._after_response(rid, self._pub_trajectory.publish, trajectory)
+            self._after_response(rid, self._publish_paths, tip_path, base_path)
+            feedback.phase = "executing"
+            feedback.planning_time = time.perf_counter() - began
 
-        def execution_progress(fb):
-            for name in ("state", "time_from_start", "duration", "fraction", "tracking_error", "max_tracking_error"):
-                setattr(feedback, name, getattr(fb, name))
-            goal_handle.publish_feedback(feedback)
-        with self._monitor.watching(outcome.plan.motion, outcome.offset, outcome.values["scene_version"]) as watch:
-            execution = self._execution.execute(
-                trajectory, feedback=execution_progress, lost_timeout=self._lost_timeout,
-                should_cancel=lambda: goal_handle.is_cancel_requested or self._stop.is_set() or watch.invalid.is_set())
-        if watch.invalid.is_set() and not goal_handle.is_cancel_requested:      # stopped by the monitor: why
-            execution.code = ErrorCode.MOTION_PLAN_INVALIDATED_BY_ENVIRONMENT_CHANGE
-            execution.message = f"{watch.reason}; the controller stopped the robot: {execution.message}"
-        message = f"planned: {outcome.message}; executed: {C.error_name(execution.code)}: {execution.message}"
-        result = self._action_result(execution.code, message, outcome.values, trajectory, execution)
-        if execution.code == ErrorCode.SUCCESS:
-            goal_handle.succeed()
-        elif execution.code == ErrorCode.CANCELED and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-        else:
-            goal_handle.abort()
-        self.get_logger().info(f"plan_and_execute: {message}")
-        return result
+            def execution_progress(fb):
+                for name in ("state", "time_from_start", "duration", "fraction", "tracking_error",
+                             "max_tracking_error"):
+                    setattr(feedback, name, getattr(fb, name))
+                goal_handle.publish_feedback(feedback)
+            with self._monitor.watching(outcome.plan.motion, outcome.offset, outcome.values["scene_version"]) as watch:
+                execution = self._execution.execute(
+                    trajectory, feedback=execution_progress, lost_timeout=self._lost_timeout,
+                    should_cancel=lambda: (goal_handle.is_cancel_requested or self._stop.is_set()
+                                           or watch.invalid.is_set()))
+            if watch.invalid.is_set() and not goal_handle.is_cancel_requested:      # stopped by the monitor: why
+                execution.code = ErrorCode.MOTION_PLAN_INVALIDATED_BY_ENVIRONMENT_CHANGE
+                execution.message = f"{watch.reason}; the controller stopped the robot: {execution.message}"
+                if len(history) < replans and not self._stop.is_set():
+                    history.append(watch.reason)
+                    self.get_logger().info(f"plan_and_execute: replanning ({len(history)}/{replans}) from the "
+                                           f"stopped robot: {watch.reason}")
+                    continue
+            message = (f"{before}planned: {outcome.message}; executed: {C.error_name(execution.code)}: "
+                       f"{execution.message}")
+            result = self._action_result(execution.code, message, outcome.values, trajectory, execution)
+            if execution.code == ErrorCode.SUCCESS:
+                goal_handle.succeed()
+            elif execution.code == ErrorCode.CANCELED and goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+            self.get_logger().info(f"plan_and_execute: {message}")
+            return result
 
     # ------------------------------------------------------------------------------------ after the response
     def _after_response(self, rid: int, job, *args) -> None:

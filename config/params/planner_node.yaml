@@ -26,6 +26,9 @@
     execution_delay: 0.5         # plan time origin = node clock at publication + this [s]; 0: header.stamp 0
     state_timeout: 0.5           # s: an older current state is waited for, within the request's budget
     max_start_speed: 0.05        # m/s, rad/s: refuse to plan from a robot moving faster (largest |v| component)
+    replan: false                # plan_and_execute: replan from the stopped robot when a scene change
+                                 # invalidates the plan being executed
+    replan_attempts: 3           # at most this many new plans per goal (with replan)
     # Point clouds into the live scene (read at start-up; docs/ros_interfaces.md "The live planning scene")
     point_cloud_topic: ""        # sensor_msgs/PointCloud2 (frame world or base_link); empty: no cloud input
     point_cloud_resolution: 0.02 # m: voxel side of the cloud's OcTree (scene object `point_cloud`)
