@@ -15,8 +15,8 @@ shipped missions' planned legs (docs/results/2026-12-22-missions.md): the planne
 slower than the minimum-time estimate, and the comparison between a slide and a lift needs both in the same unit.
 
 The tour: start -> every target once -> the end (`return_to`, or a free end: an open tour), solved by OR-Tools'
-routing solver (first solution by the cheapest arc, then guided local search within `time_limit`) on the matrix
-of estimates in milliseconds.
+routing solver (first solution by the cheapest arc, then guided local search for SOLUTION_LIMIT solutions or
+`time_limit`, 0.05 s per target up to 2 s) on the matrix of estimates in milliseconds.
 """
 from __future__ import annotations
 
@@ -39,6 +39,9 @@ from aerial_cap_planner.core.planning.lead_cache import compute_fast_lead
 from aerial_cap_planner.core.planning.metric import quasi_metric
 
 ESTIMATES = ("lead", "quasi")
+# The guided local search stops after SOLUTION_LIMIT solutions (the same tour whatever the machine's speed) or at
+# the time limit, whichever comes first: 14 targets stop on the solutions (0.5 s at load 16), 40 on the time.
+SOLUTION_LIMIT = 50
 REST_SPEED_TOLERANCE = 1e-4   # of the rest poses the lift estimate checks along the straight flight
 SETTLE_ESTIMATE = 0.21       # s: the settle after a lift (measured: 0.21 s on every lifted leg of the shipped missions)
 # (intercept [s], slope) per estimate and leg kind: least-squares fits of the planned leg motion (slides shortened
@@ -76,18 +79,28 @@ def lift_estimate(legs: Legs, a: MissionPoint, b: MissionPoint, poses: dict | No
 def _straight_clear(legs: Legs, a: MissionPoint, b: MissionPoint, up_a: np.ndarray, up_b: np.ndarray,
                     poses: dict) -> bool:
     """Whether the robot at rest at a's and at b's target, moved rigidly along the straight flight, keeps the
-    margin (the arriving surface's checker) at every 0.1 m."""
-    checker = legs.surface(b.surface).loop.checker
+    margin at every 0.1 m (the checker of the surface first in name order: the answer serves both directions,
+    cached in `poses`)."""
+    ends = sorted([(a.surface, *np.round(a.coordinates, 9)), (b.surface, *np.round(b.coordinates, 9))])
+    key = ("straight", *ends)
+    if key in poses:
+        return poses[key]
+    checker = legs.surface(ends[0][0]).loop.checker
+    poses[key] = _segment_clear(legs, checker, a, b, up_a, up_b, poses)
+    return poses[key]
+
+
+def _segment_clear(legs: Legs, checker, a: MissionPoint, b: MissionPoint, up_a: np.ndarray, up_b: np.ndarray,
+                   poses: dict) -> bool:
     n = max(2, int(np.ceil(np.linalg.norm(up_b - up_a) / 0.1)) + 1)
     for point in (a, b):
         q0 = _rest_q(legs, point, poses)
         if q0 is None:
             continue
-        for p in np.linspace(up_a, up_b, n):
-            q = q0.copy()
-            q[:3] += p - point.tip
-            if checker.check(q) is not None:
-                return False
+        qs = np.tile(q0, (n, 1))
+        qs[:, :3] += np.linspace(up_a, up_b, n) - point.tip
+        if not checker.free_many(qs).all():      # check()'s verdicts, the obstacles gathered once per metre
+            return False
     return True
 
 
@@ -184,6 +197,7 @@ def solve_open_tour(cost: np.ndarray, time_limit: float = 1.0) -> list:
     parameters.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
     parameters.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     parameters.time_limit.FromMilliseconds(max(1, int(1000 * time_limit)))
+    parameters.solution_limit = SOLUTION_LIMIT
     solution = routing.SolveWithParameters(parameters)
     if solution is None:
         raise RuntimeError("the routing solver found no tour")
@@ -203,12 +217,13 @@ def optimize_order(mission: Mission, legs: Legs, method: str = "lead", time_limi
     cost = cost_matrix(mission, legs, method)
     estimated = time.perf_counter() - began
     n = len(mission.targets)
-    limit = time_limit if time_limit is not None else min(1.0, 0.02 * n)
+    limit = time_limit if time_limit is not None else min(2.0, 0.05 * n)
     tour = solve_open_tour(cost, limit)
     dwell = sum(t.dwell for t in mission.targets)
     given = list(range(1, n + 1))
     return [mission.targets[k - 1].name for k in tour], {
-        "estimate": method, "solver": "ortools routing (PATH_CHEAPEST_ARC, GUIDED_LOCAL_SEARCH)",
+        "estimate": method,
+        "solver": f"ortools routing (PATH_CHEAPEST_ARC, GUIDED_LOCAL_SEARCH, {SOLUTION_LIMIT} solutions)",
         "solver_time_limit_s": limit, "estimate_time_s": estimated,
         "time_s": time.perf_counter() - began,
         "estimated_cost_s": tour_cost(cost, tour) + dwell,
