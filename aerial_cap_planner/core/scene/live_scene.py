@@ -12,6 +12,9 @@ Operations (MoveIt's): ADD puts an object in the scene, replacing one with the s
 APPEND adds the given shapes to an existing object (to a new one: ADD); MOVE sets the pose of an existing object
 (its shapes move with it; shapes given with a MOVE are refused).
 
+An object may also hold `voxels` (a point cloud's occupancy, core/scene/point_cloud.py): one VoxelCloud, in the
+collision model one OcTree obstacle per 1 m cube of it (INVALID_CLOUD for bad centres or size, a second cloud).
+
 Every shape becomes one `Obstacle` (core/scene/collision.py: what the collision checker and the planner read),
 named `id` for a one-shape object and `id/k` otherwise, in the order the objects entered the scene, so a scene
 seeded from a scenario YAML gives the checker the obstacles the YAML gives it.
