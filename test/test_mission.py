@@ -291,3 +291,20 @@ def test_mission_bench_plans_each_order_mode_and_summarises(tmp_path):
     assert result["summary"]["optimize_over_given"] == pytest.approx(
         result["runs"][1]["mission_duration_s"] / result["runs"][0]["mission_duration_s"])
     assert result["runs"][1]["ordering"]["planned_cost_s"] == result["runs"][1]["mission_duration_s"]
+
+
+def test_return_to_is_the_last_leg_of_an_optimized_tour(legs, tmp_path):
+    from aerial_cap_planner.core.mission.record import read_legs, reexecute, write_mission
+    data = copy.deepcopy(TWO_SURFACES)
+    data["order"] = "optimize"
+    data["targets"] = data["targets"][:2]
+    data["return_to"] = {"surface": "low_pipe", "coordinates": [1.0, 0.0]}
+    mission = parse_mission(data)
+    result = plan_mission(mission, CONFIG, legs=legs)
+    assert result.complete, [o.reason for o in result.outcomes]
+    assert result.order[-1] == "return_to" and sorted(result.order[:-1]) == ["pipe_a", "pipe_b"]
+    assert result.outcomes[-1].arrive == "lift" and result.outcomes[-1].dwell_s == 0.0
+    tip = result.legs[-1].segments[-1].motion.tip[-1]
+    assert np.linalg.norm(tip - mission.return_to.tip) < 1e-3
+    path = write_mission(tmp_path, result, mission, CONFIG)
+    assert reexecute(mission, read_legs(path), legs)["max_tip_deviation_m"] < 1e-6

@@ -40,8 +40,8 @@ def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), orde
         names = [t.name for t in mission.targets]
     if on_order is not None:
         on_order(names, ordering)
-    result = MissionResult(order=names, outcomes=[], legs=[], start=start, warm_up_s=legs.warm_up_s,
-                           ordering=ordering)
+    result = MissionResult(order=names + ([RETURN] if mission.return_to is not None else []), outcomes=[], legs=[],
+                           start=start, warm_up_s=legs.warm_up_s, ordering=ordering)
     state, here = start, mission.start
     visits = [mission.target(n) for n in names]
     if mission.return_to is not None:
