@@ -8,6 +8,7 @@ from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig, c
 from aerial_cap_planner.core.planning.lead_cache import compute_fast_lead, corridor_astar, scene_key, scene_lead
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner
 from aerial_cap_planner.core.scene.halls import hall_columns, hall_scenario, load_hall
+from aerial_cap_planner.core.scene.live_scene import LiveScene, Operation, Pose, Primitive, SceneObject, use_scene
 from aerial_cap_planner.core.scene.scenario import load_scenario, parse_scenario
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 
@@ -102,6 +103,62 @@ def test_the_cached_lead_equals_a_freshly_computed_one(hall):
     reference = compute_lead(loop, start.q, s0, goal_s, lower, upper)
     assert abs(fresh.length_m - reference.length_m) < 0.1 * reference.length_m
     assert fresh.length_m > 0.95 * np.linalg.norm(fresh.tips[-1] - fresh.tips[0])
+
+
+def _cells_near(points, boxes, radius):
+    """Which points lie within radius of one of the boxes (centre, half extents), computed here on its own."""
+    near = np.zeros(len(points), dtype=bool)
+    for centre, half in boxes:
+        gap = np.maximum(np.abs(points - centre) - half, 0.0)
+        near |= np.linalg.norm(gap, axis=1) <= radius
+    return near
+
+
+def test_a_scene_change_checks_again_exactly_the_cells_it_can_touch(hall):
+    scenario, _, planner, start = hall
+    lower, upper = planner.space.lower[:2], planner.space.upper[:2]
+    loop = ClosedLoop.build(scenario)          # its own: the live scene changes it in place
+    lead_cache.clear_cache()
+    before = scene_lead(loop, lower, upper)
+    old = {name: before.footprint(name).free.copy() for name in ("robot", "tip")}
+    # A column moved 0.5 m sideways and a crate put on the hall's axis, through the live scene.
+    columns = [o for o in scenario.obstacles if o.name.startswith("column")]
+    column = min(columns, key=lambda o: np.linalg.norm(o.placement.translation[:2]))
+    moved = column.placement.translation + [0.0, 0.5, 0.0]
+    crate = np.array([2.0, 0.0, 0.25])
+    snapshot = LiveScene(scenario).apply([
+        SceneObject(column.name, Operation.MOVE, pose=Pose(tuple(moved))),
+        SceneObject("crate", Operation.ADD, pose=Pose(tuple(crate)), primitives=(Primitive("box", (0.5, 0.5, 0.5)),))])
+    use_scene(loop, snapshot)
+    after = scene_lead(loop, lower, upper)
+    assert after is not before and after.base_key == before.base_key
+    updated = {name: after.grids[name] for name in ("robot", "tip")}
+    # The updated grids are those a fresh build of the changed scene gives.
+    lead_cache.clear_cache()
+    fresh = scene_lead(loop, lower, upper)
+    assert fresh.updated_cells == 0
+    for name in ("robot", "tip"):
+        np.testing.assert_array_equal(updated[name].free, fresh.footprint(name).free)
+        np.testing.assert_array_equal(updated[name].near_wall, fresh.footprint(name).near_wall)
+    # Only the cells within the changed obstacles' reach (before and after) were checked again, and they are where
+    # the grids changed: the robot's vehicle within the robot's reach plus the margin, the tip within its radius.
+    r, h = column.size
+    boxes = [(column.placement.translation, np.array([r, r, h / 2])), (moved, np.array([r, r, h / 2])),
+             (crate, np.full(3, 0.25))]
+    centres = after._centres().reshape(-1, 2)
+    vehicle = start.q[:3] + scenario.tip_surface.point(centres) - scenario.tip_surface.point(before.nominal.start_s)
+    robot_region = _cells_near(vehicle, boxes, loop.checker.reach + loop.checker.margin)
+    tip_region = _cells_near(scenario.tip_surface.point(centres), boxes,
+                             max(scenario.tip_radius, 1e-3) + loop.checker.margin)
+    assert after.updated_cells == robot_region.sum() + tip_region.sum() < 0.15 * 2 * len(centres)
+    for name, region in (("robot", robot_region), ("tip", tip_region)):
+        changed = (updated[name].free != old[name]).reshape(-1)
+        assert changed.any() and not (changed & ~region).any()
+    # The lead over the updated grids is the fresh one's.
+    s0, goal_s = before.nominal.start_s, planner.goal_point(scenario.goal)
+    a, b = after.lead(s0, goal_s, np.inf), fresh.lead(s0, goal_s, np.inf)
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_array_equal(a.width, b.width)
 
 
 def test_the_key_follows_the_scene_content(hall):

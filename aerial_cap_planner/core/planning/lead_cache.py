@@ -18,6 +18,11 @@ worker that plans in the same scene):
   their boxes meet; 0.3-0.5 s CPU instead of 0.6-0.8 s on the 400-column hall, 0.66 s instead of 1.74 s on 1000),
   and which cells are next to a blocked one (the wall penalty);
 
+A scene that differs from a cached one only in some bounded obstacles (a live scene's ADD, REMOVE, MOVE of
+anything but the inspected surface and planes) starts from that one's grids: only the cells where the robot (its
+vehicle within the checker's reach plus the margin) or the tip sphere can touch a changed obstacle, before or after
+the change, are checked again (`SceneLead.updated`); the others keep their verdicts, which no pair changed.
+
 A query then costs an A* over those grids (numba, warmed up with the closed loop), and the free width of the cells
 along its path. The A* is bounded to a corridor: first over a coarse grid (blocks of `COARSE` x `COARSE` cells,
 a block free when any of its cells is), then over the fine cells within `CORRIDOR` blocks of the coarse path,
@@ -29,11 +34,12 @@ differently. Sec. VI of the paper samples uniformly; the lead only biases the sa
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import heapq
 import math
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -48,6 +54,7 @@ from aerial_cap_planner.core.planning.guide import (
     _PostureFootprint,
     _TipFootprint,
 )
+from aerial_cap_planner.core.scene.collision import _world_aabb
 from aerial_cap_planner.core.scene.surfaces import PlaneSurface
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 
@@ -82,6 +89,10 @@ class SceneLead:
     grids: dict = field(default_factory=dict)        # footprint name -> FreeGrid, or list of them (postures)
     postures: dict = field(default_factory=dict)     # posture level -> _PostureFootprint
     build_s: float = 0.0                             # the footprints built so far, in all
+    base_key: str = ""                               # the key of everything but the obstacles
+    obstacle_keys: tuple = ()                        # one digest per obstacle, in the scenario's order
+    obstacles: tuple = ()                            # the obstacles the grids were built with
+    updated_cells: int = 0                           # cells checked again by the update from an earlier scene
 
     # ------------------------------------------------------------------ building (once per scene)
     def footprint(self, name: str, level: int = 0) -> FreeGrid:
@@ -92,9 +103,7 @@ class SceneLead:
             if name == "robot":
                 grid = self._footprint_grid(self.nominal)
             elif name == "tip":
-                tip = _TipFootprint(self.loop)
-                centres = self._centres()
-                grid = np.array([tip.free(s) for s in centres.reshape(-1, 2)]).reshape(tuple(self.grid.shape))
+                grid = self._tip_grid()
             else:
                 posture = _PostureFootprint(self.nominal, self.flexible[:level], self.config.posture_values)
                 self.postures[level] = posture
@@ -112,15 +121,19 @@ class SceneLead:
         i, j = np.meshgrid(np.arange(g.shape[0]), np.arange(g.shape[1]), indexing="ij")
         return g.lower + (np.stack([i, j], axis=-1) + 0.5) * g.step
 
-    def _footprint_grid(self, footprint: _Footprint) -> np.ndarray:
+    def _footprint_grid(self, footprint: _Footprint, previous: np.ndarray | None = None,
+                        boxes: np.ndarray | None = None) -> np.ndarray:
         """Free cells of a footprint: its rest configurations moved rigidly to every cell (the verdicts of
         `_Footprint.free`, which checks one cell at a time), a rest configuration's moves checked at once
-        (`CollisionChecker.free_translated`)."""
+        (`CollisionChecker.free_translated`). With `previous` (the grid of an earlier scene) and `boxes` (k, 2, 3)
+        of the obstacles that changed since: only the cells where the robot can reach into one of the boxes
+        (its vehicle within the checker's reach plus the margin of a box) are checked again."""
         centres = self._centres()
         shape = tuple(self.grid.shape)
         surface = footprint.surface
-        free = np.zeros(shape, dtype=bool)
+        free = np.zeros(shape, dtype=bool) if previous is None else previous.copy()
         plane = isinstance(surface, PlaneSurface)
+        checker = self.loop.checker
         for j in [slice(None)] if plane else range(shape[1]):
             cells = centres[:, j].reshape(-1, 2)
             template = footprint._template(cells[0])
@@ -131,8 +144,66 @@ class SceneLead:
                 offsets = surface.point(cells) - surface.point(s_ref)
             else:
                 offsets = (cells[:, 0:1] - s_ref[0]) * surface.axis
-            free[:, j] = self.loop.checker.free_translated(q_ref, offsets, BATCH_TILE).reshape(free[:, j].shape)
+            if boxes is None:
+                free[:, j] = checker.free_translated(q_ref, offsets, BATCH_TILE).reshape(free[:, j].shape)
+                continue
+            touched = _near_boxes(q_ref[:3] + offsets, boxes, checker.reach + checker.margin)
+            if touched.any():
+                column = free[:, j].reshape(-1)
+                column[touched] = checker.free_translated(q_ref, offsets[touched], BATCH_TILE)
+                free[:, j] = column.reshape(free[:, j].shape)
+                self.updated_cells += int(touched.sum())
         return free
+
+    def _tip_grid(self, previous: np.ndarray | None = None, boxes: np.ndarray | None = None) -> np.ndarray:
+        """The tip sphere's free cells (all, or with `previous` and `boxes` those within its radius plus the margin
+        of a changed obstacle's box)."""
+        tip = _TipFootprint(self.loop)
+        centres = self._centres().reshape(-1, 2)
+        if boxes is None:
+            return np.array([tip.free(s) for s in centres]).reshape(tuple(self.grid.shape))
+        radius = max(self.loop.scenario.tip_radius, 1e-3) + self.loop.checker.margin
+        touched = np.flatnonzero(_near_boxes(self.grid.surface.point(centres), boxes, radius))
+        free = previous.copy().reshape(-1)
+        free[touched] = [tip.free(centres[k]) for k in touched]
+        self.updated_cells += len(touched)
+        return free.reshape(tuple(self.grid.shape))
+
+    def updated(self, loop: ClosedLoop, key: str, obstacle_keys: tuple) -> "SceneLead | None":
+        """This scene's lead for `loop`'s scene, which differs from it only in some obstacles (added, removed,
+        moved: the keys of the others equal): the grids built so far copied, and checked again only in the cells a
+        changed obstacle (its box before or after the change) can touch. None when a changed obstacle is unbounded
+        (a plane: every cell may change)."""
+        changed = _changed(self.obstacle_keys, self.obstacles, obstacle_keys, loop.scenario.obstacles)
+        boxes = []
+        for obstacle in changed:
+            box = _obstacle_box(obstacle)
+            if box is None:
+                return None
+            boxes.append(box)
+        boxes = np.array(boxes).reshape(-1, 2, 3)
+        t0 = time.perf_counter()
+        nominal = _moved_footprint(self.nominal, loop)
+        entry = SceneLead(key, self.grid, nominal, self.flexible, self.config, loop, base_key=self.base_key,
+                          obstacle_keys=obstacle_keys, obstacles=tuple(loop.scenario.obstacles))
+        for name in sorted(self.grids, key=lambda n: (n != "robot", n)):       # the nominal grid first
+            if name == "robot":
+                grid = entry._footprint_grid(nominal, self.grids[name].free, boxes)
+            elif name == "tip":
+                grid = entry._tip_grid(self.grids[name].free, boxes)
+            elif name.startswith("posture") and not name.endswith("_each"):
+                level = int(name.removeprefix("posture"))
+                posture = replace_footprints(self.postures[level], nominal, loop)
+                entry.postures[level] = posture
+                each = np.array([entry._footprint_grid(f, previous, boxes) for f, previous in
+                                 zip(posture.footprints, self.grids[f"{name}_each"])])
+                entry.grids[f"{name}_each"] = each
+                grid = entry.grids["robot"].free | np.any(each, axis=0)
+            else:
+                continue
+            entry.grids[name] = FreeGrid(grid, _near_wall(grid), 0.0)
+        entry.build_s = time.perf_counter() - t0
+        return entry
 
     # ------------------------------------------------------------------ a query
     def lead(self, start_s: np.ndarray, goal_s: np.ndarray, deadline: float) -> Lead | None:
@@ -196,60 +267,85 @@ class SceneLead:
         lead.needs_posture[[0, -1]] = False
 
 
+def _digest(*items) -> str:
+    h = hashlib.sha256()
+    for item in items:
+        if isinstance(item, np.ndarray):
+            h.update(np.ascontiguousarray(item, dtype=float).tobytes())
+        else:
+            h.update(repr(item).encode())
+        h.update(b"|")
+    return h.hexdigest()
+
+
+def _obstacle_key(o) -> str:
+    items = [o.name, o.kind, tuple(o.size), o.offset, o.inspection, np.asarray(o.placement.homogeneous)]
+    for extra in (o.normal, o.axes):
+        if extra is not None:
+            items.append(np.asarray(extra))
+    if o.mesh is not None:
+        items += [np.asarray(o.mesh.vertices), np.asarray(o.mesh.triangles)]
+    if getattr(o, "voxels", None) is not None:          # a live scene's point cloud (OcTree)
+        items += [np.asarray(o.voxels.centres), o.voxels.resolution]
+    return _digest(*items)
+
+
+def scene_keys(loop: ClosedLoop, lower: np.ndarray, upper: np.ndarray, config: GuideConfig,
+               flexible: tuple[FlexibleRange, ...]) -> tuple[str, str, tuple[str, ...]]:
+    """The scene's key (`scene_key`), the key of everything but the obstacles, and one key per obstacle."""
+    scenario = loop.scenario
+    robot = scenario.robot
+    base = _digest(robot.urdf, robot.collision_shapes, robot.self_collision, robot.limits, robot.gains,
+                   robot.model_error, np.asarray(robot.nominal_posture),
+                   loop.checker.margin, scenario.clearance, scenario.yaw, scenario.base_yaw,
+                   np.asarray(scenario.start_tip), scenario.pointing, scenario.flexible, scenario.corner_length,
+                   loop.simulator.config, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float),
+                   config.cell_size, config.min_cells_per_axis, config.posture_values, flexible)
+    obstacles = tuple(_obstacle_key(o) for o in scenario.obstacles)
+    return _digest(base, obstacles), base, obstacles
+
+
 def scene_key(loop: ClosedLoop, lower: np.ndarray, upper: np.ndarray, config: GuideConfig,
               flexible: tuple[FlexibleRange, ...]) -> str:
     """A digest of everything the free grids depend on: the obstacles (shapes, poses, meshes), the inspection
     surface, the robot (URDF, collision shapes, limits, gains), the margin, the task's yaw and start, the region
     and the grid's configuration. Equal scenes loaded twice share their grids."""
-    h = hashlib.sha256()
-
-    def add(*items):
-        for item in items:
-            if isinstance(item, np.ndarray):
-                h.update(np.ascontiguousarray(item, dtype=float).tobytes())
-            else:
-                h.update(repr(item).encode())
-            h.update(b"|")
-
-    scenario = loop.scenario
-    for o in scenario.obstacles:
-        add(o.name, o.kind, tuple(o.size), o.offset, o.inspection, np.asarray(o.placement.homogeneous))
-        if o.normal is not None:
-            add(np.asarray(o.normal))
-        if o.axes is not None:
-            add(np.asarray(o.axes))
-        if o.mesh is not None:
-            add(np.asarray(o.mesh.vertices), np.asarray(o.mesh.triangles))
-        if getattr(o, "voxels", None) is not None:          # a live scene's point cloud (OcTree)
-            add(np.asarray(o.voxels.centres), o.voxels.resolution)
-    robot = scenario.robot
-    add(robot.urdf, robot.collision_shapes, robot.self_collision, robot.limits, robot.gains, robot.model_error,
-        np.asarray(robot.nominal_posture))
-    add(loop.checker.margin, scenario.clearance, scenario.yaw, scenario.base_yaw, np.asarray(scenario.start_tip),
-        scenario.pointing, scenario.flexible, scenario.corner_length, loop.simulator.config)
-    add(np.asarray(lower, dtype=float), np.asarray(upper, dtype=float), config.cell_size, config.min_cells_per_axis,
-        config.posture_values, flexible)
-    return h.hexdigest()
+    return scene_keys(loop, lower, upper, config, flexible)[0]
 
 
 def scene_lead(loop: ClosedLoop, lower: np.ndarray, upper: np.ndarray, config: GuideConfig = GuideConfig(),
                flexible: tuple[FlexibleRange, ...] = ()) -> SceneLead:
-    """The process's SceneLead of this scene (created empty, its grids built on first use)."""
+    """The process's SceneLead of this scene (its grids built on first use). A scene not seen before that differs
+    from a cached one only in some bounded obstacles (a live scene's change; the same robot, margin, task and
+    region) starts from that one's grids, updated where the changed obstacles can touch the robot
+    (`SceneLead.updated`)."""
     config = replace(config, max_cells=max(config.max_cells, FAST_MAX_CELLS))
-    key = scene_key(loop, lower, upper, config, flexible)
+    key, base, obstacle_keys = scene_keys(loop, lower, upper, config, flexible)
     entry = _CACHE.get(key)
     if entry is not None:
         _CACHE.move_to_end(key)
         entry.config = config          # bias, narrow, spread ...: how the lead is used, not what it is built of
         entry.loop = loop              # the checker and the controller of the caller's thread
         entry.nominal.loop = loop
+        for posture in entry.postures.values():
+            for footprint in posture.footprints:
+                footprint.loop = loop
         return entry
-    surface = loop.scenario.tip_surface
-    q0 = loop.rest_state(loop.scenario.start_tip).q     # the scenario's start at rest, whatever the query's start
-    tip = loop.plant_model.end_effector(loop.plant_model.create_data(), q0).position
-    s0 = np.asarray(loop.task_space.coordinates(tip), dtype=float)[:2]
-    entry = SceneLead(key, _Grid(surface, config, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)),
-                      _Footprint(loop, q0, s0), tuple(flexible), config, loop)
+    entry = None
+    for earlier in reversed(_CACHE.values()):          # the most recent scene of this robot, task and region
+        if earlier.base_key == base:
+            entry = earlier.updated(loop, key, obstacle_keys)
+            break
+    if entry is None:
+        surface = loop.scenario.tip_surface
+        q0 = loop.rest_state(loop.scenario.start_tip).q     # the scenario's start at rest, whatever the query's start
+        tip = loop.plant_model.end_effector(loop.plant_model.create_data(), q0).position
+        s0 = np.asarray(loop.task_space.coordinates(tip), dtype=float)[:2]
+        entry = SceneLead(key, _Grid(surface, config, np.asarray(lower, dtype=float),
+                                     np.asarray(upper, dtype=float)),
+                          _Footprint(loop, q0, s0), tuple(flexible), config, loop, base_key=base,
+                          obstacle_keys=obstacle_keys, obstacles=tuple(loop.scenario.obstacles))
+    entry.config = config
     _CACHE[key] = entry
     while len(_CACHE) > MAX_SCENES:
         _CACHE.popitem(last=False)
@@ -296,6 +392,55 @@ def _near_wall(free: np.ndarray) -> np.ndarray:
             if di != 1 or dj != 1:
                 near |= blocked[di:di + nx, dj:dj + ny]
     return near
+
+
+def _changed(old_keys: tuple, old_obstacles: tuple, new_keys: tuple, new_obstacles: tuple) -> list:
+    """The obstacles in one scene and not in the other (by key, counted: a moved obstacle is both its old and its
+    new self)."""
+    counts = Counter(new_keys)
+    counts.subtract(old_keys)
+    removed = Counter({k: -n for k, n in counts.items() if n < 0})
+    added = Counter({k: n for k, n in counts.items() if n > 0})
+    out = []
+    for keys, obstacles, wanted in ((old_keys, old_obstacles, removed), (new_keys, new_obstacles, added)):
+        for k, o in zip(keys, obstacles):
+            if wanted[k] > 0:
+                wanted[k] -= 1
+                out.append(o)
+    return out
+
+
+def _obstacle_box(obstacle) -> np.ndarray | None:
+    """(2, 3) world box of a bounded obstacle that is not the inspected surface; None otherwise (the surface the
+    grid lies on changes with it, a plane may change any cell)."""
+    if obstacle.inspection or not obstacle.bounded:
+        return None
+    import pinocchio as pin
+    box = _world_aabb(pin.GeometryObject(obstacle.name, 0, 0, obstacle.placement, obstacle.geometry()))
+    return None if box is None else np.array(box)
+
+
+def _near_boxes(points: np.ndarray, boxes: np.ndarray, radius: float) -> np.ndarray:
+    """Which of `points` (n, 3) lie within `radius` (plus 1e-9) of one of `boxes` (k, 2, 3)."""
+    gap = np.maximum(np.maximum(boxes[None, :, 0] - points[:, None], points[:, None] - boxes[None, :, 1]), 0.0)
+    return np.any(np.einsum("nkj,nkj->nk", gap, gap) <= (radius + 1e-9) ** 2, axis=1)
+
+
+def _moved_footprint(footprint: _Footprint, loop: ClosedLoop) -> _Footprint:
+    """A footprint for another scene of the same robot and task: its rest configurations (which depend on neither
+    the obstacles nor the margin's checks) shared, its cell verdicts not."""
+    moved = copy.copy(footprint)
+    moved.loop = loop
+    moved._free = {}
+    return moved
+
+
+def replace_footprints(posture: _PostureFootprint, nominal: _Footprint, loop: ClosedLoop) -> _PostureFootprint:
+    """`posture` with its footprints moved to `loop`'s scene (`_moved_footprint`)."""
+    moved = copy.copy(posture)
+    moved.nominal = nominal
+    moved.footprints = [_moved_footprint(f, loop) for f in posture.footprints]
+    return moved
 
 
 def _near_wall_around(free: np.ndarray, near_wall: np.ndarray, cells) -> np.ndarray:

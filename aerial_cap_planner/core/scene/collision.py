@@ -179,11 +179,12 @@ class ObstacleGrid:
         candidates = self._around.get(key)
         if candidates is None:
             # A point in cell c reaches, within radius, only cells c - k .. c + k (k = ceil(radius / cell)): the
-            # boxes overlapping one of them. Visiting the cells costs microseconds a cell in Python; comparing every
-            # box's cell range with them at once, nanoseconds a box (a radius of 4 cells, as the lead's batches of
-            # positions ask for, free_many: 729 cells, 0.9 s of the 1.6 s CPU of a 400-column hall's grid).
+            # boxes overlapping one of them. Visiting the cells costs about 1.5 us a cell in Python, comparing every
+            # box's cell range with them at once about 0.1 us a box: the cheaper is taken (free_many's radius of 4
+            # cells: 729 cells, 385 us a call against 70 us on the 400-column hall; a query's 27 cells among 1006
+            # boxes: 49 us against 96 us).
             k = math.ceil(radius / self.cell)
-            if 64 * (2 * k + 1) ** 3 > len(self.lower):
+            if 16 * (2 * k + 1) ** 3 > len(self.lower):
                 inside = np.all((self._lower_index <= c + k) & (self._upper_index >= c - k), axis=1)
                 candidates = np.flatnonzero(inside).astype(np.int64)
             else:
