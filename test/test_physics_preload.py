@@ -103,3 +103,18 @@ def test_without_preload_the_force_comes_and_goes(pipe_move):
     share = float((run.normal_force[moving] > 0.0).mean())
     assert share < 0.95, share
     assert run.normal_force.max() < 0.05     # millinewtons where it touches
+
+
+def test_every_inspection_wall_is_the_tips_surface():
+    """inside_corner inspects two walls: the tip on the second (south) wall is the task's contact, not a collision
+    (bench-physics counted it as one before: 1 collision and 27.8 % positive normal force at level none)."""
+    from aerial_cap_planner.core.physics.mujoco_plant import _tip_on_surface
+    scenario = load_scenario("inside_corner")
+    plant = MujocoPlant(scenario.robot, scenario.obstacles, dt=1e-3)
+    scene = plant.scene
+    walls = {scene.geom_label[g]: g for g in scene.inspection_geoms}
+    assert set(walls) == {"west_wall", "south_wall"}
+    body = scene.geom_label.index("body")
+    for wall in walls.values():
+        assert _tip_on_surface(scene, scene.tip_geom, wall) and _tip_on_surface(scene, wall, scene.tip_geom)
+        assert not _tip_on_surface(scene, body, wall)

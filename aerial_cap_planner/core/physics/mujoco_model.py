@@ -44,7 +44,8 @@ class CompiledScene:
     base_body: int
     tip_body: int
     tip_geom: int
-    inspection_geom: int
+    inspection_geom: int            # the first inspection surface's geom (-1: none)
+    inspection_geoms: frozenset     # every inspection surface's (an inside corner has two walls)
     robot_geom: np.ndarray          # bool per geom: a robot shape
     geom_label: tuple[str, ...]     # per geom: the robot shape's or the obstacle's name
     qpos_arm: np.ndarray            # qpos indices of the arm joints, in the robot's order
@@ -128,7 +129,7 @@ def compile_scene(robot: RobotModel, obstacles: tuple[Obstacle, ...], dt: float 
         model = spec.compile()
     except ValueError as exc:
         raise MujocoModelError(f"MuJoCo could not compile the scene: {exc}") from exc
-    return _index(model, robot, inspection[0].name if inspection else None)
+    return _index(model, robot, tuple(o.name for o in inspection))
 
 
 def _add_rotors(spec: mujoco.MjSpec, base, robot: RobotModel) -> None:
@@ -178,13 +179,13 @@ def _add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle) -> None:
     world.add_geom(type=kind, size=size, **pose, **common)
 
 
-def _index(model: mujoco.MjModel, robot: RobotModel, inspection: str | None) -> CompiledScene:
+def _index(model: mujoco.MjModel, robot: RobotModel, inspection: tuple[str, ...]) -> CompiledScene:
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "" for i in range(model.ngeom)]
     robot_geom = np.array([n.startswith(ROBOT_PREFIX) for n in names])
     labels = tuple(n.split(":", 1)[1] if ":" in n else n for n in names)
     tips = [s.name for s in robot.collision_shapes if s.tool_tip]
     tip_geom = names.index(ROBOT_PREFIX + tips[0]) if tips else -1
-    inspection_geom = names.index(SCENE_PREFIX + inspection) if inspection else -1
+    inspection_geoms = tuple(names.index(SCENE_PREFIX + name) for name in inspection)
     tip_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, robot.end_effector_frame)
     if tip_body < 0:
         raise MujocoModelError(f"the end-effector frame {robot.end_effector_frame!r} is not a link of the URDF")
@@ -194,7 +195,8 @@ def _index(model: mujoco.MjModel, robot: RobotModel, inspection: str | None) -> 
         raise MujocoModelError(f"arm joints {robot.arm_joint_names} not all in MuJoCo's model")
     return CompiledScene(
         model=model, base_body=int(model.jnt_bodyid[root]), tip_body=tip_body, tip_geom=tip_geom,
-        inspection_geom=inspection_geom, robot_geom=robot_geom, geom_label=labels,
+        inspection_geom=inspection_geoms[0] if inspection_geoms else -1, inspection_geoms=frozenset(inspection_geoms),
+        robot_geom=robot_geom, geom_label=labels,
         qpos_arm=np.array([model.jnt_qposadr[j] for j in joints], dtype=int),
         dof_arm=np.array([model.jnt_dofadr[j] for j in joints], dtype=int),
         base_qpos=int(model.jnt_qposadr[root]), base_dof=int(model.jnt_dofadr[root]))

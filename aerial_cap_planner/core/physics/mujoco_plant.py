@@ -30,7 +30,7 @@ from aerial_cap_planner.core.simulation.validity import Violation, bounds_violat
 
 @dataclass(frozen=True)
 class TipContact:
-    """The inspection surface's action on the tip at the start of the last step (world frame)."""
+    """The inspection surfaces' action on the tip at the start of the last step (world frame)."""
     force: np.ndarray        # on the tip [N]
     torque: np.ndarray       # about the tip centre (the end-effector frame origin) [N m]
     normal_force: float      # >= 0: the surface pushes, never pulls
@@ -64,6 +64,12 @@ def quat_wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b of 3-vectors (np.cross costs ~20 us, a third of a step)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _tip_on_surface(scene: CompiledScene, g1: int, g2: int) -> bool:
+    """The contact of geoms g1, g2 is the tip's on an inspection surface (any of them: a corner has two walls)."""
+    return (g1 == scene.tip_geom and g2 in scene.inspection_geoms) or (g2 == scene.tip_geom
+                                                                       and g1 in scene.inspection_geoms)
 
 
 def _rotation(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -193,7 +199,7 @@ class MujocoPlant:
         return frame.T @ self._force6[:3], frame.T @ self._force6[3:], contact
 
     def tip_contact(self) -> TipContact:
-        """The inspection surface's wrench on the tip (summed over its contact points), or NO_CONTACT."""
+        """The inspection surfaces' wrench on the tip (summed over their contact points), or NO_CONTACT."""
         s, d = self.scene, self.data
         tip_centre = d.xpos[s.tip_body]
         force, torque = np.zeros(3), np.zeros(3)
@@ -201,7 +207,7 @@ class MujocoPlant:
         touching = False
         for i in range(d.ncon):
             c = d.contact[i]
-            if {int(c.geom1), int(c.geom2)} != {s.tip_geom, s.inspection_geom}:
+            if not _tip_on_surface(s, int(c.geom1), int(c.geom2)):
                 continue
             f, tau = self._contact_world(i)[:2]
             sign = 1.0 if c.geom2 == s.tip_geom else -1.0      # the force on geom2 is +f
@@ -222,7 +228,7 @@ class MujocoPlant:
         for i in range(d.ncon):
             c = d.contact[i]
             g1, g2 = int(c.geom1), int(c.geom2)
-            if {g1, g2} == {s.tip_geom, s.inspection_geom}:
+            if _tip_on_surface(s, g1, g2):
                 continue
             if not s.robot_geom[g1] and s.robot_geom[g2]:
                 g1, g2 = g2, g1
