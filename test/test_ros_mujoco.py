@@ -62,3 +62,27 @@ def test_surface_move_and_a_collision_on_mujoco(context, loop):
         shape, _, rest = status["last_collision"].partition(" touches ")
         assert shape in ("tip", "link2", "link1", "body") and rest.startswith("valve"), status
         assert float(status["collision_time"]) > 0.0
+
+
+def test_contact_preload_keeps_the_tip_pressed_on_mujoco(context, loop):
+    """controller_node's contact_preload (5e-5 m, bench-physics' default) on MuJoCo in lockstep: on a move along the
+    pipe's top the surface pushes the tip in >= 99 % of the wrench samples (with the paper's reference, depth 0,
+    65-81 % are measured, test_physics_preload.py), the executed tip within 1 mm of the planned, unpressed one."""
+    import numpy as np
+
+    from aerial_cap_planner.core.physics.preload import surface_normal
+    preload = (Parameter("contact_preload", value=5e-5),)    # declared by the controller only
+    with nodes_in_process(context, "mujoco_preload_recorder", common=preload, simulator=MUJOCO) as (_, ctrl, recorder):
+        assert ctrl.get_parameter("contact_preload").value == 5e-5
+        recorder.record(WrenchStamped, "tip_contact_wrench")
+        publisher = recorder.publisher(MultiDOFJointTrajectory, "reference_trajectory")
+        wait_for_subscribers(publisher)
+        reference, origin, _ = execute(recorder, publisher, loop, (0.15, 0.0), 1.0)
+        _, error = executed_error(recorder.get("end_effector_pose"), reference, origin)
+        assert error.size > 50 and error.max() < 1e-3
+        rows = [(seconds(m.header.stamp), m.wrench.force) for _, m in recorder.get("tip_contact_wrench")]
+        rows = [(t, np.array([f.x, f.y, f.z])) for t, f in rows if origin <= t <= origin + reference.t[-1]]
+        assert len(rows) > 100
+        tips = reference.interpolate(np.array([t for t, _ in rows]) - origin)[0][:, :3]
+        normal = np.einsum("ij,ij->i", np.array([f for _, f in rows]), surface_normal(loop.task_space.surface, tips))
+        assert float((normal > 0.0).mean()) >= 0.99, normal
