@@ -86,6 +86,8 @@ def send_and_wait(planner, publisher, msg, what: str):
 
 @pytest.mark.ros
 class TestPointCloud:
+    """Clouds published to one in-process planner node: applied as the scene's voxels, or refused."""
+
     def test_world_cloud_without_the_robots_points(self, system):
         planner, recorder, publisher = system
         scenario = load_scenario("pipe")
