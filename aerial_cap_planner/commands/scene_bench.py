@@ -1,4 +1,4 @@
-"""Measurements of the live planning scene (issue 23): `python -m aerial_cap_planner.commands.scene_bench`.
+"""Measurements of the live planning scene: `python -m aerial_cap_planner.commands.scene_bench`.
 
 core      LiveScene.apply of N box objects in one call; use_scene (the collision checker rebuilt) and the lead's
           grids (prepare_lead), what the planner's search process does when a job brings a new scene
