@@ -38,7 +38,13 @@ def system(context, tmp_path_factory):
     processes = Processes(tmp_path_factory.mktemp("monitor_nodes"))
     recorder = None
     try:
-        for executable in ("simulator_node", "controller_node", "planner_node"):
+        # The simulator in lockstep with the controller: on a loaded machine the run slows down but the closed loop
+        # (a control period per command, no step dropped) stays the one of 200 Hz; on the wall clock the
+        # controller ran at 65-110 Hz at load 15-17 and its hold from ~0.4 m/s diverged. lockstep_timeout 5 s:
+        # starting a Python process alone stalls the others by hundreds of ms here.
+        processes.start("simulator_node", {"clearance": 0.0, "lockstep": "true", "lockstep_timeout": 5.0},
+                        name="simulator")
+        for executable in ("controller_node", "planner_node"):
             processes.start(executable, {"clearance": 0.0}, name=executable.split("_")[0])
         recorder = Recorder(context, "monitor_recorder")
         recorder.record(PoseStamped, "end_effector_pose")
@@ -127,8 +133,9 @@ def test_an_inserted_obstacle_stops_the_executing_robot(system):
         assert "blocker" in result.message and "ahead on the motion being executed" in result.message
         # the robot brakes and rests before the blocker (the controller holds the tip where it was stopped)
         wait_holding(recorder, time.perf_counter())
-        settle_until = time.perf_counter() + 2.0
-        wait_until(lambda: time.perf_counter() > settle_until, 10.0, what="two more seconds of the hold")
+        held_at = stamp_of(recorder.last("end_effector_pose"))
+        wait_until(lambda: stamp_of(recorder.last("end_effector_pose")) > held_at + 2.0, 120.0,
+                   what="two more simulated seconds of the hold")
         after = np.array([tip_position(m) for _, m in recorder.get("end_effector_pose", inserted)])
         front = blocker[0] - BLOCKER_SIZE[0] / 2 - load_scenario("pipe").tip_radius
         print(f"\nblocker at x = {blocker[0]:.3f} inserted with the tip at x = {tip[0]:.3f}; result after "
@@ -163,6 +170,11 @@ def test_with_replan_the_stopped_robot_goes_around_and_reaches_the_goal(system):
               f"the insertion, {np.linalg.norm(final - np.asarray(ALONG_GOAL)) * 1000:.1f} mm from it")
         remove(recorder, "second_blocker")
         set_parameters(recorder, "/planner", replan=False)
+
+
+def stamp_of(pose: PoseStamped) -> float:
+    """The message's simulated time [s] (the simulator's clock in lockstep)."""
+    return pose.header.stamp.sec + 1e-9 * pose.header.stamp.nanosec
 
 
 def set_parameters(recorder, node: str, **values) -> None:
