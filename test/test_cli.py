@@ -47,6 +47,7 @@ def test_bench_sim_prints_one_json_line():
     assert figures["us_per_step"] > 0 and figures["steps"] >= 2000
 
 
+@pytest.mark.slow
 def test_plan_writes_the_documented_plan_file(tmp_path):
     # no safety margin: the plan of the scene as designed (the margin's own tests: test_scene_geometry.py)
     aerial_cap("plan", "--scenario", "pipe", "--seed", "3", "--max-iterations", "1500", "--time-limit", "300",

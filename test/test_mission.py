@@ -113,6 +113,7 @@ def test_a_lift_between_two_targets_on_one_surface_leaves_and_retouches_it(legs)
 UNDER_THE_TANK = {"name": "under_tank", "surface": "floor", "point": [2.1, 0.0, 0.0], "dwell": 0.5}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("on_failure", ["continue", "stop"])
 def test_an_unreachable_target_is_reported_with_its_reason(legs, on_failure):
     data = copy.deepcopy(TWO_SURFACES)
@@ -169,6 +170,7 @@ def test_every_leg_keeps_the_safety_margin(two_surfaces):
     assert result.statistics()["min_clearance_m"] == min(o.min_clearance_m for o in result.outcomes)
 
 
+@pytest.mark.slow
 def test_the_mission_command_writes_mission_json_the_legs_and_a_figure(tmp_path, capsys):
     import json
 

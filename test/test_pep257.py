@@ -11,6 +11,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 @pytest.mark.linter
 def test_pep257():
     # The venv's own pydocstyle (pinned in requirements.txt), run from the repository so that setup.cfg applies.

@@ -119,6 +119,7 @@ def local_ray(monkeypatch):
         ray.shutdown()
 
 
+@pytest.mark.slow
 def test_real_ray_runs_the_same_jobs(local_ray):
     results = runs.run_parallel([3, 1, 2, 5], _init, ("r",), _work, "ray", backend="ray")
     assert [r["job"] for r in results] == [3, 1, 2, 5] and [r["square"] for r in results] == [9, 1, 4, 25]

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 
 def aerial_cap(*args):
@@ -26,6 +27,7 @@ def _check_summary(summary, runs):
         assert r["floor_s"] > 0 and r["replay"]["valid"] and r["replay"]["max_tip_deviation_m"] < 1e-6
 
 
+@pytest.mark.slow
 def test_scaling_figures_of_a_named_scene_and_of_a_hall(tmp_path):
     result = aerial_cap("benchmark", "--scenario", "cluttered", "--scaling", "--runs", "2", "--processes", "1",
                         "--time-limit", "300", "--out", str(tmp_path))

@@ -33,6 +33,7 @@ def test_shipped_goal_is_a_valid_goal(name):
     planner.check_goal(scenario.goal)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene, seed", [("forest", 7), ("large_plant", 11)])
 def test_generated_scene_is_reproduced_by_its_script_and_seed(scene, seed):
     out = subprocess.run([sys.executable, str(GENERATOR), scene, "--seed", str(seed)], check=True,
@@ -40,6 +41,7 @@ def test_generated_scene_is_reproduced_by_its_script_and_seed(scene, seed):
     assert out == (SCENARIOS / f"{scene}.yaml").read_text()
 
 
+@pytest.mark.slow
 def test_another_seed_gives_another_scene():
     a = subprocess.run([sys.executable, str(GENERATOR), "forest", "--seed", "8"], check=True,
                        capture_output=True, text=True).stdout
