@@ -161,6 +161,24 @@ def test_a_scene_change_checks_again_exactly_the_cells_it_can_touch(hall):
     np.testing.assert_array_equal(a.width, b.width)
 
 
+def test_another_scene_altogether_is_built_afresh_not_updated(hall):
+    """Two halls of one size and density differ in every column: checking nearly every cell again against
+    every changed box costs more than a fresh build (measured 1.9-3.6 s against 0.2-0.35 s on 400 columns), so
+    the second hall's grids are built afresh, and equal a fresh build in a process that never saw the first."""
+    _, loop, planner, _ = hall
+    lower, upper = planner.space.lower[:2], planner.space.upper[:2]
+    lead_cache.clear_cache()
+    first = scene_lead(loop, lower, upper)
+    first.footprint("robot")
+    other = ClosedLoop.build(load_hall(40, 2))
+    second = scene_lead(other, lower, upper)
+    assert second.base_key == first.base_key and second.key != first.key
+    grid = second.footprint("robot").free.copy()
+    assert second.updated_cells == 0
+    lead_cache.clear_cache()
+    np.testing.assert_array_equal(grid, scene_lead(other, lower, upper).footprint("robot").free)
+
+
 def test_the_key_follows_the_scene_content(hall):
     scenario, loop, planner, start = hall
     lower, upper = planner.space.lower[:2], planner.space.upper[:2]

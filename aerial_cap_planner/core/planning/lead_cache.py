@@ -62,6 +62,8 @@ FAST_MAX_CELLS = 2_000_000     # the fast lead's grid is coarsened only beyond t
 COARSE = 4                     # fine cells per coarse cell and axis, the corridor's first search
 CORRIDOR = 2                   # coarse cells either side of the coarse path that the fine search may use
 MAX_SCENES = 8                 # scenes kept per process (least recently used dropped)
+UPDATE_MAX_CHANGED = 16        # an update from an earlier scene for up to this many changed obstacles ...
+UPDATE_MAX_SHARE = 0.25        # ... or this share of the scene's obstacles; beyond, a fresh build
 BATCH_TILE = 3.0               # m: vehicle positions sharing one gathering of obstacles in the grid's build
 
 _CACHE: OrderedDict[str, "SceneLead"] = OrderedDict()
@@ -173,8 +175,11 @@ class SceneLead:
         """This scene's lead for `loop`'s scene, which differs from it only in some obstacles (added, removed,
         moved: the keys of the others equal): the grids built so far copied, and checked again only in the cells a
         changed obstacle (its box before or after the change) can touch. None when a changed obstacle is unbounded
-        (a plane: every cell may change)."""
+        (a plane: every cell may change), and when many obstacles changed: another scene altogether (the next hall
+        of a benchmark) is built faster afresh than by checking again nearly every cell against every changed box."""
         changed = _changed(self.obstacle_keys, self.obstacles, obstacle_keys, loop.scenario.obstacles)
+        if len(changed) > max(UPDATE_MAX_CHANGED, UPDATE_MAX_SHARE * len(loop.scenario.obstacles)):
+            return None
         boxes = []
         for obstacle in changed:
             box = _obstacle_box(obstacle)
