@@ -20,7 +20,7 @@ def planner_parameters():
     from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
     return (declared(PlannerConfig, "seed", "time_limit", "max_iterations", "flexible", "guide",
                      "guide_stall", "guide_narrow", "guide_posture", "lead", "nearest",
-                     "nearest_candidates", "nearest_exact_below", "partial_edges")
+                     "nearest_candidates", "nearest_exact_below", "partial_edges", "sealed_check")
             + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
 
 

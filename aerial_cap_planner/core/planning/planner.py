@@ -32,6 +32,7 @@ from aerial_cap_planner.core.planning.metric import LimitsArray, nearest, quasi_
 from aerial_cap_planner.core.planning.neighbors import IndexConfig, VertexIndex
 from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig, Lead, compute_lead
 from aerial_cap_planner.core.planning.lead_cache import compute_fast_lead, prepare_scene_lead
+from aerial_cap_planner.core.planning.sealed import seal_grid, sealed_goal
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface
 from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState, SimulationResult
@@ -111,6 +112,11 @@ class PlannerConfig:
         help="fast: the lead from free-space grids built once per scene (at the warm-up) and a compiled corridor A* "
              "(core/planning/lead_cache.py); reference: the first lead, a Python A* checking the cells it meets "
              "at every query (core/planning/guide.py)", check=one_of("fast", "reference")))
+    sealed_check: str = field(default="on", metadata=param(
+        help="on: a goal that no motion of the tip on the surface reaches from the start (walled off by obstacles "
+             "and the task region's edges, a conservative test over a per-scene grid: core/planning/sealed.py) is "
+             "refused before the search, naming the obstacles; off: the search spends its budget on it",
+        check=one_of("on", "off")))
 
     def __post_init__(self):
         check_fields(self)
@@ -197,13 +203,19 @@ class ControlAwarePlanner:
         self.prepare_lead()
 
     def prepare_lead(self) -> None:
-        """The lead's per-scene grids, once per scene and process (lead_cache.py), and its kernels: at the warm-up,
-        and when the loop's scene changes (a live scene), outside any planning budget."""
+        """The lead's per-scene grids, once per scene and process (lead_cache.py), and its kernels, and the sealed-goal
+        test's grid (sealed.py): at the warm-up, and when the loop's scene changes (a live scene), outside any
+        planning budget."""
         if self.config.guide != "off" and self.config.lead == "fast":
             with self.loop.switching_task_space(self.space.task_space(0)):
                 self.lead_build_s = prepare_scene_lead(self.loop, self.space.lower[:2], self.space.upper[:2],
                                                        self._lead_flexible(),
                                                        GuideConfig(posture=self.config.guide_posture))
+        if self.config.sealed_check == "on":
+            seal_grid(self.loop, self.space.lower[:2], self.space.upper[:2], self._surface_speed())
+
+    def _surface_speed(self) -> np.ndarray:
+        return np.array([lim.v_max for lim in self.space.limits[:2]])
 
     # ------------------------------------------------------------------ the search
     def solve(self, start: ClosedLoopState, goal_tip: np.ndarray, should_stop=None) -> Plan:
@@ -215,6 +227,7 @@ class ControlAwarePlanner:
         with self.loop.switching_task_space(self.space.task_space(0)):
             try:
                 goal_s = self.check_goal(goal_tip)
+                self._check_sealed(start, goal_s)
             except GoalError as exc:
                 stats.planning_time_s = time.perf_counter() - began
                 return Plan(False, str(exc), np.asarray(goal_tip, dtype=float), stats)
@@ -233,6 +246,17 @@ class ControlAwarePlanner:
         goal_s = self.goal_point(goal_tip)
         self._check_goal_rest(goal_s)
         return goal_s
+
+    def _check_sealed(self, start: ClosedLoopState, goal_s: np.ndarray) -> None:
+        """sealed_check on: GoalError when no motion of the tip on the surface joins the start to the goal (sealed.py:
+        a conservative test, it never refuses a goal a path reaches)."""
+        if self.config.sealed_check != "on":
+            return
+        tip = self.loop.plant_model.end_effector(self.loop.plant_model.create_data(), start.q).position
+        sealed = sealed_goal(self.loop, self.space.lower[:2], self.space.upper[:2], self._surface_speed(),
+                             self.space.surface_coordinates(tip), goal_s, self.config.goal_tolerance)
+        if sealed is not None:
+            raise GoalError(sealed.reason())
 
     def _check_goal_rest(self, goal_s: np.ndarray) -> None:
         """The robot must be able to rest at the goal: its rest configuration valid (not in collision)."""
