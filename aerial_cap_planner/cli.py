@@ -31,6 +31,8 @@ SUBCOMMANDS = {
     "view": ("view", "a plan in 3-D as one self-contained HTML page: scene, tree, paths, the robot animated"),
     "mission": ("mission", "an inspection mission (contact points on several surfaces): DIR/mission.json, the legs "
                            "in the plan format, a figure"),
+    "replan-demo": ("replan_demo", "an obstacle put on the robot's way while it executes a plan: it stops, replans "
+                                   "and reaches the goal; stop and replan latencies, the executed motion's clearance"),
     "mission-bench": ("mission_bench", "a mission over N seeds in the given, optimized and random orders: completion, "
                                        "time to the first leg, planning time, planned duration"),
 }
