@@ -71,6 +71,13 @@ def test_with_the_check_off_the_same_goal_is_searched(fenced_loop):
     assert "sealed" not in plan.failure_reason and "no valid path within the budget" in plan.failure_reason
 
 
+def test_the_ablation_names_its_benchmark_files_and_table():
+    from aerial_cap_planner.commands.benchmark import _switches, _variant
+    assert _variant(PlannerConfig(sealed_check="off")) == "_sealed_check_off"
+    assert _switches(PlannerConfig(sealed_check="off")).endswith(", sealed check off")
+    assert "sealed" not in _switches(PlannerConfig()) + _variant(PlannerConfig())
+
+
 def test_a_start_fenced_in_is_reported_as_enclosed(fenced_loop):
     inside, outside = [2.2, 0.5, 0.0], [-2.5, 0.0, 0.0]
     found = verdict(fenced_loop, goal=outside, start_tip=inside)
@@ -181,3 +188,32 @@ def test_a_mission_reports_a_sealed_target_with_its_reason_and_goes_on():
     assert failed.reason.startswith("slide on 'floor': the goal is sealed off on surface 'floor'"), failed.reason
     assert all(repr(name) in failed.reason for name in FENCE)
     assert failed.planning_time_s < 0.05 * config.time_limit
+
+
+def test_a_point_cloud_fence_seals_and_its_blocked_cells_touch_it():
+    """A square fence of 5 cm voxels (a live scene's point cloud, kind octree): the inside is a region of its own,
+    and every sampled point of a blocked cell is within rho of the OcTree coal builds from the cloud."""
+    import pinocchio as pin
+
+    from aerial_cap_planner.core.scene.collision import Obstacle
+    from aerial_cap_planner.core.scene.point_cloud import VoxelCloud
+    from aerial_cap_planner.core.scene.surfaces import PlaneSurface
+    res, rho = 0.05, 0.0465
+    side = np.arange(-1.0, 1.0 + 1e-9, res)
+    points = [p for z in np.arange(0.025, 0.5, res) for x in side
+              for p in ((x, -1.0, z), (x, 1.0, z), (-1.0, x, z), (1.0, x, z))]
+    cloud = Obstacle("cloud", "octree", pin.SE3.Identity(), voxels=VoxelCloud(np.array(points), res))
+    surface = PlaneSurface(np.array([0.0, 0.0, 1.0]), 0.015)
+    grid = sealed.build_seal_grid(surface, [cloud], np.array([-2.0, -2.0]), np.array([2.0, 2.0]), np.ones(2), rho,
+                                  False)
+    inside, outside = grid.labels[grid.cell_of([0.0, 0.0])], grid.labels[grid.cell_of([-1.8, -1.8])]
+    assert inside and outside and inside != outside
+    assert sealed._boundary(grid, {int(inside)}) == (("cloud",), False)
+    tree, sphere = cloud.geometry(), coal.Sphere(rho)
+    rng = np.random.default_rng(2)
+    cells = np.argwhere(grid.blocked)
+    for c in cells[rng.choice(len(cells), size=100, replace=False)]:
+        for u in ([0, 0], [1, 1], [0.5, 0.5], rng.uniform(0, 1, 2)):
+            p = surface.point(grid.lower + (c + np.asarray(u)) * grid.step)
+            request, result = coal.CollisionRequest(), coal.CollisionResult()
+            assert coal.collide(sphere, coal.Transform3s(np.eye(3), p), tree, coal.Transform3s(), request, result)

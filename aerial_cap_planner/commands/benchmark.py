@@ -174,7 +174,8 @@ def _nearest(config) -> str:
 def _switches(config) -> str:
     """The switches of a benchmark's configuration, as its tables' headings give them."""
     return (f"flexible {config.flexible}, guide {_guide(config)}, "
-            f"partial edges {'on' if config.keep_valid_prefix else 'off'}, nearest {_nearest(config)}")
+            f"partial edges {'on' if config.keep_valid_prefix else 'off'}, nearest {_nearest(config)}"
+            + (", sealed check off" if config.sealed_check == "off" else ""))
 
 
 def _variant(config) -> str:
@@ -190,7 +191,8 @@ def _variant(config) -> str:
              f"_candidates_{config.nearest_candidates}" if config.nearest_candidates != default.nearest_candidates
              else "",
              f"_exact_below_{config.nearest_exact_below}" if config.nearest_exact_below != default.nearest_exact_below
-             else ""]
+             else "",
+             "_sealed_check_off" if config.sealed_check == "off" else ""]
     return "".join(parts)
 
 
