@@ -39,6 +39,9 @@ two consecutive ones share a side or a corner, none of them blocked: so when the
 tolerance) are not 8-connected to the start's over the unblocked cells, no path exists, and the goal is *sealed*.
 A cylinder whose angle range is the whole turn connects its first and last angle columns.
 
+The workspace box of the tip is not used: like the vehicle, it can only forbid more, so leaving it out can miss a
+seal and never makes one.
+
 The grid, its labels and which obstacle blocked each cell are built once per scene (cached like the lead's grids,
 at the warm-up); a query looks up two labels. A robot whose tool tip is not a sphere gets no verdict.
 """
