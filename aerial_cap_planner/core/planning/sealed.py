@@ -30,7 +30,8 @@ on a plane, a chord on a cylinder, the inner offset of a corner's rounded profil
     min_i sd_i(c) + h < rho   =>   every point of the cell is within rho of an obstacle.
 
 No cell with a free point is ever marked blocked, whatever the cell size: the discretisation cannot seal a passage,
-it can only fail to see a seal (a leaf straddling a wall thinner than about 3.4 leaves minus 2 rho is never blocked).
+it can only fail to see a seal (a wall whose blocked band, its thickness plus 2 rho, is narrower than about
+(2 + sqrt 2) leaves may keep no unbroken row of blocked leaves).
 Cells are classified coarse to fine (blocks of 2^K leaves, each split in four where it is neither provably blocked
 nor provably free of every obstacle, sd_i(c) - h >= rho), every obstacle's signed distance exact for boxes,
 cylinders, spheres, capsules and planes and an upper bound for meshes (coal's distance outside, 0 inside) and point
