@@ -153,6 +153,9 @@ class SearchWorker:
 
     def _replace(self) -> SearchWorkerError:
         """A new worker for the next request (unless stopping); the error describing the dead one."""
+        if self._process.is_alive():           # its pipe is gone: it cannot serve another request
+            self._process.terminate()
+            self._process.join(2.0)
         code = self._process.exitcode
         self._conn.close()
         if not self._stop.is_set():
@@ -171,17 +174,20 @@ class SearchWorker:
         """The worker's next message; SearchWorkerError when it dies first (then a new worker is started).
         `on_poll()` is called between polls."""
         deadline = None if timeout is None else time.perf_counter() + timeout
-        while not self._conn.poll(POLL_PERIOD):
-            if on_poll is not None:
-                on_poll()
-            if not self._process.is_alive() and not self._conn.poll(0):
-                raise self._replace()
-            if deadline is not None and time.perf_counter() > deadline:
-                return None
         try:
+            while not self._conn.poll(POLL_PERIOD):
+                if on_poll is not None:
+                    on_poll()
+                if not self._process.is_alive() and not self._conn.poll(0):
+                    raise self._replace()
+                if deadline is not None and time.perf_counter() > deadline:
+                    return None
             return self._conn.recv()
-        except EOFError:
-            raise SearchWorkerError("the search process closed its pipe") from None
+        except (EOFError, OSError):
+            # The worker's end of the pipe closed under us: killed, it resets the connection (ConnectionResetError)
+            # or leaves an end of file, depending on when the kernel noticed; either way it died.
+            self._process.join(5.0)
+            raise self._replace() from None
 
     def wait_ready(self, timeout: float | None = None) -> bool:
         """True once the worker has built its planner and loaded (or compiled) the kernels."""
