@@ -47,6 +47,7 @@ MOVING = 0.05          # m of path behind the tip before an insertion: the robot
 # m: every robot shape at least this far from the box when it appears, else the box goes farther along the path
 # (the arm may reach ahead of the tip: a box 0.25 m ahead of the tip was met by link2 0.02 s later, too late to brake)
 ROOM = 0.2
+PLACING_ATTEMPTS = 5   # places tried again when the robot came within ROOM of the chosen one while choosing it
 GOAL_KEEPOUT = 0.5     # m: the box's centre at least this far from the goal (the goal stays a valid rest)
 SETTLE = 0.5           # s of simulated time recorded past the result (the final tip at rest)
 REST_SPEED = 0.01      # m/s, rad/s: the robot rests after a reset below this (the controller's rest_speed)
@@ -592,32 +593,39 @@ def _insert(client, launcher, waiter, blocker: Blocker, robot, obstacles, path, 
     ahead = np.minimum(np.searchsorted(arc, arc + blocker.ahead), len(arc) - 1)
     room = ((arc >= MOVING) & (arc + blocker.ahead <= arc[-1])
             & (np.linalg.norm(xyz[ahead] - goal, axis=1) >= GOAL_KEEPOUT))
-    candidates = [k for k in np.flatnonzero(room)
-                  if _gap(obstacles, _centre(blocker, xyz[ahead[k]]), blocker.size) >= blocker.gap]
-    if not candidates:
+    clear = np.array([_gap(obstacles, _centre(blocker, p), blocker.size) >= blocker.gap for p in xyz])
+    candidates = np.flatnonzero(room & clear[ahead])
+    if not candidates.size:
         raise DemoError(f"the plan ({arc[-1]:.2f} m) leaves no room for the box {blocker.ahead} m ahead, "
                         f"{GOAL_KEEPOUT} m from the goal and {blocker.gap} m from the other obstacles")
     chosen = int(rng.choice(candidates))
     waiter.until(lambda: client.states.sim_now() >= origin + t[chosen], "the insertion instant")
-    now = client.states.sim_now()
-    here = min(int(np.searchsorted(t, now - origin)), len(t) - 1)       # where the prediction has the tip now
-    q = client.state_now()[0]
-    centre = room = None
-    for k in range(int(np.searchsorted(arc, arc[here] + blocker.ahead)), len(arc)):
-        candidate = _centre(blocker, xyz[k])
-        if np.linalg.norm(xyz[k] - goal) < GOAL_KEEPOUT:
+    began, now = time.perf_counter(), client.states.sim_now()
+    # The place is checked against the state read last, right before apply_scene: the robot moves meanwhile.
+    centre, distance = None, 0.0
+    for _ in range(PLACING_ATTEMPTS):
+        here = min(int(np.searchsorted(t, client.states.sim_now() - origin)), len(t) - 1)
+        q = client.state_now()[0]
+        for k in range(int(np.searchsorted(arc, arc[here] + blocker.ahead)), len(arc)):
+            if np.linalg.norm(xyz[k] - goal) < GOAL_KEEPOUT:
+                break
+            if clear[k] and _robot_distance(robot, q, _centre(blocker, xyz[k]), blocker.size) >= ROOM:
+                centre = _centre(blocker, xyz[k])
+                break
+        if centre is None:
             break
-        room = _robot_distance(robot, q, candidate, blocker.size)
-        if room >= ROOM and _gap(obstacles, candidate, blocker.size) >= blocker.gap:
-            centre = candidate
+        q = client.state_now()[0]
+        distance = _robot_distance(robot, q, centre, blocker.size)
+        if distance >= ROOM:
             break
+        centre = None
     if centre is None:
         raise DemoError(f"no place for the box ahead of the robot ({ROOM} m from it, {GOAL_KEEPOUT} m from the "
                         f"goal, {blocker.gap} m from the other obstacles)")
     record["insertion"] = {"planned_at_s": float(t[chosen]), "fraction_of_motion": float(t[chosen] / t[-1]),
                            "at_s": float(now - origin), "tip": client.tip_of(q).tolist(),
                            "box_centre": centre.tolist(), "box_size": list(blocker.size),
-                           "robot_to_box_m": room}
+                           "robot_to_box_m": distance, "placing_s": time.perf_counter() - began}
     request = client.ApplyScene.Request(objects=[_box_msg(BOX_ID, centre, blocker.size)])
     sent_sim = client.states.sim_now()
     response, sent, answered = client.call(client.apply_client, request, launcher, 30.0, "apply_scene")
