@@ -602,6 +602,7 @@ def _insert(client, launcher, waiter, blocker: Blocker, robot, obstacles, path, 
     waiter.until(lambda: client.states.sim_now() >= origin + t[chosen], "the insertion instant")
     began, now = time.perf_counter(), client.states.sim_now()
     # The place is checked against the state read last, right before apply_scene: the robot moves meanwhile.
+    robot_distance = _RobotDistance(robot, blocker.size)
     centre, distance = None, 0.0
     for _ in range(PLACING_ATTEMPTS):
         here = min(int(np.searchsorted(t, client.states.sim_now() - origin)), len(t) - 1)
@@ -609,13 +610,13 @@ def _insert(client, launcher, waiter, blocker: Blocker, robot, obstacles, path, 
         for k in range(int(np.searchsorted(arc, arc[here] + blocker.ahead)), len(arc)):
             if np.linalg.norm(xyz[k] - goal) < GOAL_KEEPOUT:
                 break
-            if clear[k] and _robot_distance(robot, q, _centre(blocker, xyz[k]), blocker.size) >= ROOM:
+            if clear[k] and robot_distance(q, _centre(blocker, xyz[k])) >= ROOM:
                 centre = _centre(blocker, xyz[k])
                 break
         if centre is None:
             break
         q = client.state_now()[0]
-        distance = _robot_distance(robot, q, centre, blocker.size)
+        distance = robot_distance(q, centre)
         if distance >= ROOM:
             break
         centre = None
@@ -657,10 +658,22 @@ def _box(centre, size):
     return Obstacle(BOX_ID, "box", pin.SE3(np.eye(3), np.asarray(centre, dtype=float)), tuple(size))
 
 
-def _robot_distance(robot, q: np.ndarray, centre, size) -> float:
-    """Smallest distance from any robot shape at q to the box (core collision checker)."""
-    from aerial_cap_planner.core.scene.collision import CollisionChecker
-    return CollisionChecker(robot, (_box(centre, size),)).clearance_at(q)[0]
+class _RobotDistance:
+    """Smallest distance from any robot shape at q to the box centred at `centre` (core collision checker): one
+    checker of the box at the origin for every place, the robot moved by -centre (the box is axis-aligned and
+    the vehicle's position is q[:3], so the distance is the same); a check costs microseconds, not the
+    checker's construction (tens of ms on this machine, hundreds of places along a path)."""
+
+    def __init__(self, robot, size):
+        from aerial_cap_planner.core.scene.collision import CollisionChecker
+        # No broad phase: one obstacle, and with it clearance_at of a box beyond the query radius raises
+        # (OverflowError: an infinite distance in its radius rounding).
+        self._checker = CollisionChecker(robot, (_box(np.zeros(3), size),), broad_phase=False)
+
+    def __call__(self, q: np.ndarray, centre) -> float:
+        moved = np.array(q, dtype=float)
+        moved[:3] -= np.asarray(centre, dtype=float)
+        return self._checker.clearance_at(moved)[0]
 
 
 def _gap(obstacles, centre: np.ndarray, size) -> float:
