@@ -726,10 +726,12 @@ def _after_stop(client, waiter, change: dict, stopped: float, record: dict) -> N
     if replanning is None:
         return
     record["stop_to_replanning_wall_s"] = replanning - stopped
-    executing = waiter.until(lambda: client.status_after("controller_status", replanning,
+    # After the stop, not after the replanning feedback: the action's feedback may arrive after the controller's
+    # status of the new plan (seen once in 20 runs on pipe: the new plan's instants were missed).
+    executing = waiter.until(lambda: client.status_after("controller_status", stopped,
                                                          lambda s: s["message"] == "executing"),
                              "the new plan executing", on_result="none")
-    trajectory = client.latched_after("planned_trajectory", replanning)
+    trajectory = client.latched_after("planned_trajectory", stopped)
     if executing is None or trajectory is None:
         return
     stamp = trajectory[1].header.stamp.sec + 1e-9 * trajectory[1].header.stamp.nanosec
