@@ -27,7 +27,7 @@ EXECUTED_FIELDS = ("samples", "collisions", "margin_violations", "min_clearance_
 @pytest.mark.slow
 def test_one_run_on_pipe_stops_replans_and_reaches_the_goal_clear_of_everything(tmp_path):
     # Seed 16 puts the box before the valve. After a stop beside the valve the controller's hold took the vehicle
-    # within 17-46 mm of it (margin 50 mm) in 6 of 20 runs (docs/results/2026-12-22-replan-demo.md): that is
+    # within 18.7-48.8 mm of it (margin 50 mm) in 6 of 20 runs (docs/results/2026-12-22-replan-demo.md): that is
     # measured there, not hidden here; this run checks the whole loop where the hold has room.
     result = subprocess.run([str(BIN / "aerial-cap"), "replan-demo", "--scenario", "pipe", "--runs", "1",
                              "--seed", "16", "--out", str(tmp_path)], env=ros_env(), cwd=str(REPO),

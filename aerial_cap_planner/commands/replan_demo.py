@@ -8,7 +8,7 @@ tip path ahead of the robot; the execution monitor stops the robot (the controll
 from the stopped robot and executes the new plan; the box is removed at the end. Measured per run: the goal reached
 (the executed tip within --tolerance of the goal), the scene change (apply_scene answered) to the stop command (the
 controller's `idle` status "canceled: holding ...") and to the new plan executing (its time origin reached), on the
-wall clock and on the simulated one (the latest end_effector_pose stamp the client holds when it sees each event),
+wall clock and on the simulated one (the latest odom stamp the client holds when it sees each event),
 the replan's planning time, and the recorded executed states (odom + joint_states) checked against the scene in
 force at each instant with the plans' safety margin (core/scene/executed_clearance.py). The distribution over the
 runs on the terminal and in DIR/replan_demo_<scenario>.json.
