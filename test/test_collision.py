@@ -71,3 +71,19 @@ def test_self_collision_of_the_arm_with_the_body(checkers, robot):
     q = robot.configuration([0.0, 0.0, 1.5], joints=[0.4, -2.35])   # link 2 folded up into the rotors
     pair = checkers["cluttered"].first_collision(q)
     assert pair is not None and "body" in pair
+
+
+def test_clearance_to_a_lone_obstacle_beyond_the_local_radius(robot):
+    """With the broad phase on and nothing near the robot, clearance_at still finds the nearest obstacle (exactly
+    the all-pairs distance), however far it is."""
+    import pinocchio as pin
+
+    from aerial_cap_planner.core.scene.collision import CollisionChecker, Obstacle
+    q = robot.configuration([0.0, 0.0, 1.0])
+    for offset in (1.0, 6.0, 40.0):
+        box = Obstacle("far_box", "box", pin.SE3(np.eye(3), np.array([offset, 0.0, 1.0])), (0.2, 0.2, 0.2))
+        checker = CollisionChecker(robot, (box,), clearance=0.05)
+        distance, pair = checker.clearance_at(q)
+        assert pair[1] == "far_box" and 0.0 < distance < offset
+        assert distance == pytest.approx(CollisionChecker(robot, (box,), clearance=0.05,
+                                                          broad_phase=False).clearance_at(q)[0], abs=1e-9)

@@ -666,8 +666,7 @@ class _RobotDistance:
 
     def __init__(self, robot, size):
         from aerial_cap_planner.core.scene.collision import CollisionChecker
-        # No broad phase: one obstacle, and with it clearance_at of a box beyond the query radius raises
-        # (OverflowError: an infinite distance in its radius rounding).
+        # No broad phase: one obstacle, every pair is the one to measure.
         self._checker = CollisionChecker(robot, (_box(np.zeros(3), size),), broad_phase=False)
 
     def __call__(self, q: np.ndarray, centre) -> float:

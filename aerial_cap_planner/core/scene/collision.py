@@ -478,10 +478,13 @@ class CollisionChecker:
         needed = self.reach + max(distance, 0.0)
         if needed <= self._query_radius - math.dist(q[:3].tolist(), self._center):
             return distance, pair
-        # The radius rounded up (a superset of obstacles, the same minimum): the grid's and the models' caches then
-        # serve the next samples.
-        step = 0.25 * self._grid.cell
-        wider = self._model(self._candidates(np.asarray(q[:3], dtype=float), step * math.ceil(needed / step)))
+        if math.isinf(needed):          # no obstacle within the local radius: the nearest may be anywhere
+            wider = self._model(tuple(range(len(self.obstacles))))
+        else:
+            # The radius rounded up (a superset of obstacles, the same minimum): the grid's and the models' caches
+            # then serve the next samples.
+            step = 0.25 * self._grid.cell
+            wider = self._model(self._candidates(np.asarray(q[:3], dtype=float), step * math.ceil(needed / step)))
         if wider is not local:
             distance, pair = self._min_distance(wider, q)
         return distance, pair
