@@ -6,10 +6,10 @@ in --out."""
 from __future__ import annotations
 
 import argparse
-import signal
 import time
 from pathlib import Path
 
+from aerial_cap_planner.commands.interrupt import run_interruptible
 from aerial_cap_planner.commands.options import (
     add_lockstep_argument,
     add_parameter_arguments,
@@ -75,23 +75,8 @@ def run(args) -> int:
     parameter_values(args, DEMO_PLANNER + DEMO_SIMULATOR)
     simulator_parameters(args)
     env = ros_environment()
-    # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out. SIGINT is set explicitly: a
-    # process started in the background by a non-interactive shell inherits SIGINT ignored, and Python then
-    # never raises KeyboardInterrupt (seen: `make test` run from a script with `&` failed the interrupt test).
-    previous = {sig: signal.signal(sig, handler) for sig, handler in
-                ((signal.SIGTERM, _raise_interrupt), (signal.SIGINT, signal.default_int_handler))}
-    try:
-        return _demo(args, scenario, [float(x) for x in goal], env)
-    except KeyboardInterrupt:
-        say("interrupted: the nodes were stopped")
-        return 130
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+    # SIGTERM ends the demo like Ctrl-C: the nodes are stopped on the way out.
+    return run_interruptible(lambda: _demo(args, scenario, [float(x) for x in goal], env))
 
 
 def _demo(args, scenario, goal, env) -> int:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import struct
 import time
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aerial_cap_planner.commands.interrupt import run_interruptible
 from aerial_cap_planner.commands.options import add_lockstep_argument, fail, write_json
 
 
@@ -94,20 +94,7 @@ def run(args) -> int:
     from aerial_cap_planner.ros.launcher import ros_environment
     scenario = load_scenario(args.scenario)
     env = ros_environment()
-    previous = {sig: signal.signal(sig, handler) for sig, handler in
-                ((signal.SIGTERM, _raise_interrupt), (signal.SIGINT, signal.default_int_handler))}
-    try:
-        return _campaign(args, scenario, env)
-    except KeyboardInterrupt:
-        say("interrupted: the nodes were stopped")
-        return 130
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+    return run_interruptible(lambda: _campaign(args, scenario, env))
 
 
 def _campaign(args, scenario, env) -> int:
