@@ -22,6 +22,9 @@ Publishes
     predicted_base_path nav_msgs/Path, transient local: predicted vehicle pose
 Subscribes
     odom, joint_states  best effort, latest only (the current state)
+Actions
+    plan_and_execute    aerial_cap_interfaces/action/PlanAndExecute: plan, then execute through the controller
+    execute_mission     aerial_cap_interfaces/action/ExecuteMission: a mission, leg after leg (mission_server.py)
 
 Time base of everything a plan publishes: the plan's time origin T = (node clock at publication) +
 `execution_delay` (0 when the delay is 0). planned_trajectory carries header.stamp = T, so delivered to the
@@ -81,6 +84,7 @@ from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import PLANNER, PLANNER_READ_ONLY
 from aerial_cap_planner.ros.execution_monitor import ExecutionMonitor
+from aerial_cap_planner.ros.mission_server import MissionServer
 from aerial_cap_planner.ros.point_cloud_input import PointCloudInput
 from aerial_cap_planner.ros.scene_server import SceneServer
 from aerial_cap_planner.ros.task_execution import TaskExecutionClient
@@ -216,11 +220,12 @@ class PlannerNode(Node):
         self.create_subscription(Odometry, "odom", self._on_odom, LATEST)
         self.create_subscription(JointState, "joint_states", self._on_joints, LATEST)
         # The services and the action live on a companion node `<name>_server` with an executor of its own
-        # (three threads: one plans, one answers `busy`, one serves the action's goal/cancel requests while an
-        # execution is followed), so a search never blocks this node's executor (state, /clock, parameters).
+        # (four threads: one plans, one answers `busy`, one serves the actions' goal/cancel requests while an
+        # execution is followed, one follows a mission), so a search never blocks this node's executor (state,
+        # /clock, parameters).
         # Their names are resolved here: the remaps and the namespace of this node apply to them.
         self._service_name = self.resolve_service_name("plan")
-        self._companion = CompanionNode(self, "server", threads=3)
+        self._companion = CompanionNode(self, "server", threads=4)
         self._server = self._companion.node
         group = ReentrantCallbackGroup()
         self._server.create_service(GetPlan, self._service_name, self._on_plan, callback_group=group)
@@ -240,6 +245,11 @@ class PlannerNode(Node):
                                          self.get_logger())   # scene changes against the motion being executed
         # The controller's action client on a node and thread of its own (`<name>_execution`).
         self._execution = TaskExecutionClient(self, self.resolve_service_name("execute_task_trajectory"))
+        # Missions (mission_server.py): execute_mission plans leg after leg and executes through the controller.
+        self._missions = MissionServer(
+            self._server, self.resolve_service_name("execute_mission"), self._scenario, self._robot,
+            self._current_state, self._execution, self._settings, self._now, self._publish_paths, self._stop,
+            self.get_logger(), self._lost_timeout, group)
 
     def _start_workers(self, scenario) -> None:
         """Run-time parameter checks, the start-up log, then the publisher, watcher and server threads."""
@@ -729,7 +739,7 @@ class PlannerNode(Node):
         self._execution.close()
         self._clouds.close()
         self._scene.close()
-        self._companion.close(self._action_server)
+        self._companion.close(self._action_server, self._missions.action_server)
 
 
 def main(args=None):

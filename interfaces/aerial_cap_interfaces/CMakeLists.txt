@@ -23,6 +23,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanTaskTrajectory.srv"
   "action/ExecuteTaskTrajectory.action"
   "action/PlanAndExecute.action"
+  "action/ExecuteMission.action"
   DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs trajectory_msgs action_msgs std_msgs shape_msgs
 )
 
