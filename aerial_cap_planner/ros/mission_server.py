@@ -15,8 +15,8 @@ planned from where the robot stays.
 Goal checks (the goal is accepted, then aborted with INVALID_REQUEST and the reason): exactly one of mission_file /
 mission_yaml, the mission file's own checks (core/mission/file.py: unknown surface, region, ...), the mission's
 scenario the node's, `order` given | optimize. Cancel: the planning thread stops at its next check, the execution
-is canceled (the controller brakes the leg's reference to rest along its path and holds it there, in contact or
-not: no retract) and CANCELED is sent once the robot rests. The mission plans in the scenario's obstacles (the live
+is canceled (the controller's cancel: the robot brought to rest and held where it stops, in contact or not: no
+retract) and CANCELED is sent once the robot rests. The mission plans in the scenario's obstacles (the live
 scene's changes are not applied to it, and the execution monitor does not watch a mission); the simulator and the
 controller model the node's one scenario, so a leg whose segments switch surfaces executes only as far as the
 controller's task and the simulator's contacts are those of every surface (tested on the single-surface pipe).
