@@ -1,7 +1,9 @@
-"""The execute_mission action (ros/mission_server.py): simulator (lockstep), controller and planner as processes; a
-two-target mission on the pipe (test/data/pipe_mission.yaml: a slide, then a lift) executes through the action,
-every target reached, the feedback phases in the order of the legs' segments, each leg's executed tip the
-predicted one at the predicted instants (<= 0.01 mm); bad goals are refused with the reason."""
+"""The execute_mission action (ros/mission_server.py): simulator (lockstep), controller and planner as processes, on
+two scenes: a two-target mission on the pipe (test/data/pipe_mission.yaml: a slide, then a lift back onto the pipe)
+and one on two surfaces of inspection_plant (test/data/plant_mission.yaml: a slide on low_pipe, then a lift onto
+the tank) execute through the action, every target reached, the feedback phases in the order of the legs'
+segments, each leg's executed tip the predicted one at the predicted instants (<= 0.01 mm); a cancel ends at rest;
+bad goals are refused with the reason."""
 from __future__ import annotations
 
 import time
@@ -26,22 +28,29 @@ from ros_helpers import REPO, Processes, Recorder, seconds, status_of, wait_unti
 
 STARTUP = 180.0
 STATUS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-MISSION = REPO / "test" / "data" / "pipe_mission.yaml"
-# the segments of the mission's two legs (core/mission/legs.py): slide to `along`, lift to `back`
+# scenario: (mission file, its targets, a valid mission of another scenario)
+CASES = {
+    "pipe": (REPO / "test" / "data" / "pipe_mission.yaml", ["along", "back"],
+             "scenario: inspection_plant\ntargets:\n  - {name: a, surface: floor, point: [0.9, -1.0, 0.0]}\n"),
+    "inspection_plant": (REPO / "test" / "data" / "plant_mission.yaml", ["low_pipe_1", "tank_1"],
+                         "scenario: pipe\ntargets:\n  - {name: a, point: [-0.5, 0.0, 1.615]}\n"),
+}
+# the segments of either mission's two legs (core/mission/legs.py): a slide, then a lift
 PHASES = ["contact", "settle", "dwell", "retract", "flight", "approach", "settle", "dwell"]
 LOCKSTEP_TARGET = 1e-5      # m: executed vs predicted tip at the predicted instants, every leg
 
 
-@pytest.fixture(scope="module")
-def system(context, tmp_path_factory):
-    processes = Processes(tmp_path_factory.mktemp("mission_nodes"))
+@pytest.fixture(scope="module", params=list(CASES))
+def system(request, context, tmp_path_factory):
+    scenario = request.param
+    processes = Processes(tmp_path_factory.mktemp(f"mission_nodes_{scenario}"))
     recorder = None
     try:
         # lockstep as in test_ros_monitor.py: the closed loop is the predicted one whatever the load
-        processes.start("simulator_node", {"clearance": 0.0, "lockstep": "true", "lockstep_timeout": 5.0},
-                        name="simulator")
+        processes.start("simulator_node", {"scenario": scenario, "clearance": 0.0, "lockstep": "true",
+                                           "lockstep_timeout": 5.0}, name="simulator")
         for executable in ("controller_node", "planner_node"):
-            processes.start(executable, {"clearance": 0.0}, name=executable.split("_")[0])
+            processes.start(executable, {"scenario": scenario, "clearance": 0.0}, name=executable.split("_")[0])
         recorder = Recorder(context, "mission_recorder")
         recorder.record(PoseStamped, "end_effector_pose", QoSProfile(depth=1000,
                         reliability=ReliabilityPolicy.BEST_EFFORT), keep=200000)
@@ -56,7 +65,7 @@ def system(context, tmp_path_factory):
                        what="the controller holding")
         client = ActionClient(recorder.node, ExecuteMission, "execute_mission")
         assert client.wait_for_server(timeout_sec=60.0)
-        yield processes, recorder, client
+        yield processes, recorder, client, scenario
     finally:
         processes.stop_all()
         if recorder is not None:
@@ -101,12 +110,13 @@ def at_predicted_instants(poses: list, path: Path, origin: float) -> dict:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_a_mission_executes_through_the_action(system):
-    processes, recorder, client = system
+    processes, recorder, client, scenario = system
+    mission, targets, _ = CASES[scenario]
     with processes.explain():
         asked = time.perf_counter()
-        result, feedback = run_mission(recorder, client, ExecuteMission.Goal(mission_file=str(MISSION), seed=0))
+        result, feedback = run_mission(recorder, client, ExecuteMission.Goal(mission_file=str(mission), seed=0))
         assert result.error_code.val == ErrorCode.SUCCESS, result.message
-        assert list(result.targets) == ["along", "back"] and all(result.reached), result.reasons
+        assert list(result.targets) == targets and all(result.reached), result.reasons
         # the phases in the order of the segments (each feedback's phase is at or after the one before)
         phases = [(f.target_index, f.phase) for f in feedback]
         assert phases[0] == (0, "planning")
@@ -121,7 +131,7 @@ def test_a_mission_executes_through_the_action(system):
         poses = [m for _, m in recorder.get("end_effector_pose", asked)]
         origins = [seconds(o) for o in result.origins]
         figures = [at_predicted_instants(poses, path, origin) for path, origin in zip(paths, origins)]
-        print()
+        print(f"\n{scenario}:")
         for k, (name, f) in enumerate(zip(result.targets, figures)):
             gap = f["start"] - figures[k - 1]["end"] if k else float("nan")
             print(f"leg {k + 1} ({name}): executed vs predicted max {f['max_m'] * 1e3:.2e} mm at {f['samples']} of "
@@ -137,16 +147,17 @@ def test_a_mission_executes_through_the_action(system):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("goal, reason", [
-    (ExecuteMission.Goal(mission_file="/nonexistent/mission.yaml"), "no such file"),
-    (ExecuteMission.Goal(mission_yaml="scenario: pipe\ntargets:\n  - {name: a, surface: nope, "
-                                      "coordinates: [0.0, 0.0]}\n"), "unknown inspection surface 'nope'"),
-    (ExecuteMission.Goal(mission_yaml="scenario: inspection_plant\ntargets:\n  - {name: a, surface: floor, "
-                                      "point: [0.9, -1.0, 0.0]}\n"), "the node's 'pipe'"),
-    (ExecuteMission.Goal(), "exactly one of mission_file or mission_yaml"),
-], ids=["missing-file", "unknown-surface", "other-scenario", "no-mission"])
-def test_a_bad_goal_is_refused_with_the_reason(system, goal, reason):
-    processes, recorder, client = system
+@pytest.mark.parametrize("case", ["missing-file", "unknown-surface", "other-scenario", "no-mission"])
+def test_a_bad_goal_is_refused_with_the_reason(system, case):
+    processes, recorder, client, scenario = system
+    goal, reason = {
+        "missing-file": (ExecuteMission.Goal(mission_file="/nonexistent/mission.yaml"), "no such file"),
+        "unknown-surface": (ExecuteMission.Goal(mission_yaml=f"scenario: {scenario}\ntargets:\n  - {{name: a, "
+                                                             "surface: nope, coordinates: [0.0, 0.0]}\n"),
+                            "unknown inspection surface 'nope'"),
+        "other-scenario": (ExecuteMission.Goal(mission_yaml=CASES[scenario][2]), f"the node's {scenario!r}"),
+        "no-mission": (ExecuteMission.Goal(), "exactly one of mission_file or mission_yaml"),
+    }[case]
     with processes.explain():
         result, _ = run_mission(recorder, client, goal, timeout=60.0)
         assert result.error_code.val == ErrorCode.INVALID_REQUEST
@@ -157,16 +168,18 @@ def test_a_bad_goal_is_refused_with_the_reason(system, goal, reason):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_cancel_brings_the_robot_to_rest(system):
-    processes, recorder, client = system
+    processes, recorder, client, scenario = system
+    mission, targets, _ = CASES[scenario]
     with processes.explain():
-        handle, feedback = send(recorder, client, ExecuteMission.Goal(mission_file=str(MISSION), seed=0))
-        wait_until(lambda: feedback and feedback[-1].phase == "contact" and feedback[-1].leg_fraction > 0.2, 300.0,
-                   what="the first leg's slide under way")
+        handle, feedback = send(recorder, client, ExecuteMission.Goal(mission_file=str(mission), seed=0))
+        # (the robot is where the mission above left it: the first leg is a slide on pipe, a lift on the plant)
+        wait_until(lambda: feedback and feedback[-1].phase != "planning" and feedback[-1].leg_fraction > 0.2, 300.0,
+                   what="the first leg under way")
         canceled = time.perf_counter()
         call_on_executor(recorder.spinner.executor, handle.cancel_goal_async)
         result = result_of(recorder, handle, 120.0)
         assert result.error_code.val == ErrorCode.CANCELED, result.message
-        assert list(result.targets) == ["along"] and not result.reached[0] and "CANCELED" in result.reasons[0]
+        assert list(result.targets) == targets[:1] and not result.reached[0] and "CANCELED" in result.reasons[0]
         # the controller sent CANCELED at rest: the tip stays where it stopped (on the pipe, held)
         at_result = recorder.last("end_effector_pose")
         wait_until(lambda: seconds(recorder.last("end_effector_pose").header.stamp) > seconds(at_result.header.stamp)
@@ -175,6 +188,6 @@ def test_cancel_brings_the_robot_to_rest(system):
                           recorder.get("end_effector_pose", canceled)
                           if seconds(m.header.stamp) >= seconds(at_result.header.stamp)])
         drift = float(np.linalg.norm(after - after[0], axis=1).max())
-        print(f"\ncanceled during the slide: {result.message}; the tip moved {drift * 1e3:.3f} mm in the simulated "
-              f"second after the result")
+        print(f"\n{scenario}: canceled during the first leg: {result.message}; the tip moved {drift * 1e3:.3f} mm "
+              "in the simulated second after the result")
         assert drift < 1e-3

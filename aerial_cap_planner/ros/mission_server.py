@@ -2,8 +2,9 @@
 (core/mission, docs/file_formats.md "Mission file") planned and executed leg after leg.
 
 The legs are the core's (core/mission/runner.plan_leg: slide or lift, settle, dwell), planned by a planning thread
-of the goal in this process: the first from the current state (the robot at rest in contact on the mission's
-`start` surface, the measured state as planner_node's plan services take it), each next one from the predicted
+of the goal in this process: the first from the current state (the robot at rest in contact with one of the
+scenario's inspection surfaces, the measured state as planner_node's plan services take it; the mission file's
+`start` is not used), each next one from the predicted
 final state of the one before, so the next leg is planned (and its messages built) while the current one executes.
 Each leg is sent as one reference (its segments joined, every sample) to the controller's execute_task_trajectory
 action, stamped START_DELAY s ahead of the node clock; its predicted tip and vehicle paths are published on
@@ -36,7 +37,15 @@ from aerial_cap_interfaces.msg import ErrorCode
 from rclpy.action import ActionServer, CancelResponse
 
 from aerial_cap_planner.core.config import ConfigError
-from aerial_cap_planner.core.mission.file import ORDERS, Mission, Target, load_mission, parse_mission
+from aerial_cap_planner.core.mission.file import (
+    ORDERS,
+    SURFACE_TOLERANCE,
+    Mission,
+    MissionPoint,
+    Target,
+    load_mission,
+    parse_mission,
+)
 from aerial_cap_planner.core.mission.legs import LegFailure, Legs
 from aerial_cap_planner.core.mission.result import TargetOutcome
 from aerial_cap_planner.core.mission.runner import RETURN, plan_leg
@@ -154,6 +163,19 @@ class MissionServer:
         # planned in the node's scenario (its clearance parameter), the points are the file's
         return replace(mission, scenario=self._scenario, order=goal.order or mission.order)
 
+    def _contact(self, state) -> MissionPoint:
+        """The inspection surface the tip of `state` is in contact with (within the mission file's
+        SURFACE_TOLERANCE, as a target's `point`): where the first leg starts."""
+        tip = self._robot.end_effector(self._robot.create_data(), state.q).position
+        for name in self._scenario.surface_names:
+            on = self._scenario.on_surface(name)
+            off = float(on.surface.signed_distance(tip))
+            if min(abs(off), abs(off - on.tip_radius)) <= SURFACE_TOLERANCE:
+                s = on.tip_surface.coordinates(tip)
+                return MissionPoint(name, s, on.tip_surface.point(s))
+        raise MissionRequestError(f"the tip at {[round(float(x), 3) for x in tip]} touches none of the inspection "
+                                  f"surfaces ({', '.join(self._scenario.surface_names)}): a mission starts in contact")
+
     def _failed(self, goal_handle, exc):
         goal_handle.abort()
         return MissionReport().result(ErrorCode.INTERNAL_ERROR, f"internal error: {exc!r}")
@@ -176,6 +198,10 @@ class MissionServer:
         except ValueError as exc:            # planner_node's RequestError: no state, a moving robot, ...
             return self._end(goal_handle, report, getattr(exc, "code", ErrorCode.NO_STATE),
                              f"no start for the mission: {exc}")
+        try:
+            here = self._contact(state)
+        except MissionRequestError as exc:
+            return self._end(goal_handle, report, ErrorCode.INVALID_START, f"no start for the mission: {exc}")
         cancel = (lambda: goal_handle.is_cancel_requested or self._stop.is_set())
         for surface in sorted({mission.start.surface, *(t.surface for t in mission.targets)}):
             legs.warm_up(surface, state)
@@ -188,7 +214,7 @@ class MissionServer:
             visits.append(Target(RETURN, mission.return_to, 0.0, "lift", len(mission.targets)))
         feedback.targets = len(visits)
         planned: queue.Queue = queue.Queue()
-        planner = threading.Thread(target=self._plan, args=(legs, mission, visits, state, planned, cancel),
+        planner = threading.Thread(target=self._plan, args=(legs, mission, visits, state, here, planned, cancel),
                                    name="mission-planner", daemon=True)
         planner.start()
         try:
@@ -196,9 +222,9 @@ class MissionServer:
         finally:
             planner.join()
 
-    def _plan(self, legs: Legs, mission: Mission, visits: list, state, planned: queue.Queue, cancel) -> None:
+    def _plan(self, legs: Legs, mission: Mission, visits: list, state, here: MissionPoint, planned: queue.Queue,
+              cancel) -> None:
         """The planning thread: plan_leg target after target, each from the previous leg's predicted final state."""
-        here = mission.start
         for k, target in enumerate(visits):
             if cancel():
                 return
