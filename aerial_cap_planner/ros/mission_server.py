@@ -18,9 +18,10 @@ mission_yaml, the mission file's own checks (core/mission/file.py: unknown surfa
 scenario the node's, `order` given | optimize. Cancel: the planning thread stops at its next check, the execution
 is canceled (the controller's cancel: the robot brought to rest and held where it stops, in contact or not: no
 retract) and CANCELED is sent once the robot rests. The mission plans in the scenario's obstacles (the live
-scene's changes are not applied to it, and the execution monitor does not watch a mission); the simulator and the
-controller model the node's one scenario, so a leg whose segments switch surfaces executes only as far as the
-controller's task and the simulator's contacts are those of every surface (tested on the single-surface pipe).
+scene's changes are not applied to it, and the execution monitor does not watch a mission). A leg whose segments
+switch surfaces (a lift from one to another) is one reference of the base task like any other: the controller's
+task does not depend on the surface, the simulator's contacts are those of all of them (test_ros_mission:
+inspection_plant's low_pipe to tank).
 """
 from __future__ import annotations
 
