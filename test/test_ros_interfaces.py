@@ -1,7 +1,8 @@
 """The aerial_cap_interfaces service and actions, across processes (simulator, controller and planner as the real
 executables, always stopped at the end): plan_task_trajectory round trip with the full task trajectory, every
 error code a bad request reaches, BUSY while planning, execute_task_trajectory feedback rate, result, the second
-goal rejected, cancel holding the tip, plan_and_execute across both phases and a controller restarted during it.
+goal rejected, cancel braking the tip to rest on its path, plan_and_execute across both phases and a controller
+restarted during it.
 NO_STATE and INTERNAL_ERROR need a planner without state and a fault: in-process nodes, isolated by remaps.
 
 Goals stay 0.3 m along the pipe from wherever the tip is, so that searches are short; generous timeouts, events
@@ -27,6 +28,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
+from aerial_cap_planner.core.control.braking import BrakingReference  # noqa: E402
 from aerial_cap_planner.ros import conversions as C  # noqa: E402
 from aerial_cap_planner.ros.node_runtime import call_on_executor  # noqa: E402
 from ros_helpers import (ExecutorThread, Processes, Recorder, latest_status, seconds, status_of,  # noqa: E402
@@ -318,7 +320,7 @@ class TestExecuteTaskTrajectory:
             assert result.max_tracking_error >= max(m.max_tracking_error for m in messages)
             assert result.max_tracking_error < 0.05
 
-    def test_cancel_mid_execution_holds_the_tip(self, system, loop):
+    def test_cancel_mid_execution_brakes_along_the_path_and_holds(self, system, loop):
         recorder = system.recorder
         with system.processes.explain():
             system.reset()
@@ -338,8 +340,11 @@ class TestExecuteTaskTrajectory:
             result = outcome.result
             assert result.error_code.val == ErrorCode.CANCELED and "at rest" in result.message, result.message
             canceled_at = seconds(result.origin) + result.executed_duration
-            held = system.tip_at(canceled_at)
-            # the robot stopped far from the move's end, and stays within 1 cm of where the tip was at the cancel
+            # the reference braked from the cancel along its own path: the tip rests where the braked reference
+            # does (core BrakingReference), far from the move's end, and stays within 1 cm of it
+            braking = BrakingReference.of(reference, result.executed_duration, slice(0, 3),
+                                          loop.simulator.control_period)
+            held = braking.interpolate(braking.duration)[0][:3]
             end = reference.y[-1, :3]
             assert np.linalg.norm(held - end) > 0.1
             system.wait_sim_time(system.sim_now() + 1.0)
@@ -349,8 +354,8 @@ class TestExecuteTaskTrajectory:
             overshoot = np.linalg.norm(during - held, axis=1).max()
             drift = np.linalg.norm(after - held, axis=1)
             print(f"\ncancel at {result.executed_duration:.2f} s of {reference.t[-1]:.2f} s: braking overshoot "
-                  f"{overshoot * 1000:.1f} mm, then at rest within {drift.max() * 1000:.2f} mm of the tip at the "
-                  f"cancel (final {drift[-1] * 1000:.2f} mm)")
+                  f"{overshoot * 1000:.1f} mm, then at rest within {drift.max() * 1000:.2f} mm of where the braked "
+                  f"reference rests (final {drift[-1] * 1000:.2f} mm; braking time {braking.duration:.2f} s)")
             assert drift.max() < 0.01
             assert status_of(recorder.last("controller_status"))["message"] == "idle"
 

@@ -131,7 +131,7 @@ def test_an_inserted_obstacle_stops_the_executing_robot(system):
         ended = time.perf_counter()
         assert result.error_code.val == ErrorCode.MOTION_PLAN_INVALIDATED_BY_ENVIRONMENT_CHANGE, result.message
         assert "blocker" in result.message and "ahead on the motion being executed" in result.message
-        # the robot brakes and rests before the blocker (the controller holds the tip where it was stopped)
+        # the robot brakes and rests before the blocker (the controller brakes the plan along its path, holds)
         wait_holding(recorder, time.perf_counter())
         held_at = stamp_of(recorder.last("end_effector_pose"))
         wait_until(lambda: stamp_of(recorder.last("end_effector_pose")) > held_at + 2.0, 120.0,

@@ -27,10 +27,11 @@ Action
                                 node): the same reference, checked the same way, with feedback every
                                 `feedback_period` s (wall), a result (error code, max tracking error, executed
                                 duration, origin) and cancel. One goal at a time: a goal arriving while one
-                                executes is REJECTED (the running one goes on). Cancel = hold the tip where it
-                                is at that moment (the hold mode below); the CANCELED result is sent once the
-                                robot is at rest (tip within `rest_tolerance` of the held point, vehicle
-                                and joint speeds below `rest_speed`; or after `rest_timeout`). A
+                                executes is REJECTED (the running one goes on). Cancel = the reference braked
+                                to rest along its own path (core BrakingReference), then held there; the
+                                CANCELED result is sent once the robot is at rest (tip within `rest_tolerance`
+                                of the held point, vehicle and joint speeds below `rest_speed`; or after
+                                `rest_timeout`). A
                                 reference_trajectory message accepted meanwhile replaces the goal's
                                 trajectory (ABORTED), as does a hold forced by a stale state or a state jump.
 
@@ -69,6 +70,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from aerial_cap_planner.core.control.braking import BrakingReference
 from aerial_cap_planner.core.physics.preload import press_task
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.planning.search_space import flexible_components
@@ -166,6 +168,8 @@ class ControllerNode(Node):
         self._reference = None          # TaskReference being executed / held at its end
         self._origin = 0.0              # its time origin [s, node clock]
         self._hold = None               # packed hold row when no reference is active
+        self._braking = None            # BrakingReference of a canceled reference (instead of the hold row)
+        self._braking_origin = 0.0      # its cancel time [s, node clock]
         self._max_error = 0.0
         self._error = 0.0
         self._saturated = 0
@@ -270,7 +274,7 @@ class ControllerNode(Node):
         if not continuous:
             self._ctrl.reset(q, v)
         self._active = True
-        self._reference, self._origin, self._hold = reference, origin, None
+        self._reference, self._origin, self._hold, self._braking = reference, origin, None, None
         self._set_mode(EXECUTING, "")
         self._max_error = 0.0
         self.get_logger().info(f"executing a {reference.duration:.3f} s reference ({reference.t.shape[0]} points) "
@@ -326,15 +330,32 @@ class ControllerNode(Node):
         tip = self._robot.end_effector(self._data, q).position
         x = self._loop.search_point(tip, q)
         self._hold = self._loop.task_space.hold(np.zeros(1), x).packed()[0]
-        self._reference = None
+        self._reference, self._braking = None, None
         self._active = True
         self._max_error = 0.0
         self._set_mode(mode, reason)
+
+    def _brake(self, now: float) -> None:
+        """The reference being executed braked to rest along its own path from now (node clock), then held where
+        it rests; the controller state carries over (the braked reference is C2 at the cancel: no bump). Not the
+        hold row: its step of the reference velocity to zero saturates the rotors and swings the vehicle
+        (core/control/braking.py)."""
+        task = self._ctrl.task
+        self._braking = BrakingReference.of(self._reference, now - self._origin, task.slice("tip_position"),
+                                            self._period)
+        self._braking_origin = now
+        self._reference, self._hold = None, None
+        self._max_error = 0.0
+        self._set_mode(IDLE, f"canceled: holding the tip where the reference brakes to rest "
+                             f"({self._braking.duration:.2f} s)")
 
     def _current_reference_row(self, t: float):
         """Packed [y, y_dot, y_ddot] at time t (node clock) of what is being tracked."""
         if self._reference is not None:
             y, yd, ydd = self._reference.interpolate(t - self._origin)
+            return np.concatenate([y, yd, ydd])
+        if self._braking is not None:
+            y, yd, ydd = self._braking.interpolate(t - self._braking_origin)
             return np.concatenate([y, yd, ydd])
         return self._hold
 
@@ -518,13 +539,12 @@ class ControllerNode(Node):
             wake.wait(CHECK_PERIOD)     # cancel and the end are noticed within this
 
     def _cancel(self, goal_handle, reference, origin: float, max_error: float):
-        """Hold the tip where it is now; the result once the robot is at rest (or after rest_timeout)."""
+        """Brake the reference to rest along its path and hold it there; the result once the robot is at rest (or
+        after rest_timeout)."""
         with self._lock:
-            measured = self._measured()
-            if self._reference is reference and measured is not None and self._active:
-                q, v, _ = measured
-                self._start_hold(q, v, "canceled: holding the tip where it was")
             canceled_at = self._now()
+            if self._reference is reference and self._measured() is not None and self._active:
+                self._brake(canceled_at)
         feedback = ExecuteTaskTrajectory.Feedback(state="stopping", duration=float(reference.t[-1]))
         wake = threading.Event()
         while not self._stop.is_set():
