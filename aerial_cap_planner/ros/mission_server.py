@@ -16,9 +16,10 @@ planned from where the robot stays.
 Goal checks (the goal is accepted, then aborted with INVALID_REQUEST and the reason): exactly one of mission_file /
 mission_yaml, the mission file's own checks (core/mission/file.py: unknown surface, region, ...), the mission's
 scenario the node's, `order` given | optimize. Cancel: the planning thread stops at its next check, the execution
-is canceled (the controller's cancel: the robot brought to rest and held where it stops, in contact or not: no
-retract) and CANCELED is sent once the robot rests. The mission plans in the scenario's obstacles (the live
-scene's changes are not applied to it, and the execution monitor does not watch a mission). A leg whose segments
+is canceled (the controller's cancel: in contact the tip is held where it stops, no retract; in flight see
+docs/limitations.md) and CANCELED is sent once the robot rests (or the controller's rest_timeout). The mission
+plans in the scenario's obstacles (the live scene's changes are not applied to it, and the execution monitor does
+not watch a mission). A leg whose segments
 switch surfaces (a lift from one to another) is one reference of the base task like any other: the controller's
 task does not depend on the surface, the simulator's contacts are those of all of them (test_ros_mission:
 inspection_plant's low_pipe to tank).
