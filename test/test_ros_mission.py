@@ -109,6 +109,35 @@ def at_predicted_instants(poses: list, path: Path, origin: float) -> dict:
 
 @pytest.mark.ros
 @pytest.mark.slow
+def test_cancel_brings_the_robot_to_rest(system):
+    processes, recorder, client, scenario = system
+    mission, targets, _ = CASES[scenario]
+    with processes.explain():
+        handle, feedback = send(recorder, client, ExecuteMission.Goal(mission_file=str(mission), seed=0))
+        # First of the module's tests: the robot at the scenario's start on its inspection surface (planner_node
+        # refuses a current state touching another surface), the first leg a slide, canceled in contact.
+        wait_until(lambda: feedback and feedback[-1].phase == "contact" and feedback[-1].leg_fraction > 0.2,
+                   300.0, what="the first leg in contact")
+        canceled = time.perf_counter()
+        call_on_executor(recorder.spinner.executor, handle.cancel_goal_async)
+        result = result_of(recorder, handle, 120.0)
+        assert result.error_code.val == ErrorCode.CANCELED, result.message
+        assert list(result.targets) == targets[:1] and not result.reached[0] and "CANCELED" in result.reasons[0]
+        # the controller sent CANCELED at rest: the tip stays where it stopped (on the pipe, held)
+        at_result = recorder.last("end_effector_pose")
+        wait_until(lambda: seconds(recorder.last("end_effector_pose").header.stamp) > seconds(at_result.header.stamp)
+                   + 1.0, 120.0, what="one more simulated second")
+        after = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in
+                          recorder.get("end_effector_pose", canceled)
+                          if seconds(m.header.stamp) >= seconds(at_result.header.stamp)])
+        drift = float(np.linalg.norm(after - after[0], axis=1).max())
+        print(f"\n{scenario}: canceled in the first leg's {feedback[-1].phase}: {result.message}; the tip moved "
+              f"{drift * 1e3:.3f} mm in the simulated second after the result")
+        assert drift < 5e-3         # the controller's rest_tolerance (config/params/controller_node.yaml)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
 def test_a_mission_executes_through_the_action(system):
     processes, recorder, client, scenario = system
     mission, targets, _ = CASES[scenario]
@@ -163,33 +192,3 @@ def test_a_bad_goal_is_refused_with_the_reason(system, case):
         assert result.error_code.val == ErrorCode.INVALID_REQUEST
         assert result.message.startswith("rejected: ") and reason in result.message, result.message
         assert len(result.targets) == 0
-
-
-@pytest.mark.ros
-@pytest.mark.slow
-def test_cancel_brings_the_robot_to_rest(system):
-    processes, recorder, client, scenario = system
-    mission, targets, _ = CASES[scenario]
-    with processes.explain():
-        handle, feedback = send(recorder, client, ExecuteMission.Goal(mission_file=str(mission), seed=0))
-        # In contact (the robot is where the mission above left it: the first leg is a slide on pipe, a lift onto
-        # low_pipe on the plant, canceled in its dwell): the controller's cancel holds the tip at its surface
-        # coordinates, which in flight is not a rest (docs/limitations.md).
-        wait_until(lambda: feedback and feedback[-1].phase in ("contact", "dwell") and feedback[-1].leg_fraction > 0.2,
-                   300.0, what="the first leg in contact")
-        canceled = time.perf_counter()
-        call_on_executor(recorder.spinner.executor, handle.cancel_goal_async)
-        result = result_of(recorder, handle, 120.0)
-        assert result.error_code.val == ErrorCode.CANCELED, result.message
-        assert list(result.targets) == targets[:1] and not result.reached[0] and "CANCELED" in result.reasons[0]
-        # the controller sent CANCELED at rest: the tip stays where it stopped (on the pipe, held)
-        at_result = recorder.last("end_effector_pose")
-        wait_until(lambda: seconds(recorder.last("end_effector_pose").header.stamp) > seconds(at_result.header.stamp)
-                   + 1.0, 120.0, what="one more simulated second")
-        after = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in
-                          recorder.get("end_effector_pose", canceled)
-                          if seconds(m.header.stamp) >= seconds(at_result.header.stamp)])
-        drift = float(np.linalg.norm(after - after[0], axis=1).max())
-        print(f"\n{scenario}: canceled in the first leg's {feedback[-1].phase}: {result.message}; the tip moved "
-              f"{drift * 1e3:.3f} mm in the simulated second after the result")
-        assert drift < 1e-3
