@@ -88,8 +88,9 @@ def test_interface_package_installed(workspace):
     interfaces = ws / "install" / INTERFACES
     assert (interfaces / "share" / "ament_index" / "resource_index" / "packages" / INTERFACES).is_file()
     assert (interfaces / "share" / "ament_index" / "resource_index" / "rosidl_interfaces" / INTERFACES).is_file()
-    for name in ("srv/PlanTaskTrajectory.srv", "action/ExecuteTaskTrajectory.action", "action/PlanAndExecute.action",
-                 "msg/ErrorCode.msg"):
+    for name in ("srv/PlanTaskTrajectory.srv", "srv/ApplyScene.srv", "srv/GetScene.srv",
+                 "action/ExecuteTaskTrajectory.action", "action/PlanAndExecute.action", "action/ExecuteMission.action",
+                 "msg/ErrorCode.msg", "msg/CollisionObject.msg", "msg/Scene.msg", "msg/PlanningStatistics.msg"):
         assert (interfaces / "share" / INTERFACES / name).is_file(), name
     assert list((interfaces / "lib").glob(f"lib{INTERFACES}__rosidl_typesupport_c.so")), "no type support library"
 
