@@ -50,7 +50,7 @@ from aerial_cap_planner.core.mission.file import (
 )
 from aerial_cap_planner.core.mission.legs import LegFailure, Legs
 from aerial_cap_planner.core.mission.result import TargetOutcome
-from aerial_cap_planner.core.mission.runner import RETURN, plan_leg
+from aerial_cap_planner.core.mission.runner import plan_leg, visits as visits_of, warm_up_surfaces
 from aerial_cap_planner.core.planning.planner import PlannerConfig
 from aerial_cap_planner.ros.conversions import error_name, time_msg
 from aerial_cap_planner.ros.conversions.mission import LegMessages, leg_messages
@@ -205,15 +205,12 @@ class MissionServer:
         except MissionRequestError as exc:
             return self._end(goal_handle, report, ErrorCode.INVALID_START, f"no start for the mission: {exc}")
         cancel = (lambda: goal_handle.is_cancel_requested or self._stop.is_set())
-        for surface in sorted({mission.start.surface, *(t.surface for t in mission.targets)}):
-            legs.warm_up(surface, state)
+        warm_up_surfaces(legs, mission, state)
         names = [t.name for t in mission.targets]
         if mission.order == "optimize":
             from aerial_cap_planner.core.mission.order import optimize_order
             names, _ = optimize_order(mission, legs)
-        visits = [mission.target(n) for n in names]
-        if mission.return_to is not None:
-            visits.append(Target(RETURN, mission.return_to, 0.0, "lift", len(mission.targets)))
+        visits = visits_of(mission, names)
         feedback.targets = len(visits)
         planned: queue.Queue = queue.Queue()
         planner = threading.Thread(target=self._plan, args=(legs, mission, visits, state, here, planned, cancel),

@@ -18,6 +18,21 @@ from aerial_cap_planner.core.planning.planner import PlannerConfig
 RETURN = "return_to"      # the name of the leg to the mission's return point
 
 
+def warm_up_surfaces(legs: Legs, mission: Mission, state) -> None:
+    """Every surface the mission touches made ready (kernels, the lead's grids) from `state`, before any leg is
+    timed."""
+    for surface in sorted({mission.start.surface, *(t.surface for t in mission.targets)}):
+        legs.warm_up(surface, state)
+
+
+def visits(mission: Mission, names: list) -> list[Target]:
+    """The targets named in `names`, in that order, then the return point (reached by a lift) if the file has one."""
+    out = [mission.target(n) for n in names]
+    if mission.return_to is not None:
+        out.append(Target(RETURN, mission.return_to, 0.0, "lift", len(mission.targets)))
+    return out
+
+
 def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), order: list | None = None,
                  on_leg: Callable[[Leg, TargetOutcome], None] | None = None, legs: Legs | None = None,
                  should_stop: Callable[[], bool] | None = None,
@@ -27,8 +42,7 @@ def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), orde
     order is known, `on_leg(leg, outcome)` as soon as each leg is planned (an executor may start it)."""
     legs = legs or Legs(mission.scenario, config)
     start = legs.rest_state(mission.start.surface, mission.start.tip)
-    for surface in sorted({mission.start.surface, *(t.surface for t in mission.targets)}):
-        legs.warm_up(surface, start)
+    warm_up_surfaces(legs, mission, start)
     began = time.perf_counter()
     ordering = None
     if order is not None:
@@ -43,10 +57,7 @@ def plan_mission(mission: Mission, config: PlannerConfig = PlannerConfig(), orde
     result = MissionResult(order=names + ([RETURN] if mission.return_to is not None else []), outcomes=[], legs=[],
                            start=start, warm_up_s=legs.warm_up_s, ordering=ordering)
     state, here = start, mission.start
-    visits = [mission.target(n) for n in names]
-    if mission.return_to is not None:
-        visits.append(Target(RETURN, mission.return_to, 0.0, "lift", len(mission.targets)))
-    for k, target in enumerate(visits):
+    for k, target in enumerate(visits(mission, names)):
         if should_stop is not None and should_stop():
             result.stopped = "cancelled"
             break
