@@ -161,6 +161,34 @@ def test_bad_goals_fail_fast_with_a_reason(goal, words, scenarios, start_states)
     assert plan.stats.iterations == 0
 
 
+def test_a_start_within_the_margin_of_an_obstacle_fails_fast_naming_it(scenarios, start_states):
+    """A box 40 mm from the vehicle at the start (margin 50 mm): refused before any iteration, the pair named;
+    the same box 60 mm away is a valid start (the search runs)."""
+    import dataclasses
+
+    import pinocchio as pin
+
+    from aerial_cap_planner.core.scene.collision import Obstacle
+    scenario, start = scenarios["pipe"], start_states["pipe"]
+    verdicts = {}
+    for gap in (0.04, 0.06):
+        # the box beside the vehicle, moved along y until the robot's clearance to the scene is the gap
+        centre = start.q[:3] + np.array([0.0, -0.3, 0.0])
+        lo, hi = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            box = Obstacle("side_box", "box", pin.SE3(np.eye(3), centre - [0.0, mid, 0.0]), size=(0.1, 0.1, 0.1))
+            near = ClosedLoop.build(dataclasses.replace(scenario, obstacles=tuple(scenario.obstacles) + (box,)))
+            d, _ = near.checker.clearance_at(start.q)
+            lo, hi = (lo, mid) if d > gap else (mid, hi)
+        planner = ControlAwarePlanner(near, PlannerConfig(seed=0, time_limit=300.0, max_iterations=3))
+        verdicts[gap] = planner.solve(start, scenario.goal)
+    refused = verdicts[0.04]
+    assert not refused.success and refused.stats.iterations == 0
+    assert "the start is not a valid state" in refused.failure_reason and "side_box" in refused.failure_reason
+    assert verdicts[0.06].stats.iterations > 0
+
+
 def test_floor_goal_outside_the_workspace(scenarios, start_states):
     planner = ControlAwarePlanner(ClosedLoop.build(without_margin(scenarios["cluttered"])), BUDGET)
     plan = planner.solve(start_states["cluttered"], np.array([5.0, 0.0, 0.0]))

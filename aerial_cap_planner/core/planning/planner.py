@@ -226,6 +226,7 @@ class ControlAwarePlanner:
         # controller to enlarged ones (flexible task).
         with self.loop.switching_task_space(self.space.task_space(0)):
             try:
+                self._check_start(start)
                 goal_s = self.check_goal(goal_tip)
                 self._check_sealed(start, goal_s)
             except GoalError as exc:
@@ -240,6 +241,14 @@ class ControlAwarePlanner:
             stats.planning_time_s = time.perf_counter() - began
         record_min_clearance(self.loop.checker, plan)
         return plan
+
+    def _check_start(self, start: ClosedLoopState) -> None:
+        """GoalError when the start itself is invalid (joint limits, collision, within the margin, manipulability):
+        every edge's simulation checks its first instant, so the tree could not leave such a root and the search
+        would only spend its budget."""
+        problem = self.loop.state_problem(start.q)
+        if problem:
+            raise GoalError(f"the start is not a valid state: {problem}")
 
     def check_goal(self, goal_tip: np.ndarray) -> np.ndarray:
         """Search coordinates of a tip goal the robot can reach and rest at; GoalError says why not."""
