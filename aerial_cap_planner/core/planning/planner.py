@@ -343,9 +343,10 @@ class _Search:
         if self.space.names:
             values, rates = self.space.measure_extras(state.controller.q_d, state.controller.v_d,
                                                       self.loop.plant_model)
-            for j in range(2 + level, D):
-                x[j] = values[j - 2]
-                x[D + j] = rates[j - 2]
+            k0 = self.space.base.surface_dim
+            for j in range(k0 + level, D):
+                x[j] = values[j - k0]
+                x[D + j] = rates[j - k0]
         return x
 
     def _add_vertex(self, x: np.ndarray, level: int, state: ClosedLoopState, parent: int, edge: Edge | None,
@@ -366,7 +367,7 @@ class _Search:
         tip = self.loop.plant_model.end_effector(data, start.q).position
         s = self.space.surface_coordinates(tip)
         # Algorithm 1 line 1: the initial task state by forward kinematics, at rest in the task.
-        x = np.concatenate([s, np.zeros(2), np.zeros(2)])
+        x = np.concatenate([s, np.zeros_like(s), np.zeros_like(s)])
         self._add_vertex(self._lifted_state(x, 0, start), 0, start.copy(), -1, None, tip)
         self._update_progress(0)
 
@@ -450,7 +451,8 @@ class _Search:
             stats.time_s["neighbor"] += time.perf_counter() - t0
             if is_goal:
                 # The goal fixes the surface coordinates only: flexible components keep their current value.
-                x_rand[2:self.space.dim] = self.X[near, 2:self.space.dim]
+                k = self.space.base.surface_dim
+                x_rand[k:self.space.dim] = self.X[near, k:self.space.dim]
             new = self._extend(near, x_rand, level)
             if new is None:
                 continue
@@ -478,10 +480,10 @@ class _Search:
 
     def _sample(self) -> tuple[np.ndarray, int, bool]:
         """x_y^{d,rand}: a task state in X_y (positions in the region, velocities within the limits)."""
-        space, cfg, D = self.space, self.cfg, self.space.dim
+        space, cfg, D, k = self.space, self.cfg, self.space.dim, self.space.base.surface_dim
         if self.rng.random() < cfg.goal_bias:
             x = np.zeros(3 * D)
-            x[:2] = self.goal_s
+            x[:k] = self.goal_s
             return x, self._level_at(self.goal_tip, goal=True), True
         y = self.rng.uniform(space.lower, space.upper)
         v_max = np.array([lim.v_max for lim in space.limits])
@@ -496,7 +498,7 @@ class _Search:
                 if self.lead.needs_posture[j]:
                     yd[2:2 + len(flexible)] = 0.0
         x = np.concatenate([y, yd, np.zeros(D)])
-        return x, self._level_at(space.base.surface.point(y[:2])), False
+        return x, self._level_at(space.base.surface.point(y[:k])), False
 
     def _sample_along_lead(self, yd: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """Surface coordinates near the lead, a little ahead of the tree's progress along it, and their rates: in

@@ -54,7 +54,7 @@ class SearchSpace:
     first L flexible components."""
     base: TaskSpace                    # surface coordinates only
     names: tuple[str, ...]             # flexible component names, in enlargement order
-    lower: np.ndarray                  # sampling bounds of every coordinate (2 + len(names))
+    lower: np.ndarray                  # sampling bounds of every coordinate (surface_dim + len(names))
     upper: np.ndarray
     limits: tuple[AxisLimits, ...]     # trajectory bounds of every coordinate
     wrap: tuple[bool, ...]
@@ -82,7 +82,7 @@ class SearchSpace:
     @property
     def dim(self) -> int:
         """Number of coordinates of a full search state (the highest level)."""
-        return 2 + len(self.names)
+        return self.base.surface_dim + len(self.names)
 
     @property
     def levels(self) -> int:
@@ -90,7 +90,7 @@ class SearchSpace:
 
     def coordinates(self, level: int) -> np.ndarray:
         """Indices of the coordinates planned at a level."""
-        return np.arange(2 + level)
+        return np.arange(self.base.surface_dim + level)
 
     def columns(self, level: int) -> np.ndarray:
         """Indices into a full state vector [y, y_dot, y_ddot] of the coordinates planned at a level."""
@@ -104,10 +104,10 @@ class SearchSpace:
         return space
 
     def axis_limits(self, level: int) -> tuple[AxisLimits, ...]:
-        return self.limits[:2 + level]
+        return self.limits[:self.base.surface_dim + level]
 
     def axis_wrap(self, level: int) -> tuple[bool, ...]:
-        return self.wrap[:2 + level]
+        return self.wrap[:self.base.surface_dim + level]
 
     def measure_extras(self, q_d: np.ndarray, v_d: np.ndarray, robot) -> tuple[np.ndarray, np.ndarray]:
         """Values and rates of every flexible component on the controller's reference state (q^d, v^d)."""
@@ -128,7 +128,7 @@ class SearchSpace:
         """Surface coordinates of a tip position, a wrapped angle taken within the task region's range (a cylinder's
         region may straddle the angle +-pi, e.g. its underside: [1.3, 4.98] rad)."""
         s = self.base.coordinates(np.asarray(tip, dtype=float))
-        for i in range(2):
+        for i in range(self.base.surface_dim):
             if self.wrap[i]:
                 s[..., i] = (s[..., i] - self.lower[i]) % (2 * np.pi) + self.lower[i]
         return s

@@ -48,8 +48,13 @@ class TaskSpace:
                          scenario.yaw_branch if scenario.yaw_follow else 0.0)
 
     @property
+    def surface_dim(self) -> int:
+        """Coordinates of the surface: 2 on an inspection surface, 3 in free flight (surfaces.FreeSpace)."""
+        return len(self.surface.wrap)
+
+    @property
     def dim(self) -> int:
-        return 2 + len(self.extra)
+        return self.surface_dim + len(self.extra)
 
     @property
     def wrap(self) -> tuple[bool, ...]:
@@ -77,7 +82,8 @@ class TaskSpace:
 
     def reference(self, t: np.ndarray, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> TaskReference:
         """Controller reference for a task trajectory x(t) (N x dim) in search-space coordinates."""
-        s, sd, sdd = x[:, :2], xd[:, :2], xdd[:, :2]
+        k = self.surface_dim
+        s, sd, sdd = x[:, :k], xd[:, :k], xdd[:, :k]
         p, pd, pdd = self.surface.point(s, sd, sdd)
         y, yd, ydd = [p], [pd], [pdd]
         if self.pointing:
@@ -91,9 +97,9 @@ class TaskSpace:
             yd.append(psid[:, None])
             ydd.append(psidd[:, None])
         if self.extra:
-            y.append(x[:, 2:])
-            yd.append(xd[:, 2:])
-            ydd.append(xdd[:, 2:])
+            y.append(x[:, k:])
+            yd.append(xd[:, k:])
+            ydd.append(xdd[:, k:])
         return TaskReference(t, np.hstack(y), np.hstack(yd), np.hstack(ydd))
 
     def hold(self, t: np.ndarray, x: np.ndarray) -> TaskReference:
