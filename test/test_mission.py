@@ -7,6 +7,7 @@ import pytest
 
 from aerial_cap_planner.core.config import ConfigError, package_config_dir
 from aerial_cap_planner.core.mission.file import load_mission, parse_mission
+from aerial_cap_planner.core.mission.flight import FREE_FLIGHT
 from aerial_cap_planner.core.mission.legs import (
     DWELL_TOLERANCE,
     JOINT_DWELL_TOLERANCE,
@@ -63,7 +64,8 @@ def test_a_two_surface_mission_plans_and_reexecutes_from_its_files(two_surfaces,
         assert b.motion.t[0] == pytest.approx(a.motion.t[-1], abs=1e-9)
         assert np.array_equal(b.motion.q[0], a.motion.q[-1])
         assert a.motion.valid
-    assert {s.surface for s in segments if s.phase == "flight"} == {"tank"}
+    assert {s.surface for s in segments if s.phase == "flight"} == {FREE_FLIGHT}     # nothing may touch in flight
+    assert {s.surface for s in segments if s.phase == "approach"} == {"tank"}
     leg_files = read_legs(path)
     assert [d["mission_leg"]["target"] for d in leg_files] == ["pipe_a", "pipe_b", "tank_top"]
     for leg in result.legs:                  # each leg in the plan format
@@ -102,7 +104,7 @@ def test_a_lift_between_two_targets_on_one_surface_leaves_and_retouches_it(legs)
     assert result.complete, [o.reason for o in result.outcomes]
     leg = result.legs[1]
     assert [s.phase for s in leg.segments][:3] == ["retract", "flight", "approach"]
-    assert {s.surface for s in leg.segments} == {"low_pipe"}
+    assert {s.surface for s in leg.segments} == {"low_pipe", FREE_FLIGHT}
     off = np.concatenate([_tip_off_surface(legs, "low_pipe", s.motion.tip) for s in leg.segments])
     assert off[0] == pytest.approx(0.0, abs=1e-3)
     assert off.max() > 0.9 * RETRACT_DISTANCE          # it left the surface ...

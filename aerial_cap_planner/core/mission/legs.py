@@ -12,24 +12,37 @@ the previous piece's final closed-loop state, so the mission is one motion:
   measured over the whole dwell (DWELL_TOLERANCE is the figure the mission reports against);
 - lift: retract along the departing surface's normal by RETRACT_DISTANCE (or the shorter RETRACT_DISTANCES when
   that is blocked; simulated on that surface's loop: only it may touch the tip), free flight of the tip's 3-D
-  position (the pointing direction turned from one normal to the other) to as far off the next target, then
-  approach along the next surface's normal to contact (on the arriving surface's loop: only the surface arrived at
-  may touch the tip). The flight is a straight minimum-jerk line; when its simulation is invalid, detours over the
-  obstacles are tried (up to the top of the workspace, across, down; the climb and the descent straight above the
-  ends or ESCAPE_OFFSETS aside; then the same crossing at the lower end's height, under the obstacles; last
-  across at the start's height, then vertically), every piece a rest-to-rest line simulated and validated the same
-  way. The flight is not searched by the control-aware RRT: a flight blocked on every route fails the target with
-  the violations named.
+  position to as far off the next target, then approach along the next surface's normal to contact (on the
+  arriving surface's loop: only the surface arrived at may touch the tip). The flight runs on the free-flight loop
+  (flight.py, segment surface FREE_FLIGHT: no inspection surface, every obstacle kept at the margin by the whole
+  robot, so nothing touches). It is first a straight minimum-jerk line (the pointing turned from one normal to the
+  other over it); when that simulation is invalid, with `flight` rrt (the default) the control-aware RRT searches
+  the free-flight task space (flight.FlightSearch: the tip's world position within the workspace, every edge a
+  simulated closed-loop motion validated with the margin), its plan shortened like a slide's and ended by a line
+  onto the approach point; with `flight` routes (the ablation) fixed detours over the obstacles are tried instead
+  (up to the top of the workspace, across, down; the climb and the descent straight above the ends or
+  ESCAPE_OFFSETS aside; then the same crossing at the lower end's height, under the obstacles; last across at the
+  start's height, then vertically), every piece a rest-to-rest line simulated and validated the same way. A flight
+  neither finds fails the target with the violations named.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from aerial_cap_planner.core.control.tasks import TaskReference
+from aerial_cap_planner.core.mission.flight import (
+    FLIGHT_MODES,
+    FLIGHT_SPEED,
+    FREE_FLIGHT,
+    TURN_RATE,
+    FlightSearch,
+    flight_scenario,
+    mj_time as _mj_time,
+    placeholder_space,
+)
 from aerial_cap_planner.core.plan.result import PlannedTrajectory, concatenate_motions
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
 from aerial_cap_planner.core.planning.search_space import SearchSpace
@@ -53,8 +66,6 @@ DWELL_TOLERANCE = 1e-3        # m: the tip must stay this close to its target du
 ROBOT_DWELL_TOLERANCE = 1e-3  # m
 JOINT_DWELL_TOLERANCE = 5e-3  # rad
 NORMAL_SPEED = (0.2, 0.5)     # m/s, m/s^2: retract and approach along the normal
-FLIGHT_SPEED = (0.5, 0.8)     # m/s, m/s^2: free flight
-TURN_RATE = (0.8, 1.5)        # rad/s, rad/s^2: the pointing direction's turn during the flight
 ROUTE_CHECK_STEP = 0.1        # m: spacing of the rigid-pose collision checks that order the flight routes
 MIN_PIECE = 0.4               # s: the shortest retract, flight or approach
 PHASES = ("contact", "settle", "dwell", "retract", "flight", "approach")
@@ -72,6 +83,15 @@ class Segment:
     @property
     def duration(self) -> float:
         return float(self.motion.t[-1] - self.motion.t[0])
+
+
+@dataclass(frozen=True)
+class FlightRecord:
+    """How a lift's flight was found: `method` line (the straight line), rrt (the free-flight search), routes (a
+    fixed detour) or failed; the wall time from the retract's end to the approach found, the flight's duration."""
+    method: str
+    planning_time_s: float
+    duration_s: float
 
 
 @dataclass
@@ -101,10 +121,19 @@ class Legs:
     loops: dict = field(default_factory=dict)
     warm_up_s: float = 0.0
     shortcut_attempts: int = 0      # control-aware shortcut of every slide's plan (shortcut.py; 0: none)
+    flight: str = "rrt"             # an invalid straight flight: the free-flight search (rrt) or the detours (routes)
+    last_flight: FlightRecord | None = None     # the last lift's flight
+
+    def __post_init__(self):
+        if self.flight not in FLIGHT_MODES:
+            raise ValueError(f"flight must be one of {', '.join(FLIGHT_MODES)}, got {self.flight!r}")
 
     def surface(self, name: str) -> SurfaceLoop:
+        """The loop of an inspection surface, or with FREE_FLIGHT the free-flight loop (flight.py: no inspection
+        surface, nothing may touch)."""
         if name not in self.loops:
-            scenario = self.scenario.on_surface(name)
+            scenario = (flight_scenario(self.scenario, placeholder_space()) if name == FREE_FLIGHT
+                        else self.scenario.on_surface(name))
             loop = ClosedLoop.build(scenario)
             planner = ControlAwarePlanner(loop, self.config)
             self.loops[name] = SurfaceLoop(name, scenario, loop, SearchSpace.of(scenario), planner)
@@ -189,9 +218,13 @@ class Legs:
         return self._segment("dwell", name, reference, motion, state.t)
 
     # ------------------------------------------------------------------ lift
-    def lift(self, from_name: str, state: ClosedLoopState, to_name: str, target_tip: np.ndarray) -> list:
-        """Retract from `from_name`, fly, approach `to_name` at `target_tip` (module docstring)."""
+    def lift(self, from_name: str, state: ClosedLoopState, to_name: str, target_tip: np.ndarray,
+             should_stop=None) -> list:
+        """Retract from `from_name`, fly, approach `to_name` at `target_tip` (module docstring); the flight's record
+        in `last_flight`."""
+        self.last_flight = None
         a, b = self.surface(from_name), self.surface(to_name)
+        free = self.surface(FREE_FLIGHT)
         model = a.loop.plant_model
         tip0 = model.end_effector(model.create_data(), state.q).position
         n_a = a.scenario.tip_surface.normal_at(a.space.surface_coordinates(tip0))
@@ -207,24 +240,53 @@ class Legs:
         else:
             raise LegFailure(f"no retract from {from_name!r}: {'; '.join(reasons)}")
         c0 = tip0 + distance * n_a
+        began = time.perf_counter()
         cache: dict = {}
         poses = (state.q, tip0), self._arrival_pose(b, p_b)
         for distance_b in RETRACT_DISTANCES:
             u_b = p_b + distance_b * n_b
-            for route, turn in self._prefiltered(b, self._routes(c0, u_b), poses):
-                pieces, failed = self._fly(b, retract.motion.final, route, turn, -n_a, -n_b, cache)
+            for pieces, method in self._flights(free, b, retract.motion.final, c0, u_b, -n_a, -n_b, poses, cache,
+                                                reasons, should_stop):
+                approach = self._line("approach", b, pieces[-1].motion.final, u_b, p_b, -n_b, -n_b, NORMAL_SPEED)
+                if approach.motion.valid:
+                    self.last_flight = FlightRecord(method, time.perf_counter() - began,
+                                                    sum(p.duration for p in pieces))
+                    return [retract, *pieces, approach]
+                reasons.append(f"approach {distance_b:g} m: {approach.motion.violation}")
+                break                   # every flight ends at rest at u_b: try a shorter approach
+        self.last_flight = FlightRecord("failed", time.perf_counter() - began, 0.0)
+        distinct = list(dict.fromkeys(reasons))
+        tried = "on every route tried" if self.flight == "routes" else "(straight line and the free-flight search)"
+        raise LegFailure(f"flight from {from_name!r} to {to_name!r} blocked {tried} "
+                         f"({len(reasons)} failures): {'; '.join(distinct[:3])}"
+                         + (f"; ... ({len(distinct) - 3} more)" if len(distinct) > 3 else ""), [retract])
+
+    def _flights(self, free: SurfaceLoop, b: SurfaceLoop, state: ClosedLoopState, c0: np.ndarray, u_b: np.ndarray,
+                 d0: np.ndarray, d1: np.ndarray, poses: tuple, cache: dict, reasons: list, should_stop):
+        """The valid flights c0 -> u_b, each as (pieces, method), cheapest first: the straight line, then the
+        free-flight search (flight rrt) or the fixed detours (flight routes); violations go to `reasons`."""
+        if self.flight == "routes":
+            for route, turn in self._prefiltered(free, self._routes(c0, u_b), poses):
+                pieces, failed = self._fly(free, state, route, turn, d0, d1, cache)
                 if failed is not None:
                     reasons.append(failed)
                     continue
-                approach = self._line("approach", b, pieces[-1].motion.final, u_b, p_b, -n_b, -n_b, NORMAL_SPEED)
-                if approach.motion.valid:
-                    return [retract, *pieces, approach]
-                reasons.append(f"approach {distance_b:g} m: {approach.motion.violation}")
-                break                   # every route ends at rest at u_b: try a shorter approach
-        distinct = list(dict.fromkeys(reasons))
-        raise LegFailure(f"flight from {from_name!r} to {to_name!r} blocked on every route tried "
-                         f"({len(reasons)} failures): {'; '.join(distinct[:3])}"
-                         + (f"; ... ({len(distinct) - 3} more)" if len(distinct) > 3 else ""), [retract])
+                yield pieces, "line" if len(route) == 2 else "routes"
+            return
+        pieces, failed = self._fly(free, state, [c0, u_b], 0, d0, d1, cache)
+        if failed is None:
+            yield pieces, "line"
+            return
+        reasons.append(failed)
+        search = FlightSearch(self.scenario, free.loop, self.config, self.shortcut_attempts).search(
+            state, c0, u_b, d0, d1, should_stop)
+        if not search.success:
+            reasons.append(search.reason)
+            return
+        plan = search.plan
+        rrt = Segment("flight", FREE_FLIGHT, plan.trajectory, plan.motion)
+        onto = self._segment("flight", FREE_FLIGHT, search.line_reference, search.line, plan.motion.final.t)
+        yield [rrt, onto], "rrt"
 
     def _arrival_pose(self, sl: SurfaceLoop, tip: np.ndarray):
         """(the rest configuration in contact at `tip`, tip) for the routes' prefilter; None where there is none."""
@@ -352,14 +414,6 @@ def _distinct(points: list) -> list:
         if np.linalg.norm(p - out[-1]) > 1e-9:
             out.append(p)
     return out
-
-
-def _mj_time(distance: float, v_max: float, a_max: float) -> float:
-    """Duration of a rest-to-rest minimum-jerk move over `distance` within a peak speed and acceleration
-    (peaks 1.875 d / T and 5.774 d / T^2)."""
-    if distance <= 0.0:
-        return 0.0
-    return max(1.875 * distance / v_max, math.sqrt(5.7735 * distance / a_max))
 
 
 def _angle_delta(delta: np.ndarray, wrap) -> np.ndarray:

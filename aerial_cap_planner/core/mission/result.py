@@ -28,6 +28,9 @@ class TargetOutcome:
     dwell_max_joint_change_rad: float | None = None      # the arm joints' largest change over the dwell
     min_clearance_m: float | None = None  # smallest robot-obstacle distance of this leg (the margin's pairs)
     min_clearance_pair: str | None = None
+    flight: str | None = None            # a lift's flight: line, rrt or routes (legs.FlightRecord)
+    flight_planning_time_s: float | None = None   # from the retract's end until a valid flight and approach
+    flight_duration_s: float | None = None        # of the flight's motion (retract and approach excluded)
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)

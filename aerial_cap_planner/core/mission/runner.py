@@ -111,7 +111,13 @@ def plan_leg(legs: Legs, state, here: MissionPoint, target: Target, outcome: Tar
     lift = target.surface != here.surface or target.arrive == "lift"
     outcome.arrive = "lift" if lift else "slide"
     if lift:
-        leg.segments += legs.lift(here.surface, state, target.surface, target.point.tip)
+        try:
+            leg.segments += legs.lift(here.surface, state, target.surface, target.point.tip, should_stop)
+        finally:                        # a failed flight is reported with its method and time too
+            flight = legs.last_flight
+            if flight is not None:
+                outcome.flight, outcome.flight_planning_time_s, outcome.flight_duration_s = (
+                    flight.method, flight.planning_time_s, flight.duration_s)
         leg.segments.append(legs.settle(target.surface, leg.segments[-1].motion.final, target.point.tip))
     else:
         segments, _ = legs.slide(target.surface, state, target.point.tip, should_stop)

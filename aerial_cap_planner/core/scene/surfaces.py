@@ -1,4 +1,5 @@
-"""Inspection (constraint) surfaces and their charts (paper Sec. III: C_y = {y | f_y^c(y) = 0}).
+"""Inspection (constraint) surfaces and their charts (paper Sec. III: C_y = {y | f_y^c(y) = 0}), and the free flight
+between two of them (`FreeSpace`: no constraint, the tip's world position as coordinates).
 
 A surface is parameterized by two coordinates s = (s1, s2): a plane by two in-plane coordinates, a
 cylinder by (axial position, angle). The planner samples and plans in s, so every task trajectory lies on
@@ -340,7 +341,103 @@ class CornerSurface:
         return np.stack([p @ self.axis, self._nearest(p)[1]], axis=-1)
 
 
-Surface = PlaneSurface | CylinderSurface | CornerSurface
+def _smoothstep(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """sigma(u) = 10 u^3 - 15 u^4 + 6 u^5 on [0, 1] (0 before, 1 after) and its first two derivatives, which vanish
+    at both ends: sigma is twice continuously differentiable across the clipping."""
+    u = np.clip(u, 0.0, 1.0)
+    return (u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2,
+            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u))
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """The tip's free flight between two contacts: a task space without a constraint surface. Its coordinates are
+    the tip centre's world position s = p (3 of them), `point` and `coordinates` the identity, and no point is
+    off it (`signed_distance` 0, `offset_by` itself), so the planner's task-space map (Sec. III-IV) gives the tip
+    position p(s) = s unchanged.
+
+    `normal_at` is minus the pointing direction the task holds, turned from `d0` (the departing surface's -n, at
+    the retract point `start`) to `d1` (the arriving surface's -n, at the approach point `end`) as a function of
+    the progress along the chord: lambda(p) = (p - start) . e / L (e the chord's unit direction, L its length),
+    the angle beta sigma(lambda) about d0 x d1 with the smoothstep sigma (module `_smoothstep`): d0 held behind
+    the start, d1 beyond the end, the turn twice continuously differentiable in p, its time derivatives by the
+    chain rule (lambda_dot = p_dot . e / L). Its rate is at most beta 1.875 |p_dot . e| / L (max sigma' = 1.875).
+    """
+    start: np.ndarray
+    end: np.ndarray
+    d0: np.ndarray
+    d1: np.ndarray
+
+    kind = "free"
+    wrap = (False, False, False)
+
+    @functools.cached_property
+    def _turn(self) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
+        """(e, L, beta, e1, e2): the chord's direction and length, the angle from d0 to d1 and the orthonormal pair
+        of their plane, d(phi) = cos(phi) e1 + sin(phi) e2 (any plane through d0 for opposite directions)."""
+        chord = np.asarray(self.end, dtype=float) - np.asarray(self.start, dtype=float)
+        length = float(np.linalg.norm(chord))
+        if length < 1e-9:
+            raise ValueError("FreeSpace: the flight's start and end coincide")
+        d0, d1 = (np.asarray(d, dtype=float) / np.linalg.norm(d) for d in (self.d0, self.d1))
+        axis = np.cross(d0, d1)
+        if np.linalg.norm(axis) < 1e-9:
+            axis = np.cross(d0, [1.0, 0.0, 0.0] if abs(d0[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        beta = float(np.arctan2(np.linalg.norm(np.cross(d0, d1)), d0 @ d1))
+        return chord / length, length, beta, d0, np.cross(axis, d0)
+
+    @property
+    def turn_angle(self) -> float:
+        """beta: the angle the pointing turns through over the flight [rad]."""
+        return self._turn[2]
+
+    @property
+    def length(self) -> float:
+        """L: the chord from the start to the end [m]."""
+        return self._turn[1]
+
+    def describe_basis(self) -> str:
+        return (f"s = the tip's world position [m] (free flight from {_fmt(self.start)} to {_fmt(self.end)}, the "
+                f"pointing turned from {_fmt(self.d0)} to {_fmt(self.d1)} with the progress along the chord)")
+
+    def offset_by(self, distance: float) -> "FreeSpace":
+        return self
+
+    def signed_distance(self, p: np.ndarray) -> np.ndarray:
+        return np.zeros(np.shape(p)[:-1])
+
+    def coordinates(self, p: np.ndarray) -> np.ndarray:
+        return np.array(p, dtype=float)
+
+    def point(self, s, sd=None, sdd=None):
+        s = np.array(s, dtype=float)
+        if sd is None:
+            return s
+        return s, np.array(sd, dtype=float), np.array(sdd, dtype=float)
+
+    def progress(self, p: np.ndarray) -> np.ndarray:
+        """lambda(p), unclipped: 0 at the start, 1 at the end."""
+        e, length, *_ = self._turn
+        return (np.asarray(p, dtype=float) - self.start) @ e / length
+
+    def normal_at(self, s, sd=None, sdd=None):
+        """-d(p) (class docstring) and, with s_dot and s_ddot, its first two time derivatives."""
+        e, length, beta, e1, e2 = self._turn
+        sigma, ds, dds = _smoothstep(self.progress(s))
+        phi = (beta * sigma)[..., None]
+        d = np.cos(phi) * e1 + np.sin(phi) * e2
+        if sd is None:
+            return -d
+        lam_d = np.asarray(sd, dtype=float) @ e / length
+        lam_dd = np.asarray(sdd, dtype=float) @ e / length
+        phid = (beta * ds * lam_d)[..., None]
+        phidd = (beta * (dds * lam_d ** 2 + ds * lam_dd))[..., None]
+        perp = -np.sin(phi) * e1 + np.cos(phi) * e2
+        return -d, -phid * perp, -(phidd * perp - phid ** 2 * d)
+
+
+Surface = PlaneSurface | CylinderSurface | CornerSurface | FreeSpace
 
 
 def follow_yaw(surface, s, sd=None, sdd=None, branch: float = 0.0):
