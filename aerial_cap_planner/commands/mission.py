@@ -7,6 +7,8 @@ from pathlib import Path
 
 from aerial_cap_planner.commands.options import add_parameter_arguments, fail, parameter_values
 
+FLIGHT_CHOICES = ("rrt", "routes")     # core/mission/flight.py FLIGHT_MODES (not imported: the CLI starts lazily)
+
 
 def mission_parameters():
     """The planner's options the slides use: seed, budget per slide, iterations."""
@@ -24,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_parameter_arguments(parser, mission_parameters())
     parser.add_argument("--shortcut", type=int, default=30, metavar="N",
                         help="control-aware shortcut attempts on every slide's plan (0: none); default 30")
+    parser.add_argument("--flight", choices=FLIGHT_CHOICES, default="rrt",
+                        help="a lift whose straight flight is invalid: rrt searches the free flight with the "
+                             "control-aware RRT (default); routes tries the fixed detours instead (the ablation)")
     parser.add_argument("--compare-given", action="store_true",
                         help="with order optimize: also plan the file's order, for its planned cost in mission.json")
     parser.add_argument("--no-verify", action="store_true",
@@ -51,7 +56,7 @@ def run(args) -> int:
     config = PlannerConfig(**parameter_values(args, mission_parameters()))
     if args.shortcut < 0:
         fail(f"--shortcut must be >= 0, got {args.shortcut}")
-    legs = Legs(mission.scenario, config, shortcut_attempts=args.shortcut)
+    legs = Legs(mission.scenario, config, shortcut_attempts=args.shortcut, flight=args.flight)
     surfaces = sorted({t.surface for t in mission.targets})
     print(f"mission {args.mission_file}: {len(mission.targets)} targets on {len(surfaces)} surfaces of "
           f"{mission.scenario.name!r} ({', '.join(surfaces)}), order {mission.order}, seed {config.seed}", flush=True)
@@ -59,8 +64,9 @@ def run(args) -> int:
 
     def progress(leg, outcome):
         head = f"[{outcome.order + 1}/{count}] {outcome.name} on {outcome.surface}"
+        flight = f" ({outcome.flight} flight)" if outcome.flight else ""
         if outcome.reached:
-            print(f"{head}: {outcome.arrive}, planned in {outcome.planning_time_s:.2f} s, "
+            print(f"{head}: {outcome.arrive}{flight}, planned in {outcome.planning_time_s:.2f} s, "
                   f"leg {outcome.leg_duration_s:.1f} s, "
                   f"dwell error {1e3 * (outcome.dwell_max_tip_error_m or 0.0):.3f} mm", flush=True)
         else:

@@ -1,10 +1,12 @@
 """`aerial-cap mission-bench`: a mission planned over several seeds, in the given and the optimized order, and in
-random orders: completion, time until the first leg can start, whole-mission planning time, planned duration."""
+random orders: completion, time until the first leg can start, whole-mission planning time, planned duration, and the
+lifts' flights (how each was found, its planning time and duration)."""
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from aerial_cap_planner.commands.mission import FLIGHT_CHOICES
 from aerial_cap_planner.commands.options import fail, write_json
 
 
@@ -16,6 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also plan R random orders (seeded 0..R-1; planner seed 0) for the best of them")
     parser.add_argument("--shortcut", type=int, default=30, metavar="N", help="as `mission --shortcut` (30)")
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="budget per slide [s] (30)")
+    parser.add_argument("--flight", choices=FLIGHT_CHOICES, default="rrt", help="as `mission --flight` (rrt)")
     parser.add_argument("--out", type=Path, required=True, help="JSON file of every run and the summary")
 
 
@@ -41,7 +44,7 @@ def run(args) -> int:
 
     def one(mode: str, seed: int, order=None) -> dict:
         config = PlannerConfig(seed=seed, time_limit=args.time_limit)
-        legs = Legs(mission.scenario, config, shortcut_attempts=args.shortcut)
+        legs = Legs(mission.scenario, config, shortcut_attempts=args.shortcut, flight=args.flight)
         load = os.getloadavg()[0]
         result = plan_mission(replace(mission, order="optimize" if mode == "optimize" else "given"), config,
                               order=order, legs=legs)
@@ -54,6 +57,8 @@ def run(args) -> int:
                   "dwell_max_tip_error_m": s["dwell_max_tip_error_m"], "min_clearance_m": s["min_clearance_m"],
                   "ordering": result.ordering, "order": result.order,
                   "failures": {o.name: o.reason for o in result.outcomes if not o.reached},
+                  "flights": [{"target": o.name, "method": o.flight, "planning_time_s": o.flight_planning_time_s,
+                               "duration_s": o.flight_duration_s} for o in result.outcomes if o.flight],
                   "load_average": [load, os.getloadavg()[0]]}
         print(f"{mode:>9} seed {seed:3d}: {s['reached']}/{s['targets']} reached, first leg after "
               f"{s['first_leg_ready_s'] or float('nan'):.2f} s, planned in {s['planning_time_s']:.2f} s, mission "
@@ -61,7 +66,8 @@ def run(args) -> int:
         return record
 
     runs: list = []
-    header = {"mission_file": str(args.mission_file), "shortcut": args.shortcut, "time_limit_s": args.time_limit}
+    header = {"mission_file": str(args.mission_file), "shortcut": args.shortcut, "time_limit_s": args.time_limit,
+              "flight": args.flight}
 
     def record(run: dict) -> None:     # every run written at once: an interrupted campaign keeps what it measured
         runs.append(run)
@@ -104,6 +110,7 @@ def summarise(runs: list) -> dict:
             "mission_duration_median_s": med("mission_duration_s", done),
             "mission_duration_min_s": min((r["mission_duration_s"] for r in done), default=None),
             "load_average_range": [min(r["load_average"][0] for r in rows), max(r["load_average"][1] for r in rows)],
+            "flights": flight_summary([f for r in rows for f in r.get("flights", [])]),
         }
     if "optimize" in summary and "random" in summary and summary["random"]["complete"]:
         summary["optimize_over_best_random"] = (summary["optimize"]["mission_duration_median_s"]
@@ -112,3 +119,18 @@ def summarise(runs: list) -> dict:
         summary["optimize_over_given"] = (summary["optimize"]["mission_duration_median_s"]
                                           / summary["given"]["mission_duration_median_s"])
     return summary
+
+
+def flight_summary(flights: list) -> dict:
+    """The lifts' flights of some runs: how many by method (line, rrt, routes, failed), the median and largest
+    planning time and the median duration of those found (a method's own figures under its name)."""
+    import statistics
+    out: dict = {"count": len(flights), "by_method": {}}
+    for method in sorted({f["method"] for f in flights}):
+        rows = [f for f in flights if f["method"] == method]
+        times = [f["planning_time_s"] for f in rows]
+        entry = {"count": len(rows), "planning_median_s": statistics.median(times), "planning_max_s": max(times)}
+        if method != "failed":
+            entry["duration_median_s"] = statistics.median(f["duration_s"] for f in rows)
+        out["by_method"][method] = entry
+    return out
