@@ -153,6 +153,11 @@ class PlannerNodeSettings:
              "stopped robot in the new scene"))
     replan_attempts: int = field(default=3, metadata=param(
         help="plan_and_execute with replan: at most this many new plans per goal", check=within(0, 100)))
+    replan_horizon: float = field(default=1.5, metadata=param(
+        unit="s of the node clock", help="plan_and_execute with replan: the new plan starts this long after the "
+                                         "cancel, from the state predicted there (the braking, then the hold), "
+                                         "planned while the robot brakes; 0, or a plan not ready in time: planned "
+                                         "from the robot once it rests", check=within(0.0, 10.0)))
     execution_lost_timeout: float = field(default=5.0, metadata=param(
         unit="s of wall clock", help="plan_and_execute: the controller is lost after this long without feedback",
         check=positive))
@@ -192,7 +197,7 @@ PLANNER = (declared(PlannerConfig, "time_limit", "max_iterations", "seed", "flex
                       rename={"attempts": "shortcut_attempts", "time_budget": "shortcut_time_limit"})
            + declared(PlannerConfig, "goal_tolerance")
            + declared(PlannerNodeSettings, "path_period", "trajectory_period", "execution_delay", "state_timeout",
-                      "max_start_speed", "replan", "replan_attempts"))
+                      "max_start_speed", "replan", "replan_attempts", "replan_horizon"))
 PLANNER_READ_ONLY = declared(PlannerNodeSettings, "execution_lost_timeout", "search_niceness")
 POINT_CLOUD = declared(PointCloudSettings)
 PLANNER_PARAMETERS = declared(ScenarioParameters) + PLANNER + PLANNER_READ_ONLY + POINT_CLOUD

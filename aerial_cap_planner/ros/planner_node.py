@@ -80,12 +80,14 @@ from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStat
 from aerial_cap_planner.core.control.controllers import ControllerState
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, GoalError, PlannerConfig
 from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
+from aerial_cap_planner.core.replanning import prediction_loop
 from aerial_cap_planner.core.simulation.simulator import ClosedLoopState
 from aerial_cap_planner.ros import conversions as C
 from aerial_cap_planner.ros.parameters import PLANNER, PLANNER_READ_ONLY
 from aerial_cap_planner.ros.execution_monitor import ExecutionMonitor
 from aerial_cap_planner.ros.mission_server import MissionServer
 from aerial_cap_planner.ros.point_cloud_input import PointCloudInput
+from aerial_cap_planner.ros.replanning import EarlyReplan, ReplanContext
 from aerial_cap_planner.ros.scene_server import SceneServer
 from aerial_cap_planner.ros.task_execution import TaskExecutionClient
 from aerial_cap_planner.ros.node_runtime import (
@@ -132,6 +134,8 @@ class PlanRequest:
     seed: int = -1
     flexible: str = ""
     max_iterations: int = 0
+    state: object = None              # a core ClosedLoopState to plan from instead (a predicted one), or None
+    origin: float = 0.0               # > 0: the plan's time origin [s, node clock] instead of now + execution_delay
 
     @classmethod
     def of(cls, msg, start=None) -> "PlanRequest":
@@ -183,6 +187,7 @@ class PlannerNode(Node):
         """The closed loop of the scenario (validated), the request state and the search process."""
         self._scenario = scenario
         self._loop = ClosedLoop.build(scenario)
+        self._prediction_loop = prediction_loop(scenario)      # the early replan's (replanning.py), in its thread
         self._robot = self._loop.plant_model
         self._workspace = (scenario.limits.workspace_min.copy(), scenario.limits.workspace_max.copy())
         try:
@@ -243,6 +248,9 @@ class PlannerNode(Node):
         self._clouds = PointCloudInput(self, self._scene, self._robot)      # point_cloud_topic: the OcTree object
         self._monitor = ExecutionMonitor(self._scene, self._robot, self._loop.checker.margin, self._now,
                                          self.get_logger())   # scene changes against the motion being executed
+        self._replan_context = ReplanContext(
+            self._served_request, lambda: self._measured_state(check_speed=False), self._now,
+            lambda: (self._scene.use_in(self._prediction_loop), self._prediction_loop)[1])
         # The controller's action client on a node and thread of its own (`<name>_execution`).
         self._execution = TaskExecutionClient(self, self.resolve_service_name("execute_task_trajectory"))
         # Missions (mission_server.py): execute_mission plans leg after leg and executes through the controller.
@@ -399,6 +407,8 @@ class PlannerNode(Node):
         values.update(self._statistics(plan, result.search_time_s, core_time))
         now = self._now()
         origin = now + settings["execution_delay"] if settings["execution_delay"] > 0 else 0.0
+        if request.origin > 0.0:
+            origin = request.origin
         if not plan.success:
             return self._failed(plan, config, stop, rid, origin, values, received)
         return self._succeeded(plan, planner, settings, rid, origin, core_time, values, received)
@@ -414,7 +424,7 @@ class PlannerNode(Node):
         config = PlannerConfig(time_limit=settings["time_limit"], max_iterations=settings["max_iterations"],
                                seed=settings["seed"], flexible=settings["flexible"], goal_tolerance=tolerance)
         planner = ControlAwarePlanner(self._loop, config)
-        start, start_kind = self._start(request.start, planner, deadline)
+        start, start_kind = self._start(request.start, planner, deadline, request.state)
         return settings, goal, config, planner, start, start_kind, deadline
 
     def _failed(self, plan, config, stop, rid: int, origin: float, values: dict, received: float) -> Outcome:
@@ -511,6 +521,7 @@ class PlannerNode(Node):
         settings = self._settings()
         replans = settings["replan_attempts"] if settings["replan"] else 0
         history = []                        # why each earlier plan was given up
+        early = None                        # the replan begun while the robot brakes (replanning.py)
 
         def planning_progress():
             feedback.planning_time = time.perf_counter() - began
@@ -518,9 +529,12 @@ class PlannerNode(Node):
         while True:
             feedback.phase = "planning"
             planning_progress()
-            outcome, rid = self._served_request(PlanRequest.of(goal_handle.request, start=PoseStamped()),
-                                                should_stop=lambda: goal_handle.is_cancel_requested,
-                                                progress=planning_progress)
+            request = PlanRequest.of(goal_handle.request, start=PoseStamped())
+            planned = self._early_plan(early) if early is not None else None
+            if planned is None:
+                planned = self._served_request(request, should_stop=lambda: goal_handle.is_cancel_requested,
+                                               progress=planning_progress)
+            outcome, rid = planned
             before = f"replanned {len(history)} time(s) after: {'; '.join(history)}; " if history else ""
             if outcome.code != ErrorCode.SUCCESS:
                 if goal_handle.is_cancel_requested:
@@ -537,11 +551,17 @@ class PlannerNode(Node):
             feedback.phase = "executing"
             feedback.planning_time = time.perf_counter() - began
 
-            def execution_progress(fb):
+            horizon = settings["replan_horizon"] if len(history) < replans else 0.0
+            early = (EarlyReplan(self._replan_context, request, outcome, horizon,
+                                 self._loop.simulator.control_period) if horizon > 0.0 else None)
+
+            def execution_progress(fb, early=early):
                 for name in ("state", "time_from_start", "duration", "fraction", "tracking_error",
                              "max_tracking_error"):
                     setattr(feedback, name, getattr(fb, name))
                 goal_handle.publish_feedback(feedback)
+                if early is not None and watch.invalid.is_set():
+                    early.on_feedback(fb)
             with self._monitor.watching(outcome.plan.motion, outcome.offset, outcome.values["scene_version"]) as watch:
                 execution = self._execution.execute(
                     trajectory, feedback=execution_progress, lost_timeout=self._lost_timeout,
@@ -555,6 +575,8 @@ class PlannerNode(Node):
                     self.get_logger().info(f"plan_and_execute: replanning ({len(history)}/{replans}) from the "
                                            f"stopped robot: {watch.reason}")
                     continue
+            if early is not None:
+                early.close()
             message = (f"{before}planned: {outcome.message}; executed: {C.error_name(execution.code)}: "
                        f"{execution.message}")
             result = self._action_result(execution.code, message, outcome.values, trajectory, execution)
@@ -566,6 +588,22 @@ class PlannerNode(Node):
                 goal_handle.abort()
             self.get_logger().info(f"plan_and_execute: {message}")
             return result
+
+    def _early_plan(self, early: EarlyReplan):
+        """The replan made while the robot braked, (outcome, request id), when usable now; else None."""
+        try:
+            measured = self._measured_state(check_speed=False)
+        except RequestError as exc:
+            early.why_not = str(exc)
+            measured = None
+        result = early.ready(measured) if measured is not None else None
+        early.close()
+        if result is None:
+            self.get_logger().info(f"plan_and_execute: planning from the resting robot ({early.why_not})")
+            return None
+        self.get_logger().info(f"plan_and_execute: the plan made while the robot braked starts at t = "
+                               f"{early.root.time:.3f} s")
+        return result, early.rid
 
     # ------------------------------------------------------------------------------------ after the response
     def _after_response(self, rid: int, job, *args) -> None:
@@ -633,7 +671,12 @@ class PlannerNode(Node):
             raise RequestError(f"tolerance must be >= 0 (0: the default {default:g} m), got {value}")
         return float(value) if value > 0 else default
 
-    def _start(self, pose, planner: ControlAwarePlanner, deadline: float) -> tuple[ClosedLoopState, str]:
+    def _start(self, pose, planner: ControlAwarePlanner, deadline: float, state=None) -> tuple[ClosedLoopState, str]:
+        if state is not None:
+            problem = self._loop.state_problem(state.q)
+            if problem:
+                raise RequestError(f"the predicted start is not valid: {problem}", ErrorCode.INVALID_START)
+            return state, "predicted_state"
         if pose.header.frame_id == "":
             return self._current_state(deadline), "current_state"
         tip = self._pose(pose, "start")
@@ -663,7 +706,7 @@ class PlannerNode(Node):
                                       f"budget)") from None
                 time.sleep(STATE_POLL)
 
-    def _measured_state(self) -> ClosedLoopState:
+    def _measured_state(self, check_speed: bool = True) -> ClosedLoopState:
         with self._state_lock:
             odom, joints = self._odom, self._joints
         if odom is None or joints is None:
@@ -685,7 +728,7 @@ class PlannerNode(Node):
         # Algorithm 1 starts its tree at rest in the task (line 1): from a moving robot the root's closed-loop
         # state and its task state would disagree, so such a request is refused rather than planned wrongly.
         speed = float(np.max(np.abs(v)))
-        if speed > settings["max_start_speed"]:
+        if check_speed and speed > settings["max_start_speed"]:
             worst = int(np.argmax(np.abs(v)))
             raise RequestError(f"the robot is moving (|v[{worst}]| = {speed:.3f} > max_start_speed "
                                f"{settings['max_start_speed']:g}): plan from the current state once it rests "

@@ -66,7 +66,7 @@ def run_search(planner: ControlAwarePlanner, job: SearchJob, should_stop=None) -
     search_time = time.perf_counter() - began
     stopped = should_stop is not None and should_stop()
     if plan.success and job.shortcut is not None and job.shortcut.attempts > 0 and not stopped:
-        plan = shortcut(planner, plan, job.shortcut)
+        plan = shortcut(planner, plan, job.shortcut, should_stop)
     return SearchResult(plan, search_time, time.perf_counter() - began)
 
 

@@ -43,17 +43,19 @@ class ShortcutConfig:
         check_fields(self)
 
 
-def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = ShortcutConfig()) -> Plan:
+def shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig = ShortcutConfig(),
+             should_stop=None) -> Plan:
     """A shortened copy of a successful plan with its own statistics (the search's, then the shortcut's, the
-    shortened motion's end and clearance); the plan itself when nothing shorter is valid."""
+    shortened motion's end and clearance); the plan itself when nothing shorter is valid. `should_stop()` ends the
+    attempts early (the shortcuts accepted so far are kept)."""
     if not plan.success or len(plan.edges) < 3:
         return plan
     # Re-simulated edges switch the shared loop's task level by level (flexible task).
     with planner.loop.switching_task_space(planner.space.task_space(0)):
-        return _shortcut(planner, plan, config)
+        return _shortcut(planner, plan, config, should_stop or (lambda: False))
 
 
-def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig) -> Plan:
+def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig, should_stop) -> Plan:
     began = time.perf_counter()
     rng = np.random.default_rng(config.seed)
     edges = list(plan.edges)                     # path edges, the last one the hold at the goal ...
@@ -62,7 +64,8 @@ def _shortcut(planner: ControlAwarePlanner, plan: Plan, config: ShortcutConfig) 
     before_time = _arrival(edges) - float(edges[0].t[0])
     before_length = path_length(stitch(edges, planner.space)[0].tip)
     accepted = attempts = 0
-    while attempts < config.attempts and time.perf_counter() - began < config.time_budget:
+    while (attempts < config.attempts and time.perf_counter() - began < config.time_budget
+           and not should_stop()):
         n_vertices = len(edges)                  # vertices 0..n_vertices-1 are edge starts; last = goal
         if n_vertices < 3:
             break
