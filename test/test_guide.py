@@ -206,11 +206,12 @@ def test_along_a_posture_lead_the_flexible_components_are_sampled_within_the_pos
 
 
 def test_a_failed_query_says_when_the_lead_found_no_path_for_the_robot():
-    """vertical_wall has no solution at its 0.05 m margin (docs/planner.md): the lead finds a path for the tip only,
-    and the failure reason says so; at 0.03 m the robot's footprint has one, and no such hint is given."""
+    """vertical_wall with a level vehicle (auto_posture off) has no solution at its 0.05 m margin (docs/planner.md):
+    the lead finds a path for the tip only, and the failure reason says so; at 0.03 m the robot's footprint has one,
+    and no such hint is given."""
     from dataclasses import replace
     scenario = load_scenario("vertical_wall")
-    budget = PlannerConfig(max_iterations=30)
+    budget = PlannerConfig(max_iterations=30, auto_posture="off")
     for clearance, hinted in ((0.05, True), (0.03, False)):
         loop = ClosedLoop.build(replace(scenario, clearance=clearance))
         plan = ControlAwarePlanner(loop, budget).solve(loop.start_state(), scenario.goal)

@@ -19,7 +19,7 @@ def planner_parameters():
     from aerial_cap_planner.core.planning.planner import PlannerConfig
     from aerial_cap_planner.core.planning.shortcut import ShortcutConfig
     return (declared(PlannerConfig, "seed", "time_limit", "max_iterations", "flexible", "guide",
-                     "guide_stall", "guide_narrow", "guide_posture", "lead", "nearest",
+                     "guide_stall", "guide_narrow", "guide_posture", "auto_posture", "lead", "nearest",
                      "nearest_candidates", "nearest_exact_below", "partial_edges", "sealed_check")
             + declared(ShortcutConfig, "attempts", rename={"attempts": "shortcut"}))
 

@@ -58,6 +58,9 @@ class GuideConfig:
     budget_fraction: float = 0.2   # of the search's time limit, at most, for the lead
     posture: str = "on"            # on: the "posture" footprint (flexible components) before the tip's
     posture_values: int = 9        # values per flexible component across its range (plus the nominal posture)
+    posture_solve: str = "on"      # on: where no posture of that grid passes, the rest postures solved (below)
+    posture_height_step: float = 0.01   # m: the solved postures' height step ...
+    posture_angle_step: float = 0.02    # rad: ... and tilt step
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,9 @@ class Lead:
     posture_level: int = 0
     posture_range: np.ndarray | None = None
     needs_posture: np.ndarray | None = None
+    postures_solved: bool = False  # the postures solved at rest (solved_postures), not a grid over the ranges
+    posture_choices: list | None = None   # with them: per lead point the (k_j, L) postures the search may take,
+    posture_held: np.ndarray | None = None  # and (k, L) the one it holds there (NaN rows: free to choose)
 
     def flexible_range(self, j: int) -> np.ndarray | None:
         """(L, 2) range of the flexible components to sample at lead point j, or None (no posture lead)."""
@@ -116,6 +122,22 @@ class Lead:
         d = (self.points[k + 1] - self.points[k]) * metric
         norm = np.linalg.norm(d)
         return d / norm if norm > 0 else d
+
+
+def rigid_displacement(surface, s_from: np.ndarray, s_to: np.ndarray) -> np.ndarray:
+    """The rigid move (world, 3) of a rest configuration with its tip at s_from that the lead's footprints make to
+    s_to: on a plane the translation between the tip points, on a cylinder or a corner the axial one."""
+    if isinstance(surface, PlaneSurface):
+        return surface.point(np.asarray(s_to, dtype=float)) - surface.point(np.asarray(s_from, dtype=float))
+    return (s_to[0] - s_from[0]) * surface.axis
+
+
+def rigid_rate(surface, sd: np.ndarray) -> np.ndarray:
+    """The world velocity (3) of the rigid move `rigid_displacement` makes for surface rates sd: on a plane the tip's
+    velocity, on a cylinder or a corner the axial one."""
+    if isinstance(surface, PlaneSurface):
+        return surface.point(np.zeros(2), np.asarray(sd, dtype=float), np.zeros(2))[1]
+    return sd[0] * surface.axis
 
 
 class _TipFootprint:
@@ -208,9 +230,7 @@ class _Footprint:
     def displacement(self, s: np.ndarray) -> np.ndarray:
         """The rigid move (world, 3) of the rest configuration serving s to s: the vehicle of a posture held at a
         height stands this much higher at s than at its template."""
-        if isinstance(self.surface, PlaneSurface):
-            return self.surface.point(s) - self.surface.point(self.start_s)
-        return (s[0] - self.start_s[0]) * self.surface.axis
+        return rigid_displacement(self.surface, self.start_s, s)
 
     def free(self, s: np.ndarray) -> bool:
         key = (float(s[0]), float(s[1]))
@@ -234,16 +254,31 @@ class _Footprint:
 
 class _PostureFootprint:
     """Validity of the robot at rest at s in its nominal posture or in one of a few postures of the first L
-    flexible components (values spanning their ranges, the nominal one first): a cell is free when one fits."""
+    flexible components (values spanning their ranges, the nominal one first): a cell is free when one fits.
+    `solved` (values, rest configurations): the postures `solved_postures` found instead of the grid."""
 
-    def __init__(self, nominal: _Footprint, flexible: tuple[FlexibleRange, ...], values: int):
+    def __init__(self, nominal: _Footprint, flexible: tuple[FlexibleRange, ...], values: int,
+                 solved: tuple[np.ndarray, list[np.ndarray]] | None = None):
         self.flexible = flexible
         names = tuple(f.name for f in flexible)
-        grids = [np.linspace(f.lower, f.upper, values) for f in flexible]
-        self.values = np.array(list(itertools.product(*grids)))          # (P, L) the postures tried
         self.nominal = nominal
         loop, start_q, start_s = nominal.loop, nominal.start_q, nominal.start_s
-        self.footprints = [_Footprint(loop, start_q, start_s, _Posture(names, v)) for v in self.values]
+        self.solved = solved is not None
+        if solved is None:
+            grids = [np.linspace(f.lower, f.upper, values) for f in flexible]
+            self.values = np.array(list(itertools.product(*grids)))          # (P, L) the postures tried
+            self.footprints = [_Footprint(loop, start_q, start_s, _Posture(names, v)) for v in self.values]
+            return
+        self.values = solved[0].reshape(-1, len(flexible))
+        self.footprints = []
+        for v, q in zip(self.values, solved[1]):
+            footprint = _Footprint(loop, start_q, start_s, _Posture(names, v))
+            footprint._templates[0.0] = (q, start_s.copy())      # a plane's one template, solved already
+            self.footprints.append(footprint)
+        # where the nominal posture fits, the search may choose among the rest postures and the nominal one:
+        # their span, not the component's range (a wall's height range covers every tip height of the region)
+        self._nominal_values = _measure(names, start_q)
+        self._manipulability: np.ndarray | None = None
 
     def free(self, s: np.ndarray) -> bool:
         return self.nominal.free(s) or any(f.free(s) for f in self.footprints)
@@ -255,19 +290,152 @@ class _PostureFootprint:
         and a motion needs the margin inside it."""
         return self.span(s, np.array([f.free(s) for f in self.footprints]), self.nominal.free(s))
 
+    def choices(self, s: np.ndarray, mask: np.ndarray, nominal_free: bool) -> np.ndarray:
+        """(k, L) the solved postures the search may take at s (their heights moved there, as in `span`): those that
+        fit, with the nominal one where it fits too; where nothing fits (the start and goal cells, validated
+        elsewhere), all of them and the nominal one. A wall's postures that fit form thin bands (the vehicle in front
+        of an obstacle's face or above it), whose span holds mostly postures that do not."""
+        fit = self.values[mask] if mask.any() or nominal_free else self.values
+        if nominal_free or not mask.any():
+            fit = np.vstack([fit, self._nominal_values[None]])
+        return self._moved(s, fit)
+
+    def slack(self, s: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """Per solved posture, how far from invalid it rests at s, relative to each bound: the smallest of (clearance
+        - margin) / margin and (manipulability - limit) / limit; -inf where it does not fit (mask False)."""
+        loop = self.nominal.loop
+        robot, margin = loop.plant_model, max(loop.checker.margin, 1e-3)
+        data = robot.create_data()
+        out = np.full(len(self.footprints), -np.inf)
+        for k in np.flatnonzero(mask):
+            q = self.footprints[k]._templates[0.0][0].copy()
+            q[:3] += self.nominal.displacement(s)
+            if self._manipulability is None:
+                self._manipulability = np.array([robot.arm_manipulability(data, f._templates[0.0][0])
+                                                 for f in self.footprints])
+            w_min = robot.limits.manipulability
+            out[k] = min((loop.checker.clearance_at(q)[0] - loop.checker.margin) / margin,
+                         (self._manipulability[k] - w_min) / max(w_min, 1e-9))
+        return out
+
+    def held(self, points: np.ndarray, masks: np.ndarray, needs: np.ndarray) -> np.ndarray:
+        """(k, L) the posture the search holds at each lead point (NaN rows: free to choose among `choices`). The
+        union of the postures makes a cell free when any fits, so that two cells of the lead may be free only in
+        postures that no motion joins (a vehicle in front of an obstacle's face, and above it): the passage is held
+        in one posture, the solved posture that fits at every lead point needing one with the largest smallest
+        slack there (a small optimization over the solved postures), and the search holds it wherever it fits
+        along the lead (it takes it up before the passage and keeps it after). None fitting them all: the posture of
+        largest slack at each such point."""
+        held = np.full((len(points), len(self.flexible)), np.nan)
+        need = np.flatnonzero(needs)
+        if not need.size:
+            return held
+        slack = np.array([self.slack(points[j], masks[j]) for j in need])        # (n, P)
+        through = np.min(slack, axis=0)
+        if np.isfinite(through.max()):
+            k = int(np.argmax(through))
+            for j in range(len(points)):
+                if masks[j][k] or needs[j]:
+                    held[j] = self._moved(points[j], self.values[k][None])[0]
+            return held
+        for j, row in zip(need, slack):
+            if np.isfinite(row.max()):
+                held[j] = self._moved(points[j], self.values[int(np.argmax(row))][None])[0]
+        return held
+
+    def _moved(self, s: np.ndarray, values: np.ndarray) -> np.ndarray:
+        values = values.copy()
+        for k, f in enumerate(self.flexible):
+            if f.name == "base_height":
+                values[:, k] = np.clip(values[:, k] + self.nominal.displacement(s)[2], f.lower, f.upper)
+        return values
+
     def span(self, s: np.ndarray, mask: np.ndarray, nominal_free: bool) -> np.ndarray:
         """range_at from the verdicts of the postures (mask) and of the nominal posture at s. A posture's height is
         that of its template, which the footprint moves rigidly to s: at s it is higher by the move's z (a wall's
         tip climbing 0.3 m lifts the vehicle of every posture by 0.3 m)."""
         lower = np.array([f.lower for f in self.flexible])
         upper = np.array([f.upper for f in self.flexible])
-        if nominal_free or not mask.any():
+        if self.solved:
+            fit = self.choices(s, mask, nominal_free)
+        elif nominal_free or not mask.any():
             return np.stack([lower, upper], axis=1)
-        fit = self.values[mask].copy()
-        for k, f in enumerate(self.flexible):
-            if f.name == "base_height":
-                fit[:, k] = np.clip(fit[:, k] + self.nominal.displacement(s)[2], f.lower, f.upper)
+        else:
+            fit = self._moved(s, self.values[mask])
         return np.stack([fit.min(axis=0), fit.max(axis=0)], axis=1)
+
+
+def _measure(names: tuple[str, ...], q: np.ndarray) -> np.ndarray:
+    """The values of the flexible components `names` on configuration q (height; Z-Y-X Euler angles)."""
+    angles = euler_zyx(RobotModel.base_rotation(q), np.zeros(3))[0]
+    index = {"base_roll": 0, "base_pitch": 1, "base_yaw": 2}
+    return np.array([q[2] if name == "base_height" else angles[index[name]] for name in names])
+
+
+MAX_SOLVED_ANGLES = 64     # angle combinations of the solved postures, at most (the step grows beyond)
+PROBE_STEPS = 12           # height steps walked through invalid rests before one valid is met, per direction
+
+
+def solved_postures(nominal: _Footprint, flexible: tuple[FlexibleRange, ...], config: GuideConfig
+                    ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The postures of the flexible components (Sec. IV) at which the robot rests validly, within joint limits and
+    away from singularities (the collisions are the cells' business), with its tip at the template's point on a
+    plane (the rigid move then carries each one to every cell): the angles on a grid of `posture_angle_step`
+    (multiples of it within their ranges, coarsened beyond MAX_SOLVED_ANGLES combinations); for each, the heights
+    walked in `posture_height_step` up and down from the one the controller's null space rests the vehicle at
+    with those angles held, through up to PROBE_STEPS invalid rests until valid ones are met, and on while they
+    stay valid and within the height's range. Where a posture fits only in a band a few centimetres high, a grid
+    across the component's whole range misses it (a wall's height range spans every tip height of the region).
+    Returns the values (P, L) in the order of `flexible` and the rest configurations."""
+    names = tuple(f.name for f in flexible)
+    loop, start_q, start_s = nominal.loop, nominal.start_q, nominal.start_s
+    height = names.index("base_height") if "base_height" in names else None
+    angles = [f for f in flexible if f.name != "base_height"]
+    step = config.posture_angle_step
+    while math.prod(math.floor(f.upper / step) - math.ceil(f.lower / step) + 1 for f in angles) > MAX_SOLVED_ANGLES:
+        step *= 1.5
+    grids = [np.arange(math.ceil(f.lower / step - 1e-9), math.floor(f.upper / step + 1e-9) + 1) * step
+             for f in angles]
+    angle_names = tuple(f.name for f in angles)
+    values, rests = [], []
+
+    def rest(posture: _Posture, guess: np.ndarray) -> np.ndarray | None:
+        try:
+            return _Footprint(loop, start_q, start_s, posture)._rest(start_s, guess)
+        except StartStateError:
+            return None
+
+    def keep(v: np.ndarray, q: np.ndarray) -> None:
+        values.append(v)
+        rests.append(q)
+
+    for combo in itertools.product(*grids):
+        combo = np.array(combo, dtype=float)
+        posture = _Posture(angle_names, combo)
+        q_free = rest(posture, posture.guess(start_q)) if angle_names else start_q
+        if q_free is None:
+            continue
+        if height is None:
+            if loop.arm_problem(q_free) is None:
+                keep(combo, q_free)
+            continue
+        f = flexible[height]
+        for direction in (1.0, -1.0):
+            guess, met, k = q_free, False, 0 if direction > 0 else 1
+            while True:
+                h = q_free[2] + direction * k * config.posture_height_step
+                k += 1
+                if not f.lower <= h <= f.upper:
+                    break
+                v = np.insert(combo, height, h)
+                q = rest(_Posture(names, v), guess)
+                ok = q is not None and abs(q[2] - h) < 1e-3 and loop.arm_problem(q) is None
+                if ok:
+                    keep(v, q)
+                    guess, met = q, True
+                elif met or k > PROBE_STEPS or q is None:
+                    break
+    return np.array(values, dtype=float).reshape(-1, len(flexible)), rests
 
 
 def _grid_step(surface, config: GuideConfig, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -298,6 +466,9 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
     if config.posture == "on":
         footprints += [("posture", _PostureFootprint(nominal, flexible[:level], config.posture_values))
                        for level in range(1, len(flexible) + 1)]
+        if solves_postures(surface, flexible, config):
+            footprints.append(("posture", _PostureFootprint(nominal, flexible, config.posture_values,
+                                                            solved_postures(nominal, flexible, config))))
     footprints.append(("tip", _TipFootprint(loop)))
     checked = 0
     for name, footprint in footprints:
@@ -314,11 +485,25 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
     return None
 
 
+def solves_postures(surface, flexible: tuple[FlexibleRange, ...], config: GuideConfig) -> bool:
+    """Whether the lead solves the rest postures where its grid of postures found no path: posture_solve on, a
+    flexible component to vary, and a plane (one template per posture, moved rigidly to every cell; a cylinder's
+    columns would each need their own solve of every posture)."""
+    return config.posture_solve == "on" and bool(flexible) and isinstance(surface, PlaneSurface)
+
+
 def _add_postures(lead: Lead, footprint: _PostureFootprint) -> None:
     lead.posture_level = len(footprint.flexible)
+    lead.postures_solved = footprint.solved
     lead.posture_range = np.array([footprint.range_at(p) for p in lead.points])
     lead.needs_posture = np.array([not footprint.nominal.free(p) for p in lead.points])
     lead.needs_posture[[0, -1]] = False         # the start and the goal rest at their own postures
+    if footprint.solved:
+        masks = np.array([[f.free(p) for f in footprint.footprints] for p in lead.points]).reshape(
+            len(lead.points), len(footprint.footprints))
+        lead.posture_choices = [footprint.choices(p, m, footprint.nominal.free(p))
+                                for p, m in zip(lead.points, masks)]
+        lead.posture_held = footprint.held(lead.points, masks, lead.needs_posture)
 
 
 def _lead_over(grid: "_Grid", footprint, start_s: np.ndarray, goal_s: np.ndarray, config: GuideConfig,

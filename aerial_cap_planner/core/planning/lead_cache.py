@@ -53,6 +53,8 @@ from aerial_cap_planner.core.planning.guide import (
     _Grid,
     _PostureFootprint,
     _TipFootprint,
+    solved_postures,
+    solves_postures,
 )
 from aerial_cap_planner.core.scene.collision import _world_aabb
 from aerial_cap_planner.core.scene.surfaces import PlaneSurface
@@ -98,8 +100,9 @@ class SceneLead:
 
     # ------------------------------------------------------------------ building (once per scene)
     def footprint(self, name: str, level: int = 0) -> FreeGrid:
-        """The free grid of footprint `name` ("robot", "posture" at `level`, "tip"), built on first use."""
-        key = name if name != "posture" else f"posture{level}"
+        """The free grid of footprint `name` ("robot", "posture" at `level`, "solved": the solved postures of every
+        component, "tip"), built on first use."""
+        key = name if name in ("robot", "tip") else f"{name}{level}"
         if key not in self.grids:
             t0 = time.perf_counter()
             if name == "robot":
@@ -107,10 +110,12 @@ class SceneLead:
             elif name == "tip":
                 grid = self._tip_grid()
             else:
-                posture = _PostureFootprint(self.nominal, self.flexible[:level], self.config.posture_values)
-                self.postures[level] = posture
+                flexible = self.flexible[:level]
+                solved = solved_postures(self.nominal, flexible, self.config) if name == "solved" else None
+                posture = _PostureFootprint(self.nominal, flexible, self.config.posture_values, solved)
+                self.postures[key] = posture
                 each = [self._footprint_grid(f) for f in posture.footprints]
-                self.grids[f"{key}_each"] = np.array(each)
+                self.grids[f"{key}_each"] = np.array(each, dtype=bool).reshape(len(each), *self.grid.shape)
                 grid = self.footprint("robot").free | np.any(self.grids[f"{key}_each"], axis=0)
             self.grids[key] = FreeGrid(grid, _near_wall(grid), 0.0)
             seconds = time.perf_counter() - t0
@@ -196,10 +201,9 @@ class SceneLead:
                 grid = entry._footprint_grid(nominal, self.grids[name].free, boxes)
             elif name == "tip":
                 grid = entry._tip_grid(self.grids[name].free, boxes)
-            elif name.startswith("posture") and not name.endswith("_each"):
-                level = int(name.removeprefix("posture"))
-                posture = replace_footprints(self.postures[level], nominal, loop)
-                entry.postures[level] = posture
+            elif name.startswith(("posture", "solved")) and not name.endswith("_each"):
+                posture = replace_footprints(self.postures[name], nominal, loop)
+                entry.postures[name] = posture
                 each = np.array([entry._footprint_grid(f, previous, boxes) for f, previous in
                                  zip(posture.footprints, self.grids[f"{name}_each"])])
                 entry.grids[f"{name}_each"] = each
@@ -216,16 +220,18 @@ class SceneLead:
         names = [("robot", 0)]
         if self.config.posture == "on":
             names += [("posture", level) for level in range(1, len(self.flexible) + 1)]
+            if solves_postures(self.grid.surface, self.flexible, self.config):
+                names.append(("solved", len(self.flexible)))
         names.append(("tip", 0))
         checked = 0
         for name, level in names:
             cells = self.footprint(name, level)
             lead = self._lead_over(cells, start_s, goal_s)
             if lead is not None:
-                lead.footprint = name
+                lead.footprint = "posture" if name == "solved" else name
                 lead.checked_cells += checked
-                if name == "posture":
-                    self._add_postures(lead, level)
+                if name in ("posture", "solved"):
+                    self._add_postures(lead, f"{name}{level}")
                 return lead
             checked += cells.free.size
             if time.perf_counter() > deadline:
@@ -259,17 +265,23 @@ class SceneLead:
         return Lead(points=points, tips=tips, length_m=float(np.sum(np.linalg.norm(np.diff(tips, axis=0), axis=1))),
                     free_cells=int(free.sum()), checked_cells=int(free.size), spread=spread, reach=reach, width=width)
 
-    def _add_postures(self, lead: Lead, level: int) -> None:
+    def _add_postures(self, lead: Lead, key: str) -> None:
         """Each lead point's span of the postures that fit (guide._PostureFootprint.range_at, from the grids)."""
-        posture = self.postures[level]
-        each = self.grids[f"posture{level}_each"]
+        posture = self.postures[key]
+        each = self.grids[f"{key}_each"]
         nominal = self.footprint("robot").free
         cells = [self.grid.cell_of(p) for p in lead.points]
         ranges = [posture.span(p, each[(slice(None), *c)], bool(nominal[c])) for p, c in zip(lead.points, cells)]
-        lead.posture_level = level
+        lead.posture_level = len(posture.flexible)
+        lead.postures_solved = posture.solved
         lead.posture_range = np.array(ranges)
         lead.needs_posture = np.array([not nominal[c] for c in cells])
         lead.needs_posture[[0, -1]] = False
+        if posture.solved:
+            masks = np.array([each[(slice(None), *c)] for c in cells]).reshape(len(cells), len(posture.footprints))
+            lead.posture_choices = [posture.choices(p, m, bool(nominal[c]))
+                                    for p, m, c in zip(lead.points, masks, cells)]
+            lead.posture_held = posture.held(lead.points, masks, lead.needs_posture)
 
 
 def _digest(*items) -> str:
@@ -305,7 +317,8 @@ def scene_keys(loop: ClosedLoop, lower: np.ndarray, upper: np.ndarray, config: G
                    loop.checker.margin, scenario.clearance, scenario.yaw, scenario.base_yaw,
                    np.asarray(scenario.start_tip), scenario.pointing, scenario.flexible, scenario.corner_length,
                    loop.simulator.config, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float),
-                   config.cell_size, config.min_cells_per_axis, config.posture_values, flexible)
+                   config.cell_size, config.min_cells_per_axis, config.posture_values, config.posture_solve,
+                   config.posture_height_step, config.posture_angle_step, flexible)
     obstacles = tuple(_obstacle_key(o) for o in scenario.obstacles)
     return _digest(base, obstacles), base, obstacles
 
@@ -359,14 +372,18 @@ def scene_lead(loop: ClosedLoop, lower: np.ndarray, upper: np.ndarray, config: G
 
 def prepare_scene_lead(loop: ClosedLoop, lower: np.ndarray, upper: np.ndarray,
                        flexible: tuple[FlexibleRange, ...] = (), config: GuideConfig = GuideConfig()) -> float:
-    """Build the scene's grids a query will need (the nominal posture's; with flexible components and postures on,
-    those of the first component's postures too) and compile the kernels: the warm-up's part of the lead. Returns
-    the seconds the scene's grids took to build, in all (also when an earlier call built them)."""
+    """Build the scene's grids a query may need (the nominal posture's; with flexible components and postures on,
+    those of every level's postures and, on a plane, of the solved postures too) and compile the kernels: the
+    warm-up's part of the lead. Returns the seconds the scene's grids took to build, in all (also when an earlier
+    call built them)."""
     warm_up_kernels()
     entry = scene_lead(loop, lower, upper, config, flexible)
     entry.footprint("robot")
     if flexible and config.posture == "on":
-        entry.footprint("posture", 1)
+        for level in range(1, len(flexible) + 1):
+            entry.footprint("posture", level)
+        if solves_postures(entry.grid.surface, flexible, config):
+            entry.footprint("solved", len(flexible))
     return entry.build_s
 
 

@@ -30,7 +30,14 @@ from aerial_cap_planner.core.scene.collision import CollisionChecker, tip_obstru
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
 from aerial_cap_planner.core.planning.metric import LimitsArray, nearest, quasi_metric_many
 from aerial_cap_planner.core.planning.neighbors import IndexConfig, VertexIndex
-from aerial_cap_planner.core.planning.guide import FlexibleRange, GuideConfig, Lead, compute_lead
+from aerial_cap_planner.core.planning.guide import (
+    FlexibleRange,
+    GuideConfig,
+    Lead,
+    compute_lead,
+    rigid_displacement,
+    rigid_rate,
+)
 from aerial_cap_planner.core.planning.lead_cache import compute_fast_lead, prepare_scene_lead
 from aerial_cap_planner.core.planning.sealed import seal_grid, sealed_goal
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface
@@ -108,6 +115,10 @@ class PlannerConfig:
         help="on: where the robot's nominal posture does not pass, the lead tries postures of the flexible "
              "components (vehicle lowered, ...), starts the search with them and samples them along the lead "
              "within the postures that fit; off: such a passage gets the tip's lead", check=one_of("on", "off")))
+    auto_posture: str = field(default="on", metadata=param(
+        help="on: on a wall (an inspection plane with a horizontal normal, the last link normal to it) whose scenario "
+             "lists no flexible components, the vehicle's pitch and height are flexible components of the search "
+             "(core/planning/wall_posture.py); off: the scenario's components only", check=one_of("on", "off")))
     lead: str = field(default="fast", metadata=param(
         help="fast: the lead from free-space grids built once per scene (at the warm-up) and a compiled corridor A* "
              "(core/planning/lead_cache.py); reference: the first lead, a Python A* checking the cells it meets "
@@ -148,7 +159,7 @@ class ControlAwarePlanner:
     def __init__(self, loop: ClosedLoop, config: PlannerConfig = PlannerConfig()):
         self.loop = loop
         self.config = config
-        self.space = SearchSpace.of(loop.scenario)
+        self.space = SearchSpace.of(loop.scenario, automatic=config.auto_posture == "on")
         self.dt = loop.simulator.config.dt
         # task.yaw free: the yaw (level 1) is searched whatever the flexible mode
         self._levels_allowed = max(self.space.levels if config.flexible != "off" else 1, self.space.min_level + 1)
@@ -295,6 +306,7 @@ class _Search:
         self.rng = np.random.default_rng(self.cfg.seed)
         self.guide_config = GuideConfig(bias=self.cfg.guide_bias, narrow=self.cfg.guide_narrow,
                                         posture=self.cfg.guide_posture)
+        self.surface = planner.loop.scenario.tip_surface
         self.goal_s = goal_s
         self.goal_tip = self.loop.scenario.tip_surface.point(goal_s)
         D = self.space.dim
@@ -414,6 +426,7 @@ class _Search:
                                 "checked_cells": lead.checked_cells}
             if lead.footprint == "posture":
                 self.stats.guide["posture_components"] = list(self.space.names[:lead.posture_level])
+                self.stats.guide["postures_solved"] = lead.postures_solved
         if built is not None:       # grids built inside this query (0: the scene's, from the warm-up or before)
             self.stats.guide["grid_build_s"] = built
         return lead
@@ -494,11 +507,38 @@ class _Search:
             if flexible is not None:
                 # within the postures that fit at this lead point (guide_posture on); where the nominal posture
                 # does not fit, held there (a random rate would carry the vehicle out of the band that fits)
-                y[2:2 + len(flexible)] = self.rng.uniform(flexible[:, 0], flexible[:, 1])
-                if self.lead.needs_posture[j]:
-                    yd[2:2 + len(flexible)] = 0.0
+                L = len(flexible)
+                held = self.lead.posture_held is not None and bool(np.all(np.isfinite(self.lead.posture_held[j])))
+                if held:
+                    y[2:2 + L] = self.lead.posture_held[j]
+                elif self.lead.posture_choices is not None:
+                    choices = self.lead.posture_choices[j]
+                    y[2:2 + L] = choices[self.rng.integers(len(choices))]
+                else:
+                    y[2:2 + L] = self.rng.uniform(flexible[:, 0], flexible[:, 1])
+                y[2:2 + L] = self._moved_posture(y[2:2 + L], self.lead.points[j], y[:2])
+                if self.lead.needs_posture[j] or held:
+                    # a held height rises with the tip (on a wall the vehicle keeps its height above the tip)
+                    yd[2:2 + L] = 0.0
+                    rise = float(rigid_rate(self.surface, yd[:2])[2])
+                    for c, name in enumerate(self.space.names[:L]):
+                        if name == "base_height":
+                            yd[2 + c] = rise
         x = np.concatenate([y, yd, np.zeros(D)])
         return x, self._level_at(space.base.surface.point(y[:k])), False
+
+    def _moved_posture(self, values: np.ndarray, lead_point: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """A posture of the lead point, for a sample at surface coordinates s near it: a held height moves with the
+        rigid move of the robot from the lead point's tip to s, as the lead's footprint moves it (on a wall, the
+        vehicle stays as high above the tip; on a floor the move is level and the values are unchanged)."""
+        rise = float(rigid_displacement(self.surface, lead_point, s)[2])
+        if rise == 0.0:
+            return values
+        values = values.copy()
+        for k, name in enumerate(self.space.names[:len(values)]):
+            if name == "base_height":
+                values[k] = np.clip(values[k] + rise, self.space.lower[2 + k], self.space.upper[2 + k])
+        return values
 
     def _sample_along_lead(self, yd: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """Surface coordinates near the lead, a little ahead of the tree's progress along it, and their rates: in

@@ -8,6 +8,9 @@ task at that level (the controller's null space drives them; their entries in x 
 With task.yaw free the vehicle yaw is the first flexible component and part of the search from the first
 iteration: the lowest level searched (`min_level`) is 1. Its range and limits are the scenario's `base_yaw`
 entry of task.flexible when it lists one, otherwise the whole circle with FREE_YAW_LIMITS.
+
+A wall with the last link normal to it whose scenario lists no flexible components has the vehicle's pitch and
+height (wall_posture.py), unless `automatic` is off (the planner's auto_posture ablation).
 """
 from __future__ import annotations
 
@@ -18,15 +21,17 @@ import numpy as np
 from aerial_cap_planner.core.scene.scenario import FlexibleComponent, Scenario
 from aerial_cap_planner.core.planning.task_space import TaskSpace
 from aerial_cap_planner.core.planning.trajectory import AxisLimits
+from aerial_cap_planner.core.planning.wall_posture import automatic_components
 
 
 FREE_YAW_LIMITS = (0.5, 1.0, 4.0, 20.0)    # rad/s, rad/s^2, ^3, ^4: the yaw's bounds for task.yaw free by default
 
 
-def flexible_components(scenario: Scenario) -> tuple[FlexibleComponent, ...]:
-    """The flexible components in enlargement order: the scenario's, with the yaw first for task.yaw free."""
+def flexible_components(scenario: Scenario, automatic: bool = True) -> tuple[FlexibleComponent, ...]:
+    """The flexible components in enlargement order: the scenario's, with the yaw first for task.yaw free; a wall's
+    pitch and height when it lists none (wall_posture.automatic_components, `automatic` on)."""
     if scenario.yaw != "free":
-        return scenario.flexible
+        return scenario.flexible or (automatic_components(scenario) if automatic else ())
     listed = [c for c in scenario.flexible if c.name == "base_yaw"]
     yaw = listed[0] if listed else FlexibleComponent("base_yaw", -np.pi, np.pi, *FREE_YAW_LIMITS)
     return (yaw,) + tuple(c for c in scenario.flexible if c.name != "base_yaw")
@@ -63,14 +68,14 @@ class SearchSpace:
     min_level: int = 0                 # the lowest level searched (1 with task.yaw free: the yaw always planned)
 
     @staticmethod
-    def of(scenario: Scenario) -> "SearchSpace":
+    def of(scenario: Scenario, automatic: bool = True) -> "SearchSpace":
         lim = scenario.limits
         base = TaskSpace.of(scenario)
         limits = [AxisLimits(float(v), float(a), float(j), float(s))
                   for v, a, j, s in zip(lim.velocity, lim.acceleration, lim.jerk, lim.snap)]
         lower, upper = list(lim.region_min), list(lim.region_max)
         names = []
-        for comp in flexible_components(scenario):
+        for comp in flexible_components(scenario, automatic):
             names.append(comp.name)
             lower.append(comp.minimum)
             upper.append(comp.maximum)
