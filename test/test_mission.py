@@ -216,7 +216,8 @@ def test_the_mission_command_refuses_a_bad_file_naming_the_key(tmp_path, capsys)
 MISSIONS = package_config_dir() / "missions"
 
 
-@pytest.mark.parametrize("name, targets, surfaces", [("inspection_plant", 12, 3), ("inspection_plant_large", 40, 5)])
+@pytest.mark.parametrize("name, targets, surfaces", [("inspection_plant", 12, 3), ("inspection_plant_large", 40, 5),
+                                                     ("tank_room", 4, 2)])
 def test_the_shipped_missions_parse(name, targets, surfaces):
     mission = load_mission(MISSIONS / f"{name}.yaml")
     assert len(mission.targets) >= targets

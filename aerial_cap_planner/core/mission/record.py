@@ -3,10 +3,10 @@
 Every planned leg is written in the plan file format (core/plan/file_format.py: `format`, `task_trajectory`,
 `robot_trajectory`, `scenario`, ...) so that whatever reads a plan.json reads a leg; its `mission_leg` entry adds
 the segments (phase, the surface whose closed loop executes it, its own task trajectory every 10 ms). A leg may
-switch surfaces (retract on the one it leaves, flight and approach on the one it arrives at), so re-execution runs
-segment after segment on its surface's loop, each from the re-executed end state of the previous one, the first
-from the mission's start (the rest state the mission file gives): the joined motion is compared with the
-predicted one the files hold.
+switch loops (retract on the surface it leaves, flight on the free-flight loop, approach on the surface it arrives
+at), so re-execution runs segment after segment on its surface's loop, each from the re-executed end state of the
+previous one, the first from the mission's start (the rest state the mission file gives): the joined motion is
+compared with the predicted one the files hold.
 """
 from __future__ import annotations
 
