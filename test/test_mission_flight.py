@@ -123,7 +123,8 @@ PIPE_TO_TANK = {
     "start": {"surface": "pipe", "coordinates": [0.3, -0.4]},
     "targets": [{"name": "tank_1", "surface": "tank", "coordinates": [0.4, 0.5], "dwell": 0.5}],
 }
-CONFIG = PlannerConfig(seed=0)
+# the iterations, not the wall clock, bound the searches: the same flight on a loaded machine (about 2 s of it here)
+CONFIG = PlannerConfig(seed=0, time_limit=600.0)
 
 
 @pytest.mark.slow
