@@ -21,6 +21,10 @@ Footprints, tried in this order until one gives a path:
    postures that fit there, so that the search samples those components within it along the lead (a vehicle
    that must pass under a beam is sampled low there), and the search starts with those components in its space
    instead of waiting for a stall to add them.
+   Where that grid finds no path (on a plane, `posture_solve` on), the rest postures of all L components solved at
+   the template's tip (`solved_postures`: a band a few centimetres high falls between the grid's values), and
+   one of them held through the passage (`_PostureFootprint.held`: the union of postures makes a cell free when any
+   fits, so that neighbouring cells may be free only in postures no motion joins).
 3. "tip": the tip sphere alone, where no posture tried passes and a posture change found by the closed-loop
    search may.
 """
@@ -285,9 +289,9 @@ class _PostureFootprint:
 
     def range_at(self, s: np.ndarray) -> np.ndarray:
         """(L, 2) span of the postures that fit at s; the whole ranges where the nominal posture fits (the search
-        is then free to choose) or nothing tried fits (the start and goal cells, validated elsewhere). Not wider
-        than the values that fit: the band that fits may end anywhere between a value that fits and the next one,
-        and a motion needs the margin inside it."""
+        is then free to choose) or nothing tried fits (the start and goal cells, validated elsewhere); with solved
+        postures the span of `choices`. Not wider than the values that fit: the band that fits may end anywhere
+        between a value that fits and the next one, and a motion needs the margin inside it."""
         return self.span(s, np.array([f.free(s) for f in self.footprints]), self.nominal.free(s))
 
     def choices(self, s: np.ndarray, mask: np.ndarray, nominal_free: bool) -> np.ndarray:

@@ -11,12 +11,13 @@ worker that plans in the same scene):
   plants: up to `FAST_MAX_CELLS` cells);
 * the rest configurations the footprints move rigidly (`guide._Footprint`: on a plane the robot at rest at the
   scenario's start, on a cylinder or a corner one per grid column), solved once;
-* per footprint (the robot at its nominal posture, each posture of the flexible components the lead tries, the tip
-  sphere) the free-space grid: every cell checked with the robot moved rigidly there, the moves of one rest
-  configuration at once (`CollisionChecker.free_translated`, the same verdicts as `check`: the obstacles gathered
-  once per BATCH_TILE of vehicle positions, the pairs the move cannot change checked once, the others only where
-  their boxes meet; 0.3-0.5 s CPU instead of 0.6-0.8 s on the 400-column hall, 0.66 s instead of 1.74 s on 1000),
-  and which cells are next to a blocked one (the wall penalty);
+* per footprint (the robot at its nominal posture, each posture of the flexible components the lead tries, the
+  solved rest postures on a plane, `guide.solved_postures`, the tip sphere) the free-space grid: every cell checked
+  with the robot moved rigidly there, the moves of one rest configuration at once
+  (`CollisionChecker.free_translated`, the same verdicts as `check`: the obstacles gathered once per BATCH_TILE
+  of vehicle positions, the pairs the move cannot change checked once, the others only where their boxes meet;
+  0.3-0.5 s CPU instead of 0.6-0.8 s on the 400-column hall, 0.66 s instead of 1.74 s on 1000), and which cells
+  are next to a blocked one (the wall penalty);
 
 A scene that differs from a cached one only in some bounded obstacles (a live scene's ADD, REMOVE, MOVE of
 anything but the inspected surface and planes) starts from that one's grids: only the cells where the robot (its

@@ -13,7 +13,9 @@ samples and the controller tracks. `global` (the default) enlarges it everywhere
 surface coordinates once the search has come `shrink_distance` closer to the goal than where it stalled
 (the paper's temporary enlargement); `local` enlarges it only for samples within `flexible_radius` of the tip
 position where the search stalled. An edge planned in the smaller space hands the component back to the
-controller's null space.
+controller's null space. On a wall whose scenario lists no flexible components, the vehicle's pitch and height are
+the flexible components (`auto_posture`, wall_posture.py); the lead's held posture is sampled with a height that
+moves and rises with the sampled tip (`_moved_posture`).
 
 This module is free of OMPL and ROS; ompl_planner.py wraps it as an ompl.base.Planner.
 """
@@ -503,29 +505,35 @@ class _Search:
         yd = self.rng.uniform(-1.0, 1.0, D) * cfg.velocity_fraction * v_max
         if self.lead is not None and self.rng.random() < self.guide_config.bias:
             y[:2], yd[:2], j = self._sample_along_lead(yd[:2], v_max[:2])
-            flexible = self.lead.flexible_range(j)
-            if flexible is not None:
-                # within the postures that fit at this lead point (guide_posture on); where the nominal posture
-                # does not fit, held there (a random rate would carry the vehicle out of the band that fits)
-                L = len(flexible)
-                held = self.lead.posture_held is not None and bool(np.all(np.isfinite(self.lead.posture_held[j])))
-                if held:
-                    y[2:2 + L] = self.lead.posture_held[j]
-                elif self.lead.posture_choices is not None:
-                    choices = self.lead.posture_choices[j]
-                    y[2:2 + L] = choices[self.rng.integers(len(choices))]
-                else:
-                    y[2:2 + L] = self.rng.uniform(flexible[:, 0], flexible[:, 1])
-                y[2:2 + L] = self._moved_posture(y[2:2 + L], self.lead.points[j], y[:2])
-                if self.lead.needs_posture[j] or held:
-                    # a held height rises with the tip (on a wall the vehicle keeps its height above the tip)
-                    yd[2:2 + L] = 0.0
-                    rise = float(rigid_rate(self.surface, yd[:2])[2])
-                    for c, name in enumerate(self.space.names[:L]):
-                        if name == "base_height":
-                            yd[2 + c] = rise
+            self._lead_posture(j, y, yd)
         x = np.concatenate([y, yd, np.zeros(D)])
         return x, self._level_at(space.base.surface.point(y[:k])), False
+
+    def _lead_posture(self, j: int, y: np.ndarray, yd: np.ndarray) -> None:
+        """The flexible components of a sample (y, yd, in place) at surface coordinates y[:2] from lead point j: the
+        posture the lead holds there, else one of its solved postures that fit, else uniform within the span of
+        the postures that fit (guide_posture on). Where the nominal posture does not fit or the posture is held,
+        at rest rates (a random rate would carry the vehicle out of the band that fits) but for a held height,
+        which rises with the tip (on a wall the vehicle keeps its height above the tip)."""
+        flexible = self.lead.flexible_range(j)
+        if flexible is None:
+            return
+        L = len(flexible)
+        held = self.lead.posture_held is not None and bool(np.all(np.isfinite(self.lead.posture_held[j])))
+        if held:
+            y[2:2 + L] = self.lead.posture_held[j]
+        elif self.lead.posture_choices is not None:
+            choices = self.lead.posture_choices[j]
+            y[2:2 + L] = choices[self.rng.integers(len(choices))]
+        else:
+            y[2:2 + L] = self.rng.uniform(flexible[:, 0], flexible[:, 1])
+        y[2:2 + L] = self._moved_posture(y[2:2 + L], self.lead.points[j], y[:2])
+        if self.lead.needs_posture[j] or held:
+            yd[2:2 + L] = 0.0
+            rise = float(rigid_rate(self.surface, yd[:2])[2])
+            for c, name in enumerate(self.space.names[:L]):
+                if name == "base_height":
+                    yd[2 + c] = rise
 
     def _moved_posture(self, values: np.ndarray, lead_point: np.ndarray, s: np.ndarray) -> np.ndarray:
         """A posture of the lead point, for a sample at surface coordinates s near it: a held height moves with the
