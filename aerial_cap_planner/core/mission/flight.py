@@ -23,13 +23,12 @@ FLIGHT_SPEED), the acceleration likewise.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.planning.planner import ControlAwarePlanner, PlannerConfig
-from aerial_cap_planner.core.planning.search_space import SearchSpace
 from aerial_cap_planner.core.planning.shortcut import ShortcutConfig, shortcut
 from aerial_cap_planner.core.planning.task_space import TaskSpace, minimum_jerk
 from aerial_cap_planner.core.plan.result import Plan
@@ -87,13 +86,11 @@ def placeholder_space() -> FreeSpace:
 
 @dataclass
 class FlightResult:
-    """A searched flight: the RRT's plan (None when it failed), the line onto the approach point, and the wall time."""
+    """A searched flight: the RRT's plan and, when it succeeded, the line onto the approach point (its reference and
+    simulated motion)."""
     plan: Plan
     line: SimulationResult | None = None
-    line_reference: object = None
-    planning_time_s: float = 0.0
-    space: SearchSpace | None = None
-    loop: ClosedLoop | None = None
+    line_reference: TaskReference | None = None
 
     @property
     def success(self) -> bool:
@@ -117,7 +114,6 @@ class FlightSearch:
     def search(self, state: ClosedLoopState, start: np.ndarray, end: np.ndarray, d0: np.ndarray,
                d1: np.ndarray, should_stop=None) -> FlightResult:
         """From `state` (the tip at rest at `start`, pointing d0) to the tip at rest at `end` pointing d1."""
-        began = time.perf_counter()
         free = FreeSpace(np.asarray(start, dtype=float), np.asarray(end, dtype=float), d0, d1)
         scenario = flight_scenario(self.scenario, free)
         loop = replace(self.loop, scenario=scenario, task_space=TaskSpace.of(scenario))
@@ -126,10 +122,9 @@ class FlightSearch:
         plan = planner.solve(state, end, should_stop)
         if plan.success and self.shortcut_attempts > 0:
             plan = shortcut(planner, plan, ShortcutConfig(attempts=self.shortcut_attempts, seed=config.seed))
-        result = FlightResult(plan, space=planner.space, loop=loop)
+        result = FlightResult(plan)
         if plan.success:
             result.line, result.line_reference = self._onto(planner, plan, end)
-        result.planning_time_s = time.perf_counter() - began
         return result
 
     def _onto(self, planner: ControlAwarePlanner, plan: Plan, end: np.ndarray):
