@@ -359,6 +359,48 @@ class TestExecuteTaskTrajectory:
             assert drift.max() < 0.01
             assert status_of(recorder.last("controller_status"))["message"] == "idle"
 
+    def test_a_goal_sent_while_stopping_takes_over_from_the_braking(self, system, loop):
+        """Cancel a move; while the canceled goal waits for rest, a goal stamped ahead that starts where the braking
+        rests is accepted at once: the canceled goal ends CANCELED saying so, the braking goes on until the new
+        origin (the tip never leaves the braked path), and the new goal executes to its end."""
+        recorder = system.recorder
+        with system.processes.explain():
+            system.reset()
+            tip = system.tip()
+            displacement = 0.5 if tip[0] < -0.75 else -0.5
+            reference = surface_move(loop, tip, (displacement, 0.0), 0.1, 3.0, 0.5)
+            feedback, second_feedback = [], []
+            handle = system.send(system.execute, ExecuteTaskTrajectory.Goal(trajectory=reference_msg(reference, loop)),
+                                 feedback)
+            assert handle.accepted
+            wait_until(lambda: feedback and feedback[-1][1].time_from_start > 1.4, 60.0, what="the move under way")
+            wait_until_done(system.on_executor(handle.cancel_goal_async), 30.0, "the cancel response")
+            stopping = wait_until(lambda: next((m for _, m in feedback if m.state == "stopping"), None), 30.0,
+                                  what="the stopping feedback")
+            braking = BrakingReference.of(reference, stopping.time_from_start, slice(0, 3),
+                                          loop.simulator.control_period)
+            held = braking.interpolate(braking.duration)[0][:3]
+            back = surface_move(loop, held, (-0.5 * displacement, 0.0), 0.1, 2.0, 0.5)
+            message = reference_msg(back, loop)
+            origin = system.sim_now() + 1.0
+            message.header.stamp = C.time_msg(origin)
+            second = system.send(system.execute, ExecuteTaskTrajectory.Goal(trajectory=message), second_feedback)
+            assert second.accepted
+            first = system.result_of(handle, 60.0)
+            assert first.status == GoalStatus.STATUS_CANCELED
+            assert "took over" in first.result.message, first.result.message
+            outcome = system.result_of(second, 120.0)
+            assert outcome.status == GoalStatus.STATUS_SUCCEEDED, outcome.result.message
+            assert seconds(outcome.result.origin) == pytest.approx(origin)
+            # until the new origin the tip stays on the braked path: within 1 cm of where the braking rests
+            canceled_at = seconds(first.result.origin) + first.result.executed_duration
+            waiting = np.array([tip_position(m) for _, m in recorder.get("end_effector_pose")
+                                if canceled_at + braking.duration <= seconds(m.header.stamp) < origin])
+            assert waiting.size and np.linalg.norm(waiting - held, axis=1).max() < 0.01
+            assert outcome.result.max_tracking_error < 0.01
+            final = system.tip()
+            assert np.linalg.norm(final - back.y[-1, :3]) < 0.01
+
 
 # ====================================================================================================== planner action
 class TestPlanAndExecute:

@@ -31,7 +31,9 @@ Action
                                 to rest along its own path (core BrakingReference), then held there; the
                                 CANCELED result is sent once the robot is at rest (tip within `rest_tolerance`
                                 of the held point, vehicle and joint speeds below `rest_speed`; or after
-                                `rest_timeout`). A
+                                `rest_timeout`). A goal arriving while a canceled one waits for rest takes over
+                                (the braking goes on until the new origin; the stopping goal's CANCELED result
+                                says so at once: plan_and_execute's replan made while the robot brakes). A
                                 reference_trajectory message accepted meanwhile replaces the goal's
                                 trajectory (ABORTED), as does a hold forced by a stale state or a state jump.
 
@@ -170,6 +172,7 @@ class ControllerNode(Node):
         self._hold = None               # packed hold row when no reference is active
         self._braking = None            # BrakingReference of a canceled reference (instead of the hold row)
         self._braking_origin = 0.0      # its cancel time [s, node clock]
+        self._stopping = False          # a canceled goal waits for rest: a new goal may take over from it
         self._max_error = 0.0
         self._error = 0.0
         self._saturated = 0
@@ -198,8 +201,9 @@ class ControllerNode(Node):
         # The action on a companion node with an executor and thread of its own: an execution waits (feedback
         # loop) without ever blocking the control timer. Its name is resolved here (remaps, namespace).
         self._action_name = self.resolve_service_name("execute_task_trajectory")
-        self._companion = CompanionNode(self, "action", threads=2)
-        gate = OneGoalAtATime(self.get_logger(), "execute_task_trajectory")
+        # Three threads: a goal being stopped, the goal taking over from it, and the goal / cancel callbacks.
+        self._companion = CompanionNode(self, "action", threads=3)
+        gate = OneGoalAtATime(self.get_logger(), "execute_task_trajectory", replaceable=lambda: self._stopping)
         self._action_server = ActionServer(
             self._companion.node, ExecuteTaskTrajectory, self._action_name, goal_callback=gate.on_goal,
             execute_callback=gate.serving(self._run_goal, lambda goal_handle, exc: self._finish(
@@ -266,7 +270,8 @@ class ControllerNode(Node):
                 raise C.ReferenceRejected(f"header.stamp is {parsed.stamp - now:.1f} s in the future "
                                           f"(max_start_delay {self._max_start_delay:g} s; clock mismatch?)")
             origin = parsed.stamp
-        held = self._current_reference_row(now)
+        # Continuous with what is tracked at the new origin: a braking still running goes on until then.
+        held = self._current_reference_row(origin)
         continuous = (self._active and self._mode != EXECUTING and task == self._ctrl.task and held is not None
                       and float(np.max(np.abs(held[:task.dim] - reference.y[0]))) <= self._continuity)
         if task != self._ctrl.task:
@@ -274,7 +279,8 @@ class ControllerNode(Node):
         if not continuous:
             self._ctrl.reset(q, v)
         self._active = True
-        self._reference, self._origin, self._hold, self._braking = reference, origin, None, None
+        braking = self._braking if continuous and origin > now else None
+        self._reference, self._origin, self._hold, self._braking = reference, origin, None, braking
         self._set_mode(EXECUTING, "")
         self._max_error = 0.0
         self.get_logger().info(f"executing a {reference.duration:.3f} s reference ({reference.t.shape[0]} points) "
@@ -350,8 +356,10 @@ class ControllerNode(Node):
                              f"({self._braking.duration:.2f} s)")
 
     def _current_reference_row(self, t: float):
-        """Packed [y, y_dot, y_ddot] at time t (node clock) of what is being tracked."""
-        if self._reference is not None:
+        """Packed [y, y_dot, y_ddot] at time t (node clock) of what is being tracked: before the origin of a
+        reference accepted during a braking, the braking."""
+        waiting = self._reference is not None and t < self._origin + float(self._reference.t[0])
+        if self._reference is not None and not (waiting and self._braking is not None):
             y, yd, ydd = self._reference.interpolate(t - self._origin)
             return np.concatenate([y, yd, ydd])
         if self._braking is not None:
@@ -545,19 +553,25 @@ class ControllerNode(Node):
             canceled_at = self._now()
             if self._reference is reference and self._measured() is not None and self._active:
                 self._brake(canceled_at)
+            self._stopping = True
         feedback = ExecuteTaskTrajectory.Feedback(state="stopping", duration=float(reference.t[-1]))
         wake = threading.Event()
+        superseded = False
         while not self._stop.is_set():
             with self._lock:
                 now, error, at_rest = self._now(), self._error, self._at_rest()
-            if at_rest or now - canceled_at > self._rest_timeout:
+                superseded = self._reference is not None      # a new goal (or reference) took over
+            if at_rest or superseded or now - canceled_at > self._rest_timeout:
                 break
             feedback.time_from_start = canceled_at - origin
             feedback.fraction = float(np.clip(feedback.time_from_start / feedback.duration, 0.0, 1.0))
             feedback.tracking_error, feedback.max_tracking_error = error, max_error
             goal_handle.publish_feedback(feedback)
             wake.wait(self._feedback_period)
-        rest = "at rest" if at_rest else f"not at rest after rest_timeout {self._rest_timeout:g} s"
+        with self._lock:
+            self._stopping = False
+        rest = ("at rest" if at_rest else "a new trajectory took over while stopping" if superseded
+                else f"not at rest after rest_timeout {self._rest_timeout:g} s")
         return self._finish(goal_handle, "cancel", ErrorCode.CANCELED,
                             f"canceled at t = {canceled_at - origin:.3f} s of the trajectory; holding the tip, {rest}",
                             max_error, canceled_at - origin, origin)

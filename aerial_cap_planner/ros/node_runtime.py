@@ -259,21 +259,23 @@ class CompanionNode:
 
 class OneGoalAtATime:
     """Goal policy of an action server: a goal arriving while another one is accepted and not finished is
-    rejected. `on_goal` is the server's goal_callback; `serving(execute)` wraps its execute_callback."""
+    rejected, unless `replaceable()` says the one being served may be taken over (its execute callback then ends
+    it). `on_goal` is the server's goal_callback; `serving(execute)` wraps its execute_callback."""
 
-    def __init__(self, logger, action: str):
+    def __init__(self, logger, action: str, replaceable=None):
         self.logger = logger
         self.action = action
+        self._replaceable = replaceable or (lambda: False)
         self._lock = threading.Lock()
-        self._active = False
+        self._active = 0
 
     def on_goal(self, goal_request):
         from rclpy.action import GoalResponse
         with self._lock:
-            if self._active:
+            if self._active and not self._replaceable():
                 self.logger.warning(f"{self.action} goal rejected: another goal is being served")
                 return GoalResponse.REJECT
-            self._active = True
+            self._active += 1
         return GoalResponse.ACCEPT
 
     def serving(self, execute, on_error):
@@ -286,7 +288,7 @@ class OneGoalAtATime:
                 return on_error(goal_handle, exc)
             finally:
                 with self._lock:
-                    self._active = False
+                    self._active -= 1
         return callback
 
 

@@ -153,7 +153,7 @@ class PlannerNodeSettings:
              "stopped robot in the new scene"))
     replan_attempts: int = field(default=3, metadata=param(
         help="plan_and_execute with replan: at most this many new plans per goal", check=within(0, 100)))
-    replan_horizon: float = field(default=1.5, metadata=param(
+    replan_horizon: float = field(default=1.0, metadata=param(
         unit="s of the node clock", help="plan_and_execute with replan: the new plan starts this long after the "
                                          "cancel, from the state predicted there (the braking, then the hold), "
                                          "planned while the robot brakes; 0, or a plan not ready in time: planned "

@@ -566,7 +566,9 @@ class PlannerNode(Node):
                 execution = self._execution.execute(
                     trajectory, feedback=execution_progress, lost_timeout=self._lost_timeout,
                     should_cancel=lambda: (goal_handle.is_cancel_requested or self._stop.is_set()
-                                           or watch.invalid.is_set()))
+                                           or watch.invalid.is_set()),
+                    should_abandon=lambda: (early is not None and watch.invalid.is_set()
+                                            and not goal_handle.is_cancel_requested and early.usable()))
             if watch.invalid.is_set() and not goal_handle.is_cancel_requested:      # stopped by the monitor: why
                 execution.code = ErrorCode.MOTION_PLAN_INVALIDATED_BY_ENVIRONMENT_CHANGE
                 execution.message = f"{watch.reason}; the controller stopped the robot: {execution.message}"

@@ -4,9 +4,11 @@ When the execution monitor invalidates the plan being executed, the controller i
 plan's reference along its path; its first `stopping` feedback gives the cancel instant. An `EarlyReplan` then, on a
 thread of its own: takes the latest measured state, predicts the closed loop from it through the braking and the
 hold up to `horizon` s after the cancel (t_r), and plans from that predicted state in the new scene, the plan's
-time origin t_r itself, with a search that ends at t_r - SEARCH_BEFORE on the node clock. Once the controller's
-result says the robot stopped, the node takes that plan (`ready`) when it succeeded, t_r is still ahead and the
-measured state agrees with the prediction at its instant; else it plans from the resting robot as without it.
+time origin t_r itself, with a search that ends at t_r - SEARCH_BEFORE on the node clock. As soon as that plan is
+`usable` (it succeeded, t_r is at least READY_BEFORE ahead and the measured state agrees with the prediction at its
+instant), the node stops waiting for the controller's answer to the cancel and sends it: the controller takes the
+new goal over from the stopping one, braking until t_r. Otherwise, once the robot rests, it plans from there as
+without it.
 """
 from __future__ import annotations
 
@@ -21,8 +23,8 @@ from aerial_cap_interfaces.msg import ErrorCode
 from aerial_cap_planner.core.control.tasks import TaskReference
 from aerial_cap_planner.core.replanning import braked_root, start_deviation
 
-READY_BEFORE = 0.2      # s of node clock: the plan must be sent this long before its origin (transport, checks)
-SEARCH_BEFORE = 0.35    # s of node clock: the search (and its shortcutting) ends this long before the origin
+READY_BEFORE = 0.1      # s of node clock: the plan must be sent this long before its origin (transport, checks)
+SEARCH_BEFORE = 0.25    # s of node clock: the search (and its shortcutting) ends this long before the origin
 STATE_WAIT = 0.5        # s of wall clock: a measured state stamped after the cancel is waited for at most this
 # The measured state, when the robot stopped, this close to the prediction at its instant (else the prediction
 # is not used): the tracking bound of the validity check is 10 mm.
@@ -100,6 +102,16 @@ class EarlyReplan:
                 return state
             time.sleep(0.005)
         return None
+
+    def usable(self) -> bool:
+        """Without waiting: whether the early plan is done and usable now, against the latest measured state."""
+        if not self._done.is_set():
+            return False
+        try:
+            measured = self._node.measured_state()
+        except ValueError:
+            return False
+        return self.ready(measured) is not None
 
     def ready(self, measured) -> object | None:
         """After the stop: the early plan's Outcome when usable now (`measured`: the current ClosedLoopState),

@@ -52,11 +52,13 @@ class TaskExecutionClient:
         return self.client.server_is_ready()
 
     def execute(self, trajectory, feedback=None, should_cancel=None, lost_timeout: float = 5.0,
-                start_timeout: float = 30.0) -> ExecutionResult:
+                start_timeout: float = 30.0, should_abandon=None) -> ExecutionResult:
         """Send `trajectory` (MultiDOFJointTrajectory) and wait for the result.
 
         feedback(msg): called with every ExecuteTaskTrajectory.Feedback. should_cancel(): polled; once true the
-        goal is canceled (the controller holds the tip and answers CANCELED at rest). CONTROLLER_LOST when no
+        goal is canceled (the controller holds the tip and answers CANCELED at rest). should_abandon(): polled
+        once the goal is canceled; once true the result is not waited for (CANCELED, "abandoned": the caller sends
+        the next goal, which the controller takes over from the stopping one). CONTROLLER_LOST when no
         server within `start_timeout`, no goal response within it, or nothing (feedback, result) for
         `lost_timeout` s of wall clock once accepted; BUSY when the controller rejects the goal (one executing)."""
         deadline = time.perf_counter() + start_timeout
@@ -98,6 +100,11 @@ class TaskExecutionClient:
             if not canceled and should_cancel is not None and should_cancel():
                 call_on_executor(executor, handle.cancel_goal_async, timeout=start_timeout)
                 canceled = True
+            if canceled and should_abandon is not None and should_abandon():
+                with lock:
+                    count = received["count"]
+                return ExecutionResult(ErrorCode.CANCELED, "canceled; the result not waited for (abandoned: the next "
+                                                           "goal takes over from the stopping one)", feedbacks=count)
             with lock:
                 silent = time.perf_counter() - received["last"]
             if silent > lost_timeout:

@@ -29,7 +29,7 @@
     replan: false                # plan_and_execute: replan from the stopped robot when a scene change
                                  # invalidates the plan being executed
     replan_attempts: 3           # at most this many new plans per goal (with replan)
-    replan_horizon: 1.5          # s: the new plan starts this long after the cancel, planned while the robot
+    replan_horizon: 1.0          # s: the new plan starts this long after the cancel, planned while the robot
                                  # brakes (0: planned once the robot rests)
     # Point clouds into the live scene (read at start-up; docs/ros_interfaces.md "The live planning scene")
     point_cloud_topic: ""        # sensor_msgs/PointCloud2 (frame world or base_link); empty: no cloud input
