@@ -145,7 +145,8 @@ def test_every_ablation_names_its_benchmark_files_and_table():
     from aerial_cap_planner.core.planning.planner import PlannerConfig
     assert _variant(PlannerConfig()) == "" and _guide(PlannerConfig()) == "lead"
     ablations = {"guide": "off", "guide_narrow": "off", "guide_posture": "off", "partial_edges": "on",
-                 "nearest": "scan", "flexible": "local", "nearest_candidates": 16, "nearest_exact_below": 500}
+                 "nearest": "scan", "flexible": "local", "nearest_candidates": 16, "nearest_exact_below": 500,
+                 "auto_posture": "off"}
     suffixes = {_variant(PlannerConfig(**{name: value})) for name, value in ablations.items()}
     assert "" not in suffixes and len(suffixes) == len(ablations)
     assert _guide(PlannerConfig(guide_posture="off")) == "lead (posture off)"

@@ -175,7 +175,8 @@ def _switches(config) -> str:
     """The switches of a benchmark's configuration, as its tables' headings give them."""
     return (f"flexible {config.flexible}, guide {_guide(config)}, "
             f"partial edges {'on' if config.keep_valid_prefix else 'off'}, nearest {_nearest(config)}"
-            + (", sealed check off" if config.sealed_check == "off" else ""))
+            + (", sealed check off" if config.sealed_check == "off" else "")
+            + (", auto posture off" if config.auto_posture == "off" else ""))
 
 
 def _variant(config) -> str:
@@ -192,7 +193,8 @@ def _variant(config) -> str:
              else "",
              f"_exact_below_{config.nearest_exact_below}" if config.nearest_exact_below != default.nearest_exact_below
              else "",
-             "_sealed_check_off" if config.sealed_check == "off" else ""]
+             "_sealed_check_off" if config.sealed_check == "off" else "",
+             "_auto_posture_off" if config.auto_posture == "off" else ""]
     return "".join(parts)
 
 
