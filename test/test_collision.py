@@ -87,3 +87,19 @@ def test_clearance_to_a_lone_obstacle_beyond_the_local_radius(robot):
         assert pair[1] == "far_box" and 0.0 < distance < offset
         assert distance == pytest.approx(CollisionChecker(robot, (box,), clearance=0.05,
                                                           broad_phase=False).clearance_at(q)[0], abs=1e-9)
+
+
+def test_with_inspection_lets_the_tip_rest_on_another_surface_of_the_scene():
+    """inspection_plant flags its default surface (low_pipe) only: the robot resting with the tip on the tank is a
+    clearance violation there, and valid once the tank is an inspection surface too (a mission's start)."""
+    from aerial_cap_planner.core.scene.scenario import load_scenario
+    scenario = load_scenario("inspection_plant")
+    on_tank = ClosedLoop.build(scenario.on_surface("tank"))
+    state = on_tank.rest_state(on_tank.scenario.tip_surface.point(np.array([0.2, 0.0])))
+    assert on_tank.state_problem(state.q) is None
+    default = ClosedLoop.build(scenario).checker
+    contact = default.check(state.q)
+    assert contact is not None and "tank" in str(contact)
+    assert default.with_inspection(scenario.surface_names).check(state.q) is None
+    # only the named ones: the tip on the tank is still refused when the tank is not named
+    assert default.with_inspection(["floor"]).check(state.q) is not None

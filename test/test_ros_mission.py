@@ -175,6 +175,27 @@ def test_a_mission_executes_through_the_action(system):
         assert result.wait_for_planning[1] == 0.0          # the second leg was ready when the first one ended
 
 
+# After the mission above the tip rests on that mission's last surface: inspection_plant's tank (not the scenario's
+# default surface, which the planner's own start check alone lets the tip touch), pipe's pipe.
+NEXT_MISSION = {
+    "pipe": "scenario: pipe\ntargets:\n  - {name: again, point: [-0.6, 0.0, 1.615], dwell: 0.5}\n",
+    "inspection_plant": "scenario: inspection_plant\ntargets:\n  - {name: tank_2, surface: tank, coordinates: [0.2, "
+                        "0.0], dwell: 0.5}\n",
+}
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_mission_starts_on_the_surface_the_tip_touches(system):
+    processes, recorder, client, scenario = system
+    with processes.explain():
+        result, feedback = run_mission(recorder, client, ExecuteMission.Goal(mission_yaml=NEXT_MISSION[scenario],
+                                                                             seed=0))
+        assert result.error_code.val == ErrorCode.SUCCESS, result.message
+        assert all(result.reached), result.reasons
+        print(f"\n{scenario}: a mission from where the last one ended: {result.message}")
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("case", ["missing-file", "unknown-surface", "other-scenario", "no-mission"])
 def test_a_bad_goal_is_refused_with_the_reason(system, case):

@@ -188,6 +188,7 @@ class PlannerNode(Node):
         self._scenario = scenario
         self._loop = ClosedLoop.build(scenario)
         self._prediction_loop = prediction_loop(scenario)      # the early replan's (replanning.py), in its thread
+        self._any_surface = None                               # (scene version, its checker): _any_surface_contact
         self._robot = self._loop.plant_model
         self._workspace = (scenario.limits.workspace_min.copy(), scenario.limits.workspace_max.copy())
         try:
@@ -256,7 +257,8 @@ class PlannerNode(Node):
         # Missions (mission_server.py): execute_mission plans leg after leg and executes through the controller.
         self._missions = MissionServer(
             self._server, self.resolve_service_name("execute_mission"), self._scenario, self._robot,
-            self._current_state, self._execution, self._settings, self._now, self._publish_paths, self._stop,
+            lambda deadline: self._current_state(deadline, any_surface=True), self._execution, self._settings,
+            self._now, self._publish_paths, self._stop,
             self.get_logger(), self._lost_timeout, group)
 
     def _start_workers(self, scenario) -> None:
@@ -695,20 +697,22 @@ class PlannerNode(Node):
             raise RequestError(f"the robot cannot rest at the start: {problem}", ErrorCode.INVALID_START)
         return state, "given_start"
 
-    def _current_state(self, deadline: float) -> ClosedLoopState:
+    def _current_state(self, deadline: float, any_surface: bool = False) -> ClosedLoopState:
         """The latest measured state; missing or stale ones are waited for until `deadline` (perf_counter),
-        the end of the request's budget: a request sent right after start-up is served once the state comes."""
+        the end of the request's budget: a request sent right after start-up is served once the state comes.
+        `any_surface`: the tip may touch any of the scene's inspection surfaces (a mission's start), not only the
+        default one."""
         began = time.perf_counter()
         while True:
             try:
-                return self._measured_state()
+                return self._measured_state(any_surface=any_surface)
             except _NoStateYet as exc:
                 if time.perf_counter() + STATE_POLL > deadline or self._stop.is_set():
                     raise _NoStateYet(f"{exc} (waited {time.perf_counter() - began:.1f} s, the request's "
                                       f"budget)") from None
                 time.sleep(STATE_POLL)
 
-    def _measured_state(self, check_speed: bool = True) -> ClosedLoopState:
+    def _measured_state(self, check_speed: bool = True, any_surface: bool = False) -> ClosedLoopState:
         with self._state_lock:
             odom, joints = self._odom, self._joints
         if odom is None or joints is None:
@@ -725,6 +729,8 @@ class PlannerNode(Node):
             hint = " (stamps on another clock: set use_sim_time:=true)" if age > 1e6 else ""
             raise _NoStateYet(f"the current state is {age:.3f} s old (state_timeout {timeout:g} s){hint}")
         problem = self._loop.state_problem(q)
+        if problem and any_surface:
+            problem = self._loop.arm_problem(q) or self._any_surface_contact(q)
         if problem:
             raise RequestError(f"the current state is not a valid start: {problem}", ErrorCode.INVALID_START)
         # Algorithm 1 starts its tree at rest in the task (line 1): from a moving robot the root's closed-loop
@@ -736,6 +742,15 @@ class PlannerNode(Node):
                                f"{settings['max_start_speed']:g}): plan from the current state once it rests "
                                f"(controller idle or finished), or give a start pose", ErrorCode.INVALID_START)
         return ClosedLoopState(t, q, v, ControllerState.at(q, v))
+
+    def _any_surface_contact(self, q: np.ndarray) -> str | None:
+        """The contact problem of q when the tip may touch every inspection surface of the scene (the node's loop
+        lets it touch the default one only); its checker built once per scene version."""
+        version = self._scene.use_in(self._loop).version
+        if self._any_surface is None or self._any_surface[0] != version:
+            self._any_surface = (version, self._loop.checker.with_inspection(self._scenario.surface_names))
+        contact = self._any_surface[1].check(q)
+        return None if contact is None else str(contact)
 
     # ------------------------------------------------------------------------------------ status
     @staticmethod

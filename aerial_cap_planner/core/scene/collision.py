@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import coal
@@ -267,6 +267,13 @@ class CollisionChecker:
         self._models: OrderedDict[tuple[int, ...], _LocalModel] = OrderedDict()
         self._center: tuple[float, float, float] | None = None
         self._local: _LocalModel = self._model(self._always)
+
+    def with_inspection(self, names) -> "CollisionChecker":
+        """The same checker with the obstacles named in `names` inspection surfaces too, which the tip may touch
+        (a scene of several surfaces flags its default one only: a mission starts on any of them)."""
+        names = set(names)
+        obstacles = tuple(replace(o, inspection=o.inspection or o.name in names) for o in self.obstacles)
+        return CollisionChecker(self.robot, obstacles, clearance=self.margin, cache_radius=self.cache_radius)
 
     @property
     def geometry_model(self) -> pin.GeometryModel:
