@@ -114,8 +114,8 @@ def test_cancel_brings_the_robot_to_rest(system):
     mission, targets, _ = CASES[scenario]
     with processes.explain():
         handle, feedback = send(recorder, client, ExecuteMission.Goal(mission_file=str(mission), seed=0))
-        # First of the module's tests: the robot at the scenario's start on its inspection surface (planner_node
-        # refuses a current state touching another surface), the first leg a slide, canceled in contact.
+        # First of the module's tests: the robot at the scenario's start on its inspection surface, the first leg a
+        # slide, canceled in contact.
         wait_until(lambda: feedback and feedback[-1].phase == "contact" and feedback[-1].leg_fraction > 0.2,
                    300.0, what="the first leg in contact")
         canceled = time.perf_counter()
