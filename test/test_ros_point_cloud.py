@@ -152,6 +152,18 @@ class TestPointCloud:
         assert planner._clouds.counters["refused"] == refused + 4
         assert scene_now(recorder).version == before.version
 
+    def test_a_best_effort_publisher_is_reported_as_not_matching(self, system):
+        """The cloud subscription is reliable (point_cloud_reliability): a best-effort publisher never delivers to
+        it, and the planner says so (logged, counted) instead of waiting silently."""
+        from rclpy.qos import QoSProfile as Profile
+        planner, recorder, _ = system
+        best_effort = recorder.publisher(PointCloud2, "cloud", Profile(depth=1,
+                                                                       reliability=ReliabilityPolicy.BEST_EFFORT))
+        wait_until(lambda: planner._clouds.counters["incompatible_publishers"] >= 1, 30.0,
+                   what="the incompatible QoS event")
+        assert best_effort.get_subscription_count() == 0
+        recorder.node.destroy_publisher(best_effort)
+
     def test_a_plan_after_the_cloud_avoids_the_crate(self, system):
         planner, recorder, publisher = system
         t, _ = latest_state(recorder)

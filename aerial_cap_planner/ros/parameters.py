@@ -173,6 +173,11 @@ class PointCloudSettings:
     point_cloud_topic: str = field(default="", metadata=param(
         help="sensor_msgs/PointCloud2 topic whose occupancy becomes the scene object `point_cloud` (an OcTree); "
              "empty: no point cloud input"))
+    point_cloud_reliability: str = field(default="reliable", metadata=param(
+        help="QoS reliability of the cloud subscription (depth 1): reliable (a cloud of millions of points, "
+             "fragmented, crosses processes; it does not match a best-effort publisher, which is logged) or "
+             "best_effort (matches any publisher; Fast DDS dropped clouds of 1 million points and more)",
+        check=one_of("reliable", "best_effort")))
     point_cloud_resolution: float = field(default=0.02, metadata=param(
         unit="m", help="voxel side of the cloud's OcTree", check=within(0.005, 1.0)))
     point_cloud_max_range: float = field(default=5.0, metadata=param(

@@ -9,6 +9,10 @@ the body frame's. Any other frame is refused (UNKNOWN_FRAME). The robot at that 
 REMOVEs it), without the robot check: the self filter keeps the robot's own points out, and what is left near the
 robot is a real obstacle.
 
+QoS: depth 1, reliability `point_cloud_reliability` (reliable by default: a best-effort sample of a large cloud is
+fragmented and lost whole when one fragment is, so clouds of a million points and more published by another
+process never arrived; a publisher whose QoS does not match is logged as such, naming the parameter).
+
 Rate limit: the subscription keeps only the latest cloud; a thread of its own takes at most one every
 `point_cloud_period` s of wall clock and processes it (parsing, range, self filter, voxels, the scene's apply)
 off the executor. A refused cloud (fields, size, frame, no state) is logged with its reason, counted, and
@@ -25,6 +29,8 @@ import numpy as np
 import pinocchio as pin
 from aerial_cap_interfaces.msg import ErrorCode
 from nav_msgs.msg import Odometry
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from aerial_cap_planner.core.scene.live_scene import Operation, SceneObject
@@ -93,7 +99,7 @@ class PointCloudInput:
         self._period = p["point_cloud_period"]
         self._tolerance = p["point_cloud_state_tolerance"]
         self._node, self._scene, self._robot = node, scene, robot
-        self.counters = dict(received=0, applied=0, refused=0, dropped=0)
+        self.counters = dict(received=0, applied=0, refused=0, dropped=0, incompatible_publishers=0)
         self.report = None
         self.last_reason = ""
         self._lock = threading.Condition()
@@ -106,7 +112,19 @@ class PointCloudInput:
         if not self.topic:
             return
         self._filter = SelfFilter(robot)
-        node.create_subscription(PointCloud2, self.topic, self._on_cloud, LATEST)
+        reliable = p["point_cloud_reliability"] == "reliable"
+        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
+
+        def incompatible(status) -> None:
+            self.counters["incompatible_publishers"] = status.total_count
+            node.get_logger().error(
+                f"point clouds on {node.resolve_topic_name(self.topic)}: a publisher's QoS does not match this "
+                f"{p['point_cloud_reliability']} subscription (policy {status.last_policy_kind}, "
+                f"{status.total_count} in all): no cloud of it arrives; a best-effort publisher needs "
+                f"point_cloud_reliability:=best_effort")
+        node.create_subscription(PointCloud2, self.topic, self._on_cloud, qos,
+                                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible))
         node.create_subscription(Odometry, "odom", self._on_odom, LATEST)
         node.create_subscription(JointState, "joint_states", self._on_joints, LATEST)
         self._thread = threading.Thread(target=self._loop, name="point-cloud", daemon=True)

@@ -33,6 +33,7 @@
                                  # brakes (0: planned once the robot rests)
     # Point clouds into the live scene (read at start-up; docs/ros_interfaces.md "The live planning scene")
     point_cloud_topic: ""        # sensor_msgs/PointCloud2 (frame world or base_link); empty: no cloud input
+    point_cloud_reliability: reliable  # or best_effort (matches any publisher; large clouds were lost)
     point_cloud_resolution: 0.02 # m: voxel side of the cloud's OcTree (scene object `point_cloud`)
     point_cloud_max_range: 5.0   # m from the sensor's origin (0: no limit)
     point_cloud_padding: 0.03    # m: the self filter grows the robot's shapes by this
