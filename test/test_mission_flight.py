@@ -116,6 +116,15 @@ def test_flight_modes_are_those_the_commands_offer():
         Legs(load_scenario("tank_room"), flight="fly")
 
 
+def test_a_lift_in_a_scene_whose_yaw_is_not_nominal_is_refused_with_the_reason():
+    scenario = load_scenario("storage_tank")                # task.yaw follow
+    s = scenario.tip_surface.coordinates(scenario.start_tip)
+    mission = parse_mission({"scenario": "storage_tank", "targets": [
+        {"name": "a", "coordinates": [float(s[0]) + 0.3, float(s[1])], "arrive": "lift", "dwell": 0.5}]})
+    outcome = plan_mission(mission, CONFIG).outcomes[0]
+    assert not outcome.reached and "task.yaw follow is not supported" in outcome.reason
+
+
 # One lift from the pipe to the tank in the next room: the partition reaches the roof, its doorway is off to the
 # north (config/scenarios/tank_room.yaml).
 PIPE_TO_TANK = {
