@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from aerial_cap_planner.core.model.robot import RobotModel
-from aerial_cap_planner.core.planning.search_space import euler_zyx
+from aerial_cap_planner.core.planning.search_space import EULER_INDEX, euler_zyx
 from aerial_cap_planner.core.scene.collision import tip_obstruction
 from aerial_cap_planner.core.scene.surfaces import CylinderSurface, PlaneSurface
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop, StartStateError
@@ -372,8 +372,7 @@ class _PostureFootprint:
 def _measure(names: tuple[str, ...], q: np.ndarray) -> np.ndarray:
     """The values of the flexible components `names` on configuration q (height; Z-Y-X Euler angles)."""
     angles = euler_zyx(RobotModel.base_rotation(q), np.zeros(3))[0]
-    index = {"base_roll": 0, "base_pitch": 1, "base_yaw": 2}
-    return np.array([q[2] if name == "base_height" else angles[index[name]] for name in names])
+    return np.array([q[2] if name == "base_height" else angles[EULER_INDEX[name]] for name in names])
 
 
 MAX_SOLVED_ANGLES = 64     # angle combinations of the solved postures, at most (the step grows beyond)
@@ -466,16 +465,19 @@ def compute_lead(loop: ClosedLoop, start_q: np.ndarray, start_s: np.ndarray, goa
     grid = _Grid(surface, config, lower, upper)
     deadline = time.perf_counter() + budget
     nominal = _Footprint(loop, start_q, start_s)
-    footprints = [("robot", nominal)]
+    # each footprint made when it is tried (the solved postures cost rest solves a lead found earlier never needs)
+    footprints = [("robot", lambda: nominal)]
     if config.posture == "on":
-        footprints += [("posture", _PostureFootprint(nominal, flexible[:level], config.posture_values))
+        footprints += [("posture", lambda level=level: _PostureFootprint(nominal, flexible[:level],
+                                                                         config.posture_values))
                        for level in range(1, len(flexible) + 1)]
         if solves_postures(surface, flexible, config):
-            footprints.append(("posture", _PostureFootprint(nominal, flexible, config.posture_values,
-                                                            solved_postures(nominal, flexible, config))))
-    footprints.append(("tip", _TipFootprint(loop)))
+            footprints.append(("posture", lambda: _PostureFootprint(nominal, flexible, config.posture_values,
+                                                                    solved_postures(nominal, flexible, config))))
+    footprints.append(("tip", lambda: _TipFootprint(loop)))
     checked = 0
-    for name, footprint in footprints:
+    for name, make in footprints:
+        footprint = make()
         lead = _lead_over(grid, footprint, start_s, goal_s, config, deadline)
         if isinstance(lead, Lead):
             lead.footprint = name
