@@ -4,7 +4,8 @@ constraint surface.
 The task is the tip's 3-D world position (surfaces.FreeSpace: coordinates = position, projection = identity),
 bounded by the scenario's workspace, the pointing turned from the departing to the arriving surface's -n with the
 progress along the chord from the retract point to the approach point (held before, held after), the vehicle's
-yaw left to the null space at the scenario's nominal yaw (task.yaw nominal). The scene is the mission's with no
+yaw as the scenario's task.yaw has it: nominal, left to the null space; free, searched as in a slide (the search
+space's flexible yaw); with follow a lift is refused (legs.py). The scene is the mission's with no
 inspection surface: every obstacle, the surfaces of the departure and the arrival included, is an obstacle the
 whole robot keeps the safety margin from, so nothing may touch during the flight.
 

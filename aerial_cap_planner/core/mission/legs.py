@@ -223,9 +223,9 @@ class Legs:
         """Retract from `from_name`, fly, approach `to_name` at `target_tip` (module docstring); the flight's record
         in `last_flight`."""
         self.last_flight = None
-        if self.scenario.yaw != "nominal":
-            raise LegFailure(f"a lift with task.yaw {self.scenario.yaw} is not supported: its retract, flight and "
-                             "approach leave the yaw to the null space (task.yaw nominal)")
+        if self.scenario.yaw_follow:
+            raise LegFailure("a lift with task.yaw follow is not supported: its retract, straight flight and approach "
+                             "hold no yaw reference")
         a, b = self.surface(from_name), self.surface(to_name)
         free = self.surface(FREE_FLIGHT)
         model = a.loop.plant_model
