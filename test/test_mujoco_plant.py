@@ -172,3 +172,29 @@ def test_mesh_obstacle_is_where_coal_has_it():
     placed = local @ rotation.T + plant.data.geom_xpos[geom.id]
     np.testing.assert_allclose(placed.min(axis=0), world_vertices.min(axis=0), atol=1e-9)
     np.testing.assert_allclose(placed.max(axis=0), world_vertices.max(axis=0), atol=1e-9)
+
+
+def test_a_changed_scene_is_compiled_into_the_plant():
+    """A box put around the vehicle (a live scene's change): no contact before, the body touching it after
+    use_obstacles; the same state and inputs step alike otherwise (the robot and its options unchanged); a
+    point-cloud OcTree is left out and named."""
+    scenario = load_scenario("pipe")
+    robot = scenario.robot
+    plant = MujocoPlant(robot, scenario.obstacles)
+    q = robot.configuration([-1.0, 0.0, 2.8], [0.0, 0.0, 0.0])       # above the pipe, clear of it
+    u = robot.hover_inputs(robot.create_data(), q)
+    free = plant.step(q, np.zeros(robot.nv), u, 1e-3)
+    assert not plant.collisions()
+    box = Obstacle("crate", "box", pin.SE3(np.eye(3), q[:3].copy()), size=(0.2, 0.2, 0.2))
+    plant.use_obstacles(tuple(scenario.obstacles) + (box,))
+    plant.step(q, np.zeros(robot.nv), u, 1e-3)
+    assert any(c.pair[1] == "crate" for c in plant.collisions()) and plant.skipped == ()
+    plant.use_obstacles(tuple(scenario.obstacles))
+    again = plant.step(q, np.zeros(robot.nv), u, 1e-3)
+    assert not plant.collisions()
+    assert all(np.allclose(a, b, rtol=0.0, atol=1e-12) for a, b in zip(free, again))
+    from aerial_cap_planner.core.scene.point_cloud import VoxelCloud
+    cloud = VoxelCloud(np.array([[0.0, 0.0, 0.5]]), 0.02)
+    voxels = Obstacle("point_cloud", "octree", pin.SE3.Identity(), voxels=cloud)
+    plant.use_obstacles(tuple(scenario.obstacles) + (voxels,))
+    assert plant.skipped == ("point_cloud",)

@@ -86,3 +86,35 @@ def test_contact_preload_keeps_the_tip_pressed_on_mujoco(context, loop):
         tips = reference.interpolate(np.array([t for t, _ in rows]) - origin)[0][:, :3]
         normal = np.einsum("ij,ij->i", np.array([f for _, f in rows]), surface_normal(loop.task_space.surface, tips))
         assert float((normal > 0.0).mean()) >= 0.99, normal
+
+
+def test_the_mujoco_plant_follows_the_live_scene(context, loop):
+    """A scene published on `scene` (what planner_node latches) with a crate 1 m from the robot: the simulator
+    compiles it into MuJoCo's model (simulator_status plant_scene_version; the crate a geom of the plant), the robot
+    holding as before (the contact with a changed scene is test_mujoco_plant's)."""
+    import numpy as np
+
+    from aerial_cap_interfaces.msg import Scene
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from aerial_cap_planner.core.scene.live_scene import LiveScene, Pose, Primitive, SceneObject
+    from aerial_cap_planner.ros.conversions.live_scene import scene_msg
+    with nodes_in_process(context, "mujoco_scene_recorder", simulator=MUJOCO) as (sim, _, recorder):
+        status = wait_until(lambda: (simulator_statuses(recorder, time.perf_counter() - 1.5) or [None])[-1], 60.0,
+                            what="a simulator_status")
+        assert int(status["plant_scene_version"]) == 0
+        assert "crate" not in sim._engine.plant.scene.geom_label
+        centre = tuple(float(x) for x in np.array(sim._q[:3]) + [0.0, 1.0, 0.5])
+        snapshot = LiveScene(loop.scenario).apply([SceneObject("crate", primitives=(Primitive("box", (0.2, 0.2, 0.2)),),
+                                                               pose=Pose(centre))])
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        publisher = recorder.publisher(Scene, "scene", latched)
+        publisher.publish(scene_msg(snapshot, loop.scenario.name))
+        since = time.perf_counter()
+        status = wait_until(lambda: next((s for s in simulator_statuses(recorder, since)
+                                          if int(s["plant_scene_version"]) == snapshot.version), None), 60.0,
+                            what="the plant in the new scene")
+        assert status["scene_version"] == str(snapshot.version)
+        assert "crate" in sim._engine.plant.scene.geom_label
+        assert "crate" not in status["touching"]

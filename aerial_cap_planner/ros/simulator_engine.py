@@ -50,6 +50,21 @@ class SimulationEngine:
         self.contacts = ContactLog()
         self.wind_force = np.zeros(3)
         self.last_tip = None
+        self._pending = None                # a MuJoCo model of a changed scene, swapped in at the next step
+        self.scene_version = 0              # the live scene's version the plant integrates
+
+    def use_scene(self, obstacles, version: int) -> str:
+        """The live scene's obstacles for the plant (MuJoCo: compiled here, on the caller's thread, and taken at
+        the next step; native: its collision check follows the node's loop already). A note for the log."""
+        if self.name != "mujoco":
+            self.scene_version = version
+            return ""
+        compiled = self.plant.compiled(tuple(obstacles))
+        self._pending = (compiled, version)
+        skipped = compiled[2]
+        return (f"MuJoCo plant: scene version {version} compiled ({compiled[0].model.ngeom} geoms)"
+                + (f"; without the point-cloud OcTree(s) {', '.join(skipped)}, which have no MuJoCo geom"
+                   if skipped else ""))
 
     @staticmethod
     def build(name: str, scenario, plant_model: RobotModel, disturbance, integrator: str, model_error: ModelError,
@@ -77,6 +92,10 @@ class SimulationEngine:
     # ------------------------------------------------------------------ every plant step
     def step(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, t: float):
         """One plant step from (q, v) at time t with u: (q+, v+, u applied)."""
+        pending = self._pending                 # one read: the executor may set a newer one meanwhile
+        if pending is not None and pending[1] != self.scene_version:
+            self.plant.adopt(pending[0])
+            self.scene_version = pending[1]
         if self.wind is not None:
             velocity = self.robot.base_rotation(q) @ v[:3]
             self.wind_force = self.wind.force(velocity)
@@ -135,7 +154,7 @@ class SimulationEngine:
         return self.last_tip
 
     def status_values(self) -> dict:
-        values = dict(engine=self.name)
+        values = dict(engine=self.name, plant_scene_version=self.scene_version)
         if self.name == "mujoco":
             log = self.contacts
             tip = self.last_tip

@@ -203,6 +203,11 @@ class SimulatorNode(Node):
         self._gaps = dict(step=0.0, command=0.0)     # max wall gaps [s] since the last status
         self._last_command_wall = None
 
+    def _on_scene(self, snapshot) -> None:
+        note = self._engine.use_scene(snapshot.obstacles, snapshot.version)
+        if note:
+            self.get_logger().info(note)
+
     def _create_interfaces(self, scenario, settings: SimulatorSettings) -> None:
         self._pub_clock = self.create_publisher(Clock, "/clock", STREAM)
         self._pub_odom = self.create_publisher(Odometry, "odom", STREAM)
@@ -215,8 +220,8 @@ class SimulatorNode(Node):
                             if settings.engine == "mujoco" else None)
         self._pub_description.publish(C.robot_description_msg(self._robot.urdf))
         self._pub_markers.publish(C.scene_markers(scenario))
-        # The planner's live scene: the native collision check uses it (MuJoCo keeps the start-up scene).
-        self._scene = SceneMirror(self, loop=self._loop, markers=self._pub_markers)
+        # The planner's live scene: the native collision check uses it, the MuJoCo plant is compiled with it.
+        self._scene = SceneMirror(self, loop=self._loop, markers=self._pub_markers, on_scene=self._on_scene)
         # Lockstep matches commands to states by stamp: only the stamped topic can advance it.
         if settings.lockstep:
             self.create_subscription(JointState, "actuator_commands_stamped", self._on_stamped_command, QUEUED)

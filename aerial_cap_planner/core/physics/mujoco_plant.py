@@ -108,28 +108,44 @@ class MujocoPlant:
             raise ValueError(f"the plant step must be > 0, got {dt}")
         self.integrator = "mujoco-euler"
         self.contact_properties = robot.contact if contact_properties is None else contact_properties
-        self.scene = compile_scene(robot, tuple(obstacles), dt, self.contact_properties)
-        self.model = self.scene.model
-        _apply_model_error(self.model, self.scene, model_error)
-        if not contact:
-            self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-        if not joint_limits:
-            self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_LIMIT
-        self.data = mujoco.MjData(self.model)
         self.dt = dt
         self.bounds = state_bounds(robot)
         self.external_wrench = np.zeros(6)     # world [f; tau] on the vehicle CoM, set per step (wind)
-        s = self.scene
-        if s.base_qpos != 0 or s.base_dof != 0 or list(s.qpos_arm) != list(range(7, self.model.nq)) \
-                or list(s.dof_arm) != list(range(6, self.model.nv)):
-            raise MujocoModelError("MuJoCo ordered the joints unlike Pinocchio (free joint first, then the arm's)")
+        self._options = (model_error, contact, joint_limits)
         self._force6 = np.zeros(6)
-        # Views into MjData (each attribute access costs a binding call) and the attitude matrices.
-        d = self.data
-        self._qpos, self._qvel, self._qacc, self._ctrl = d.qpos, d.qvel, d.qacc, d.ctrl
-        self._xfrc_base = d.xfrc_applied[s.base_body]
         self._R9, self._R9_next = np.zeros(9), np.zeros(9)
         self._R, self._R_next = self._R9.reshape(3, 3), self._R9_next.reshape(3, 3)
+        self.use_obstacles(obstacles)
+
+    def use_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:
+        """The scene's obstacles in a new MuJoCo model (a live scene changed): `adopt(compiled(obstacles))`."""
+        self.adopt(self.compiled(obstacles))
+
+    def compiled(self, obstacles: tuple[Obstacle, ...]) -> tuple:
+        """A MuJoCo model of the robot (its options: model error, contact, joint limits) among `obstacles`, and its
+        data: built without touching this plant (another thread may step it meanwhile; `adopt` then swaps it in).
+        Point-cloud OcTrees have no MuJoCo geom and are left out (the third element names them)."""
+        model_error, contact, joint_limits = self._options
+        kept = tuple(o for o in obstacles if o.kind != "octree")
+        scene = compile_scene(self.robot, kept, self.dt, self.contact_properties)
+        model = scene.model
+        _apply_model_error(model, scene, model_error)
+        if not contact:
+            model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        if not joint_limits:
+            model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_LIMIT
+        if scene.base_qpos != 0 or scene.base_dof != 0 or list(scene.qpos_arm) != list(range(7, model.nq)) \
+                or list(scene.dof_arm) != list(range(6, model.nv)):
+            raise MujocoModelError("MuJoCo ordered the joints unlike Pinocchio (free joint first, then the arm's)")
+        return scene, mujoco.MjData(model), tuple(o.name for o in obstacles if o.kind == "octree")
+
+    def adopt(self, compiled: tuple) -> None:
+        """Step with a model made by `compiled` from now on (the state is the caller's, given at every step)."""
+        scene, data, skipped = compiled
+        self.scene, self.model, self.data, self.skipped = scene, scene.model, data, skipped
+        # Views into MjData (each attribute access costs a binding call).
+        self._qpos, self._qvel, self._qacc, self._ctrl = data.qpos, data.qvel, data.qacc, data.ctrl
+        self._xfrc_base = data.xfrc_applied[scene.base_body]
 
     # ------------------------------------------------------------------ state conversion
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
