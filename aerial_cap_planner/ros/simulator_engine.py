@@ -85,8 +85,9 @@ class SimulationEngine:
         contact = scenario.robot.contact
         if friction >= 0.0:
             contact = dataclasses.replace(contact, friction=float(friction))
+        # scenario.surface: the surface the tip is planned on (an inside corner's rounding, a fillet in MuJoCo)
         plant = MujocoPlant(scenario.robot, scenario.obstacles, disturbance, dt=dt, model_error=model_error,
-                            contact_properties=contact)
+                            contact_properties=contact, surface=scenario.surface)
         return SimulationEngine(name, plant, plant_model, disturbances, dt)
 
     # ------------------------------------------------------------------ every plant step

@@ -15,6 +15,8 @@ What MuJoCo takes from where:
   Robot shapes collide with obstacles (contype/conaffinity), robot-robot only for the YAML's `self_collision`
   pairs (explicit pairs). Robot shapes have priority 1, so every robot-obstacle contact uses the robot YAML's
   `contact` friction and softness (ContactProperties).
+- an inside corner's rounding (the inspection surface, when it is a CornerSurface whose two planes are in the
+  scene): the fillet the planner assumes between the walls (fillet.py), boxes that are the tip's surface too.
 """
 from __future__ import annotations
 
@@ -25,10 +27,12 @@ import mujoco
 import numpy as np
 
 from aerial_cap_planner.core.model.robot import CollisionShapeSpec, ContactProperties, RobotModel
+from aerial_cap_planner.core.physics.fillet import fillet_boxes, matches_planes
 from aerial_cap_planner.core.scene.collision import Obstacle
 
 ROBOT_PREFIX = "robot:"
 SCENE_PREFIX = "scene:"
+FILLET = "fillet"               # the geoms' label (and name prefix) of an inside corner's rounding
 ROBOT_CONTYPE, SCENE_CONAFFINITY = 1, 1
 COMPILER = '<mujoco><compiler fusestatic="false" discardvisual="true" inertiafromgeom="false" angle="radian"/></mujoco>'
 
@@ -45,7 +49,7 @@ class CompiledScene:
     tip_body: int
     tip_geom: int
     inspection_geom: int            # the first inspection surface's geom (-1: none)
-    inspection_geoms: frozenset     # every inspection surface's (an inside corner has two walls)
+    inspection_geoms: frozenset     # every inspection surface's (an inside corner: two walls and the fillet)
     robot_geom: np.ndarray          # bool per geom: a robot shape
     geom_label: tuple[str, ...]     # per geom: the robot shape's or the obstacle's name
     qpos_arm: np.ndarray            # qpos indices of the arm joints, in the robot's order
@@ -93,9 +97,10 @@ def _geom_size(kind: str, dims) -> tuple[int, list[float]]:
 
 
 def compile_scene(robot: RobotModel, obstacles: tuple[Obstacle, ...], dt: float = 1e-3,
-                  contact: ContactProperties | None = None) -> CompiledScene:
+                  contact: ContactProperties | None = None, surface=None) -> CompiledScene:
     """MuJoCo's model of `robot` among `obstacles` (module docstring), stepping `dt` with semi-implicit Euler;
-    `contact`: friction and softness (default: the robot YAML's)."""
+    `contact`: friction and softness (default: the robot YAML's); `surface`: the inspection surface the tip is
+    planned on (an inside corner's rounding becomes a fillet)."""
     contact = robot.contact if contact is None else contact
     try:
         spec = mujoco.MjSpec.from_string(_with_compiler(robot.urdf))
@@ -121,6 +126,10 @@ def compile_scene(robot: RobotModel, obstacles: tuple[Obstacle, ...], dt: float 
     inspection = [o for o in obstacles if o.inspection]
     for obstacle in obstacles:
         _add_obstacle(spec, obstacle)
+    fillet = []
+    if surface is not None and surface.kind == "corner" and matches_planes(surface, [o for o in inspection
+                                                                                     if o.kind == "plane"]):
+        fillet = _add_fillet(spec, surface)
     spec.option.timestep = dt
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -129,7 +138,7 @@ def compile_scene(robot: RobotModel, obstacles: tuple[Obstacle, ...], dt: float 
         model = spec.compile()
     except ValueError as exc:
         raise MujocoModelError(f"MuJoCo could not compile the scene: {exc}") from exc
-    return _index(model, robot, tuple(o.name for o in inspection))
+    return _index(model, robot, tuple(o.name for o in inspection) + tuple(fillet))
 
 
 def _add_rotors(spec: mujoco.MjSpec, base, robot: RobotModel) -> None:
@@ -179,10 +188,22 @@ def _add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle) -> None:
     world.add_geom(type=kind, size=size, **pose, **common)
 
 
+def _add_fillet(spec: mujoco.MjSpec, surface) -> list[str]:
+    """The corner's rounding as world boxes (fillet.py); their names."""
+    names = []
+    for i, box in enumerate(fillet_boxes(surface)):
+        names.append(f"{FILLET}:{i}")
+        spec.worldbody.add_geom(name=SCENE_PREFIX + names[-1], type=mujoco.mjtGeom.mjGEOM_BOX, size=box.half_size,
+                                pos=box.centre, quat=_quat_wxyz(box.rotation), contype=0,
+                                conaffinity=SCENE_CONAFFINITY, rgba=[0.6, 0.6, 0.65, 1.0])
+    return names
+
+
 def _index(model: mujoco.MjModel, robot: RobotModel, inspection: tuple[str, ...]) -> CompiledScene:
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "" for i in range(model.ngeom)]
     robot_geom = np.array([n.startswith(ROBOT_PREFIX) for n in names])
-    labels = tuple(n.split(":", 1)[1] if ":" in n else n for n in names)
+    labels = tuple(FILLET if n.startswith(f"{SCENE_PREFIX}{FILLET}:") else n.split(":", 1)[1] if ":" in n else n
+                   for n in names)
     tips = [s.name for s in robot.collision_shapes if s.tool_tip]
     tip_geom = names.index(ROBOT_PREFIX + tips[0]) if tips else -1
     inspection_geoms = tuple(names.index(SCENE_PREFIX + name) for name in inspection)

@@ -94,13 +94,16 @@ class MujocoPlant:
     """The true dynamics (1) of paper Sec. II executed by MuJoCo (module docstring); same calls as `Plant`.
 
     `robot` is the nominal robot (its URDF is compiled); `model_error` makes MuJoCo's robot differ from it;
-    `contact_properties` replaces the robot YAML's `contact` (friction, softness).
+    `contact_properties` replaces the robot YAML's `contact` (friction, softness); `surface` is the inspection
+    surface the tip is planned on (scenario.surface: an inside corner's rounding is made a fillet, fillet.py).
     """
 
     def __init__(self, robot: RobotModel, obstacles: tuple[Obstacle, ...] = (), disturbance=(0.0,) * 6,
                  dt: float = 1e-3, contact: bool = True, joint_limits: bool = True,
-                 model_error: ModelError = ModelError(), contact_properties: ContactProperties | None = None):
+                 model_error: ModelError = ModelError(), contact_properties: ContactProperties | None = None,
+                 surface=None):
         self.robot = robot
+        self.surface = surface
         self.wrench = np.asarray(disturbance, dtype=float)
         if self.wrench.shape != (6,):
             raise ValueError("the disturbance wrench has 6 components [fx, fy, fz, tx, ty, tz]")
@@ -127,7 +130,7 @@ class MujocoPlant:
         Point-cloud OcTrees have no MuJoCo geom and are left out (the third element names them)."""
         model_error, contact, joint_limits = self._options
         kept = tuple(o for o in obstacles if o.kind != "octree")
-        scene = compile_scene(self.robot, kept, self.dt, self.contact_properties)
+        scene = compile_scene(self.robot, kept, self.dt, self.contact_properties, self.surface)
         model = scene.model
         _apply_model_error(model, scene, model_error)
         if not contact:
