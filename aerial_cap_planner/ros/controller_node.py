@@ -73,6 +73,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from aerial_cap_planner.core.control.braking import BrakingReference
+from aerial_cap_planner.core.control.continuity import task_gap
 from aerial_cap_planner.core.physics.preload import press_task
 from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
 from aerial_cap_planner.core.planning.search_space import flexible_components
@@ -272,8 +273,10 @@ class ControllerNode(Node):
             origin = parsed.stamp
         # Continuous with what is tracked at the new origin: a braking still running goes on until then.
         held = self._current_reference_row(origin)
+        # (the yaw compared as the controller tracks it, modulo 2 pi: otherwise a follow yaw's branch reset the
+        # controller, and its integral's contact push with it, at the start of every plan: task_gap)
         continuous = (self._active and self._mode != EXECUTING and task == self._ctrl.task and held is not None
-                      and float(np.max(np.abs(held[:task.dim] - reference.y[0]))) <= self._continuity)
+                      and task_gap(task, held, reference.y[0]) <= self._continuity)
         if task != self._ctrl.task:
             self._loop.set_task_space(task_space)
         if not continuous:
