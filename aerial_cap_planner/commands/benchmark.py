@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from aerial_cap_planner.commands.options import (
@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --scenario, --scenario-file or --suite: the --halls figures per scene (planning "
                              "per second of motion, the lead's share, its per-scene grid build, the simulate-once "
                              "floor) instead of Table I")
+    parser.add_argument("--rejection-memo", choices=("on", "off"), default="on",
+                        help="on: an extension already rejected (same vertex, sample and level) is rejected again "
+                             "without simulating it (the same tree); off: every extension is simulated (the ablation)")
     add_backend_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output directory")
 
@@ -86,7 +89,7 @@ def _work(seed: int) -> dict:
 def run(args) -> int:
     if args.runs <= 0:
         fail("--runs must be > 0")
-    config = planner_config_from_args(args)
+    config = replace(planner_config_from_args(args), rejection_memo=args.rejection_memo)
     if args.halls:
         from aerial_cap_planner.commands.scaling import run_halls
         return run_halls(args, config)
@@ -176,7 +179,8 @@ def _switches(config) -> str:
     return (f"flexible {config.flexible}, guide {_guide(config)}, "
             f"partial edges {'on' if config.keep_valid_prefix else 'off'}, nearest {_nearest(config)}"
             + (", sealed check off" if config.sealed_check == "off" else "")
-            + (", auto posture off" if config.auto_posture == "off" else ""))
+            + (", auto posture off" if config.auto_posture == "off" else "")
+            + (", rejection memo off" if config.rejection_memo == "off" else ""))
 
 
 def _variant(config) -> str:
@@ -194,7 +198,8 @@ def _variant(config) -> str:
              f"_exact_below_{config.nearest_exact_below}" if config.nearest_exact_below != default.nearest_exact_below
              else "",
              "_sealed_check_off" if config.sealed_check == "off" else "",
-             "_auto_posture_off" if config.auto_posture == "off" else ""]
+             "_auto_posture_off" if config.auto_posture == "off" else "",
+             "_rejection_memo_off" if config.rejection_memo == "off" else ""]
     return "".join(parts)
 
 

@@ -130,6 +130,12 @@ class PlannerConfig:
              "and the task region's edges, a conservative test over a per-scene grid: core/planning/sealed.py) is "
              "refused before the search, naming the obstacles; off: the search spends its budget on it",
         check=one_of("on", "off")))
+    rejection_memo: str = field(default="on", metadata=param(
+        help="on: an extension from the same vertex towards the same sample at the same level as one already "
+             "rejected (a goal sample whose nearest vertex has not changed) is rejected again without steering and "
+             "simulating it: the closed loop is deterministic, so the verdict, the tree and the statistics are "
+             "those of simulating it again; off: every extension is steered and simulated",
+        check=one_of("on", "off")))
 
     def __post_init__(self):
         check_fields(self)
@@ -332,6 +338,9 @@ class _Search:
         exact_below = self.cfg.nearest_exact_below if self.cfg.nearest == "index" else sys.maxsize
         index = IndexConfig(candidates=self.cfg.nearest_candidates, exact_below=exact_below)
         self.indexes = [VertexIndex(*args, index) for args in self.metric_args]
+        # (vertex, sample bytes, level) -> the kind of the rejection its extension met (rejection_memo).
+        self.rejected: dict[tuple[int, bytes, int], str] | None = {} if self.cfg.rejection_memo == "on" else None
+        self._last_rejection = ""
         self._add_root(start)
         self.lead = self._compute_lead(start) if self.cfg.guide == "lead" else None
         self.lead_pending = self.cfg.guide == "lazy"
@@ -588,14 +597,27 @@ class _Search:
 
     def _extend(self, near: int, x_rand: np.ndarray, level: int) -> int | None:
         """Steering method (Sec. VI-A): steer (local trajectory), propagate (closed-loop simulation), accept
-        (validity; with partial_edges on, the valid prefix of an invalid motion); the new vertex or None."""
+        (validity; with partial_edges on, the valid prefix of an invalid motion); the new vertex or None. With
+        rejection_memo on, an extension already rejected (same vertex, sample and level) is rejected again at once
+        with the kind it met: steering and simulation are deterministic functions of the vertex's closed-loop state
+        and the sample, so nothing but the time differs (test_planning_floor.py)."""
         t0 = time.perf_counter()
+        key = None
+        if self.rejected is not None:
+            key = (near, x_rand.tobytes(), level)
+            kind = self.rejected.get(key)
+            if kind is not None:
+                return self._reject(kind, t0)
+        rejections = self.stats.rejected_nodes
         steered = self._steer(near, x_rand, level, t0)
-        if steered is None:
-            return None
-        x, xd, xdd, reference = steered
-        motion = self._propagate(level, self.states[near], reference, t0)
-        return self._accept(near, level, x, xd, xdd, reference, motion)
+        new = None
+        if steered is not None:
+            x, xd, xdd, reference = steered
+            motion = self._propagate(level, self.states[near], reference, t0)
+            new = self._accept(near, level, x, xd, xdd, reference, motion)
+        if key is not None and self.stats.rejected_nodes > rejections:
+            self.rejected[key] = self._last_rejection
+        return new
 
     def _steer(self, near: int, x_rand: np.ndarray, level: int, t0: float):
         """Step 1: the local task trajectory from vertex `near` towards x_rand, sampled every dt, and its
@@ -645,6 +667,7 @@ class _Search:
             k = self._valid_prefix(motion)
             if k is None:
                 stats.rejected_nodes += 1
+                self._last_rejection = kind
                 return None
             stats.partial_extensions += 1
             motion = motion.truncated(k)
@@ -677,6 +700,7 @@ class _Search:
         return self.loop.simulator.run(start, reference)
 
     def _reject(self, reason: str, t0: float) -> None:
+        self._last_rejection = reason
         self.stats.rejected_nodes += 1
         self.stats.rejections[reason] = self.stats.rejections.get(reason, 0) + 1
         self.stats.time_s["steering"] += time.perf_counter() - t0

@@ -11,15 +11,16 @@ except the shapes of the tool's link against the inspection surface (the tip tou
 ends 20-30 mm above it): a pair closer than c but not touching is a `clearance` violation. The margin is
 coal's `security_margin` on the request of each such pair.
 
-Broad phase: only the obstacles near the robot are checked. Bounded obstacles are binned in a uniform grid of
-their world AABBs (spatial hashing); a check gathers the obstacles whose AABB lies within
-`reach + clearance + cache_radius` of the point where the last gathering happened (reach bounds the distance
-of every robot shape from the vehicle origin), and keeps that set while the vehicle stays within
-`cache_radius` of it. The narrow phase is Pinocchio's computeCollisions on a geometry model of the robot, the
-unbounded obstacles, the inspection surface and that set (models are cached per set), so an obstacle far
-from the robot costs nothing. The pairs keep the order of the full model (robot shape, then obstacle, then
-the self-collision pairs) and the first touching pair is reported, so the verdicts are the pairwise check's.
-"""
+Broad phase: only the obstacles near the robot are checked. Bounded obstacles are binned in a uniform grid of their
+world AABBs (spatial hashing); a check gathers the obstacles whose AABB lies within `reach + clearance +
+cache_radius` of the lattice point nearest the vehicle origin (reach bounds the distance of every robot shape from
+it; a cubic lattice of spacing 2 cache_radius / sqrt(3), so that the vehicle is within `cache_radius` of that
+point), and keeps the set per lattice point: a planner's extensions start from vertices all over the scene, and
+gathering afresh at each jump was 8 % of a `pipe` query. The narrow phase is Pinocchio's computeCollisions on a
+geometry model of the robot, the unbounded obstacles, the inspection surface and that set (models are cached per
+set), so an obstacle far from the robot costs nothing. The pairs keep the order of the full model (robot shape, then
+obstacle, then the self-collision pairs) and the first touching pair is reported, so the verdicts are the pairwise
+check's."""
 from __future__ import annotations
 
 import math
@@ -267,6 +268,9 @@ class CollisionChecker:
         self._models: OrderedDict[tuple[int, ...], _LocalModel] = OrderedDict()
         self._center: tuple[float, float, float] | None = None
         self._local: _LocalModel = self._model(self._always)
+        self._lattice = 2.0 * self.cache_radius / math.sqrt(3.0)
+        self._key: tuple[int, int, int] | None = None
+        self._gathered: dict[tuple[int, int, int], tuple[int, ...]] = {}   # lattice point -> its obstacles
 
     def with_inspection(self, names) -> "CollisionChecker":
         """The same checker with the obstacles named in `names` inspection surfaces too, which the tip may touch
@@ -334,12 +338,16 @@ class CollisionChecker:
         if self._grid is None:
             return self._local
         # Plain floats: math.dist on numpy slices was a third of a check's cost (a check is ~6 us).
+        h = self._lattice
         x, y, z = q[:3].tolist()
-        center = self._center
-        if (center is None
-                or (x - center[0]) ** 2 + (y - center[1]) ** 2 + (z - center[2]) ** 2 > self.cache_radius ** 2):
-            self._center = (x, y, z)
-            self._local = self._model(self._candidates(np.array(self._center), self._query_radius))
+        key = (math.floor(x / h + 0.5), math.floor(y / h + 0.5), math.floor(z / h + 0.5))
+        if key != self._key:
+            self._key = key
+            self._center = (key[0] * h, key[1] * h, key[2] * h)
+            selected = self._gathered.get(key)
+            if selected is None:
+                selected = self._gathered[key] = self._candidates(np.array(self._center), self._query_radius)
+            self._local = self._model(selected)
         return self._local
 
     # ------------------------------------------------------------------ queries
