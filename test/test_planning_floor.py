@@ -75,3 +75,17 @@ def test_lattice_obstacle_sets_give_the_pairwise_verdicts_over_jumps(scenarios, 
             kinds.add(a.kind)
     assert kinds == {"collision", "clearance"}
     assert len(gridded._gathered) > 10
+
+
+def test_sample_state_is_sample_without_the_jerk():
+    """The local trajectory's samples the reference is made of: bit for bit those of `sample`."""
+    from aerial_cap_planner.core.planning.trajectory import AxisLimits, TaskState, plan_task_trajectory
+    limits = [AxisLimits(0.3, 0.5, 2.0, 10.0), AxisLimits(0.4, 0.8, 3.0, 12.0)]
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        x0 = TaskState(rng.uniform(-1, 1, 2), rng.uniform(-0.1, 0.1, 2), np.zeros(2))
+        x1 = TaskState(rng.uniform(-1, 1, 2), rng.uniform(-0.1, 0.1, 2), np.zeros(2))
+        trajectory = plan_task_trajectory(x0, x1, limits, quantum=1e-3)
+        t = np.arange(int(round(trajectory.duration / 1e-3)) + 1) * 1e-3
+        for full, state in zip(trajectory.sample(t)[:3], trajectory.sample_state(t)):
+            np.testing.assert_array_equal(full, state)

@@ -637,7 +637,7 @@ class _Search:
         # The duration is a whole number of controller periods: the last sample is the end state.
         n = int(round(min(duration, self.cfg.max_extension_time) / self.dt))
         t_local = np.arange(n + 1) * self.dt
-        x, xd, xdd = trajectory.sample(t_local)[:3]
+        x, xd, xdd = trajectory.sample_state(t_local)
         if not np.all(space.inside(x, level)):
             return self._reject("task_region", t0)
         reference = space.task_space(level).reference(self.states[near].t + t_local, x, xd, xdd)

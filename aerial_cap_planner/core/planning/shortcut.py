@@ -118,7 +118,7 @@ def _try(planner: ControlAwarePlanner, edges: list[Edge], states: np.ndarray, i:
     if n * dt >= old_duration:
         return None
     t_local = np.arange(n + 1) * dt
-    x, xd, xdd = trajectory.sample(t_local)[:3]
+    x, xd, xdd = trajectory.sample_state(t_local)
     if not np.all(space.inside(x, level)):
         return None
     reference = space.task_space(level).reference(start.t + t_local, x, xd, xdd)

@@ -662,6 +662,11 @@ class TaskTrajectory:
         out = self._horner(t_arr.reshape(-1), True)
         return tuple(x.reshape(t_arr.shape + (self.dim,)) for x in out)
 
+    def sample_state(self, t: np.ndarray):
+        """(y, yd, ydd) at times t (1-d) clipped to [0, duration], each (len(t), m): `sample` without the jerk,
+        which a local trajectory's reference does not use (the same values, 2 of the 14 Horner rows less)."""
+        return tuple(self._horner(np.clip(np.asarray(t, dtype=float), 0.0, self.duration), False))
+
     def sample_uniform(self, dt: float):
         """(t, y, yd, ydd) at t = 0, dt, 2 dt, ... and at exactly `duration` as the last sample; arrays (N, m)."""
         if not dt > 0.0:
