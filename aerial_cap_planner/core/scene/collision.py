@@ -15,12 +15,11 @@ Broad phase: only the obstacles near the robot are checked. Bounded obstacles ar
 world AABBs (spatial hashing); a check gathers the obstacles whose AABB lies within `reach + clearance +
 cache_radius` of the lattice point nearest the vehicle origin (reach bounds the distance of every robot shape from
 it; a cubic lattice of spacing 2 cache_radius / sqrt(3), so that the vehicle is within `cache_radius` of that
-point), and keeps the set per lattice point: a planner's extensions start from vertices all over the scene, and
-gathering afresh at each jump was 8 % of a `pipe` query. The narrow phase is Pinocchio's computeCollisions on a
-geometry model of the robot, the unbounded obstacles, the inspection surface and that set (models are cached per
-set), so an obstacle far from the robot costs nothing. The pairs keep the order of the full model (robot shape, then
-obstacle, then the self-collision pairs) and the first touching pair is reported, so the verdicts are the pairwise
-check's."""
+point), and keeps the set per lattice point: a planner's extensions start from vertices all over the scene, and come
+back to the same places. The narrow phase is Pinocchio's computeCollisions on a geometry model of the robot, the
+unbounded obstacles, the inspection surface and that set (models are cached per set), so an obstacle far from the
+robot costs nothing. The pairs keep the order of the full model (robot shape, then obstacle, then the self-collision
+pairs) and the first touching pair is reported, so the verdicts are the pairwise check's."""
 from __future__ import annotations
 
 import math
