@@ -21,7 +21,9 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
 
+from aerial_cap_planner.core.scene.scenario import load_scenario  # noqa: E402
 from aerial_cap_planner.ros.conversions import path_arrays  # noqa: E402
 from aerial_cap_planner.ros.node_runtime import call_on_executor  # noqa: E402
 from ros_helpers import REPO, Processes, Recorder, seconds, status_of, wait_until  # noqa: E402
@@ -109,7 +111,7 @@ def at_predicted_instants(poses: list, path: Path, origin: float) -> dict:
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_cancel_brings_the_robot_to_rest(system):
+def test_cancel_in_contact_retracts_and_rests(system):
     processes, recorder, client, scenario = system
     mission, targets, _ = CASES[scenario]
     with processes.explain():
@@ -119,11 +121,15 @@ def test_cancel_brings_the_robot_to_rest(system):
         wait_until(lambda: feedback and feedback[-1].phase == "contact" and feedback[-1].leg_fraction > 0.2,
                    300.0, what="the first leg in contact")
         canceled = time.perf_counter()
+        in_contact = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z]
+                               for _, m in recorder.get("end_effector_pose", canceled - 0.5)][-1])
         call_on_executor(recorder.spinner.executor, handle.cancel_goal_async)
-        result = result_of(recorder, handle, 120.0)
+        result = result_of(recorder, handle, 180.0)
         assert result.error_code.val == ErrorCode.CANCELED, result.message
         assert list(result.targets) == targets[:1] and not result.reached[0] and "CANCELED" in result.reasons[0]
-        # the controller sent CANCELED at rest: the tip stays where it stopped (on the pipe, held)
+        # the robot braked, then retracted along the surface's normal, and rests there
+        assert "retracted from" in result.message and ": SUCCESS" in result.message, result.message
+        assert feedback[-1].phase == "retract"
         at_result = recorder.last("end_effector_pose")
         wait_until(lambda: seconds(recorder.last("end_effector_pose").header.stamp) > seconds(at_result.header.stamp)
                    + 1.0, 120.0, what="one more simulated second")
@@ -131,9 +137,27 @@ def test_cancel_brings_the_robot_to_rest(system):
                           recorder.get("end_effector_pose", canceled)
                           if seconds(m.header.stamp) >= seconds(at_result.header.stamp)])
         drift = float(np.linalg.norm(after - after[0], axis=1).max())
-        print(f"\n{scenario}: canceled in the first leg's {feedback[-1].phase}: {result.message}; the tip moved "
-              f"{drift * 1e3:.3f} mm in the simulated second after the result")
+        away = float(np.linalg.norm(after[-1] - in_contact))
+        print(f"\n{scenario}: canceled in the first leg's contact: {result.message}; the tip {away:.3f} m from where "
+              f"it was in contact, moved {drift * 1e3:.3f} mm in the simulated second after the result")
+        assert 0.08 < away < 0.35
         assert drift < 5e-3         # the controller's rest_tolerance (config/params/controller_node.yaml)
+        # the module's next missions start in contact: the robot back at the scenario's start, the controller holding
+        reset = time.perf_counter()
+        assert recorder.call(Trigger, "/simulator/reset", Trigger.Request()).success
+        loaded = load_scenario(scenario)
+        start = loaded.tip_surface.point(loaded.tip_surface.coordinates(loaded.start_tip))   # the tip centre at rest
+        wait_until(lambda: np.linalg.norm(tip_of(recorder.last("end_effector_pose")) - start) < 0.01, 60.0,
+                   what="the tip back at the start")
+        wait_until(lambda: any(status_of(m)["message"] == "idle" for _, m in recorder.get("controller_status", reset)),
+                   60.0, what="the controller holding after the reset")
+        held = seconds(recorder.last("end_effector_pose").header.stamp)
+        wait_until(lambda: seconds(recorder.last("end_effector_pose").header.stamp) > held + 1.0, 60.0,
+                   what="a simulated second of the hold")
+
+
+def tip_of(pose: PoseStamped) -> np.ndarray:
+    return np.array([pose.pose.position.x, pose.pose.position.y, pose.pose.position.z])
 
 
 @pytest.mark.ros

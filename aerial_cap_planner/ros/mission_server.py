@@ -16,8 +16,10 @@ planned from where the robot stays.
 Goal checks (the goal is accepted, then aborted with INVALID_REQUEST and the reason): exactly one of mission_file /
 mission_yaml, the mission file's own checks (core/mission/file.py: unknown surface, region, ...), the mission's
 scenario the node's, `order` given | optimize. Cancel: the planning thread stops at its next check, the execution
-is canceled (the controller's cancel: in contact the tip is held where it stops, no retract; in flight see
-docs/limitations.md) and CANCELED is sent once the robot rests (or the controller's rest_timeout). The mission
+is canceled (the controller's cancel: the reference braked along its path, held where it rests; in flight see
+docs/limitations.md); once the robot rests, if the tip is in contact with a surface it retracts along its normal
+(core Legs.retract: 0.2 m, or 0.1 m when that is blocked, planned and checked like a leg) and CANCELED is sent with
+the message saying so. The mission
 plans in the scenario's obstacles (the live scene's changes are not applied to it, and the execution monitor does
 not watch a mission). A leg whose segments
 switch surfaces (a lift from one to another) is one reference of the base task like any other: the controller's
@@ -49,7 +51,7 @@ from aerial_cap_planner.core.mission.file import (
     parse_mission,
 )
 from aerial_cap_planner.core.mission.legs import LegFailure, Legs
-from aerial_cap_planner.core.mission.result import TargetOutcome
+from aerial_cap_planner.core.mission.result import Leg, TargetOutcome
 from aerial_cap_planner.core.mission.runner import plan_leg, visits as visits_of, warm_up_surfaces
 from aerial_cap_planner.core.planning.planner import PlannerConfig
 from aerial_cap_planner.ros.conversions import error_name, time_msg
@@ -286,14 +288,37 @@ class MissionServer:
                               f"{execution.name} (planned in {item.outcome.planning_time_s:.2f} s, waited "
                               f"{waited:.2f} s for it; max tracking error {execution.max_tracking_error:.2e} m)")
             if not reached:
-                return self._end(goal_handle, report, execution.code,
-                                 f"target {item.target.name!r}: execution {execution.name}: {execution.message}")
+                message = f"target {item.target.name!r}: execution {execution.name}: {execution.message}"
+                if execution.code == ErrorCode.CANCELED and goal_handle.is_cancel_requested:
+                    message += self._retract_after_cancel(goal_handle, legs, feedback)
+                return self._end(goal_handle, report, execution.code, message)
         if len(report.targets) < len(visits) or failures:
             return self._end(goal_handle, report, ErrorCode.PLANNING_FAILED,
                              f"{sum(report.reached)}/{len(visits)} targets reached; not reached: "
                              + "; ".join(failures))
         return self._end(goal_handle, report, ErrorCode.SUCCESS, f"{len(visits)}/{len(visits)} targets reached "
                          f"in {time.perf_counter() - began:.1f} s")
+
+    def _retract_after_cancel(self, goal_handle, legs, feedback) -> str:
+        """A canceled mission whose robot stopped with the tip in contact retracts along the surface's normal
+        (Legs.retract, planned and checked like every leg, then executed); what happened, for the result message."""
+        try:
+            state = self._current_state(time.perf_counter() + 10.0)
+            here = self._contact(state)
+        except (ValueError, MissionRequestError):
+            return "; the tip was not in contact: no retract"
+        try:
+            segment = legs.retract(here.surface, state)
+        except LegFailure as exc:
+            return f"; not retracted: {exc}"
+        leg = Leg("retract", state, [segment])
+        messages = leg_messages(leg, legs.surface(here.surface).space, self._robot).at(self._now() + START_DELAY)
+        self._publish_paths(messages.tip_path, messages.base_path)
+        feedback.phase = "retract"
+        goal_handle.publish_feedback(feedback)
+        execution = self._execution.execute(messages.trajectory, lost_timeout=self._lost_timeout)
+        moved = math.dist(segment.motion.tip[-1].tolist(), segment.motion.tip[0].tolist())
+        return f"; retracted from {here.surface!r} ({moved:.2f} m along its normal): {execution.name}"
 
     def _execute_leg(self, goal_handle, item: PlannedLeg, feedback, cancel):
         """One leg through the controller's action, its predicted paths published first; the ExecutionResult."""

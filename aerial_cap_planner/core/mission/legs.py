@@ -235,13 +235,7 @@ class Legs:
         p_b = b.scenario.tip_surface.point(s_b)
         n_b = b.scenario.tip_surface.normal_at(s_b)
         reasons = []
-        for distance in RETRACT_DISTANCES:
-            retract = self._line("retract", a, state, tip0, tip0 + distance * n_a, -n_a, -n_a, NORMAL_SPEED)
-            if retract.motion.valid:
-                break
-            reasons.append(f"retract {distance:g} m: {retract.motion.violation}")
-        else:
-            raise LegFailure(f"no retract from {from_name!r}: {'; '.join(reasons)}")
+        retract, distance = self._retract(a, state, tip0, n_a, reasons)
         c0 = tip0 + distance * n_a
         began = time.perf_counter()
         cache: dict = {}
@@ -290,6 +284,24 @@ class Legs:
         rrt = Segment("flight", FREE_FLIGHT, plan.trajectory, plan.motion)
         onto = self._segment("flight", FREE_FLIGHT, search.line_reference, search.line, plan.motion.final.t)
         yield [rrt, onto], "rrt"
+
+    def retract(self, name: str, state: ClosedLoopState) -> Segment:
+        """The tip off surface `name` along its normal from `state` (in contact or near it) to rest RETRACT_DISTANCE
+        away (or the shorter RETRACT_DISTANCES when that is blocked): a mission canceled in contact ends there."""
+        sl = self.surface(name)
+        model = sl.loop.plant_model
+        tip = model.end_effector(model.create_data(), state.q).position
+        n = sl.scenario.tip_surface.normal_at(sl.space.surface_coordinates(tip))
+        return self._retract(sl, state, tip, n, [])[0]
+
+    def _retract(self, sl: SurfaceLoop, state: ClosedLoopState, tip: np.ndarray, n: np.ndarray, reasons: list):
+        """(the first valid retract of RETRACT_DISTANCES along n, its distance); LegFailure naming every violation."""
+        for distance in RETRACT_DISTANCES:
+            retract = self._line("retract", sl, state, tip, tip + distance * n, -n, -n, NORMAL_SPEED)
+            if retract.motion.valid:
+                return retract, distance
+            reasons.append(f"retract {distance:g} m: {retract.motion.violation}")
+        raise LegFailure(f"no retract from {sl.name!r}: {'; '.join(reasons)}")
 
     def _arrival_pose(self, sl: SurfaceLoop, tip: np.ndarray):
         """(the rest configuration in contact at `tip`, tip) for the routes' prefilter; None where there is none."""
