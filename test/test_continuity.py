@@ -30,7 +30,6 @@ def test_angular_components_are_compared_modulo_two_pi():
     assert task_gap(task, a, b) == pytest.approx(2.0 * np.pi)
 
 
-@pytest.mark.slow           # two ClosedLoop builds: 5-11 s at load 2-8
 @pytest.mark.parametrize("name", ["storage_tank", "inside_corner"])
 def test_the_hold_sent_as_a_message_is_continuous_with_itself(name):
     pytest.importorskip("trajectory_msgs")

@@ -72,3 +72,30 @@ def test_other_surfaces_add_nothing():
     plain = MujocoPlant(pipe.robot, pipe.obstacles)
     given = MujocoPlant(pipe.robot, pipe.obstacles, surface=pipe.surface)
     assert given.model.ngeom == plain.model.ngeom
+
+
+def test_a_move_across_the_corner_keeps_the_contact_on_the_fillet(corner):
+    """The tip moved from the west wall across the rounding to the south wall (preload 0.05 mm, friction 0):
+    the normal force positive in 93.4 % of the move with the fillet, 72.3 % on the sharp walls (measured)."""
+    import dataclasses
+
+    from aerial_cap_planner.core.physics.execution import execute_on_mujoco
+    from aerial_cap_planner.core.planning.task_space import hover_then_move
+    from aerial_cap_planner.core.simulation.closed_loop import ClosedLoop
+    from aerial_cap_planner.core.simulation.simulator import SimulationConfig
+    loop = ClosedLoop.build(corner, config=SimulationConfig(dt=1e-3, check_every=10, stop_at_violation=False))
+    tip = np.array([0.0, 1.0, 1.6])          # on the west wall, below the junction box
+    start = loop.rest_state(corner.tip_surface.point(corner.tip_surface.coordinates(tip)))
+    x0 = loop.search_point(tip, start.q)
+    x1 = np.array([x0[0], 0.9])              # on the south wall, before the downpipe
+    reference = hover_then_move(loop.task_space, x0, x1, 1.0, 5.0, 1e-3, 0.5)
+    contact = dataclasses.replace(corner.robot.contact, friction=0.0)
+    shares = {}
+    for name, surface in (("walls", None), ("fillet", corner.surface)):
+        plant = MujocoPlant(corner.robot, corner.obstacles, dt=1e-3, contact_properties=contact, surface=surface)
+        run = execute_on_mujoco(loop, plant, start, reference, 1e-3, record_every=5, contact_preload=5e-5)
+        moving = run.t >= start.t + 0.5
+        shares[name] = float((run.normal_force[moving] > 0.0).mean())
+        assert not run.collisions
+        assert run.tip_error.max() <= 1e-3
+    assert shares["walls"] < 0.8 and shares["fillet"] > 0.9, shares
