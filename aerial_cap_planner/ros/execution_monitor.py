@@ -34,6 +34,11 @@ class Watch:
     detected_after_s: float = 0.0      # wall time from the change's apply to the verdict
     checks: int = 0                    # scene changes checked
 
+    def shift(self, delay: float) -> None:
+        """The execution runs `delay` s later than planned (the controller started it on receipt, its planned
+        origin past): the configurations ahead are those of the later clock."""
+        self.t = self.t + delay            # one assignment: a check on another thread reads the old or the new
+
 
 class ExecutionMonitor:
     """Checks scene changes against the motion of the execution being watched (one at a time)."""

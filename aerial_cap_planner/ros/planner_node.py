@@ -109,6 +109,9 @@ AFTER_RESPONSE_DELAY = 0.02     # s the publishing thread waits after a response
 STATE_POLL = 0.02               # s between looks at the state while a request waits for a fresh one
 
 
+LATE_START = 0.01       # s: a controller origin this much after the planned one is a late start (the monitor follows)
+
+
 class RequestError(ValueError):
     """A plan request that is refused before any search; str() is the reason, `code` its ErrorCode value."""
 
@@ -557,11 +560,24 @@ class PlannerNode(Node):
             early = (EarlyReplan(self._replan_context, request, outcome, horizon,
                                  self._loop.simulator.control_period) if horizon > 0.0 else None)
 
-            def execution_progress(fb, early=early):
+            timed = {"done": False}
+
+            def execution_progress(fb, early=early, origin=outcome.origin, timed=timed):
                 for name in ("state", "time_from_start", "duration", "fraction", "tracking_error",
                              "max_tracking_error"):
                     setattr(feedback, name, getattr(fb, name))
                 goal_handle.publish_feedback(feedback)
+                if not timed["done"] and fb.state in ("waiting", "executing"):
+                    # The controller starts a trajectory whose origin is past on receipt: its feedback's time from
+                    # the start gives the origin it uses (within the feedback's transport, a few ms).
+                    timed["done"] = True
+                    delay = self._now() - fb.time_from_start - origin
+                    if delay > LATE_START:
+                        watch.shift(delay)
+                        if early is not None:
+                            early.started_late(delay)
+                        self.get_logger().warning(f"plan_and_execute: the controller started the plan {delay:.3f} s "
+                                                  f"after its origin (it arrived late): monitored on that clock")
                 if early is not None and watch.invalid.is_set():
                     early.on_feedback(fb)
             with self._monitor.watching(outcome.plan.motion, outcome.offset, outcome.values["scene_version"]) as watch:

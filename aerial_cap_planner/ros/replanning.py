@@ -48,6 +48,7 @@ class EarlyReplan:
     def __init__(self, node, request, outcome, horizon: float, control_period: float):
         self._node, self._request, self._outcome = node, request, outcome
         self._horizon, self._period = float(horizon), float(control_period)
+        self._delay = 0.0                   # the controller's origin minus the planned one (it started late)
         self._thread: threading.Thread | None = None
         self._done = threading.Event()
         self._stop = threading.Event()
@@ -56,11 +57,15 @@ class EarlyReplan:
         self.rid = 0                        # ... and its request id
         self.why_not = ""                   # why no early plan is used
 
+    def started_late(self, delay: float) -> None:
+        """The controller's origin is `delay` s after the planned one: the cancel and the braked reference follow."""
+        self._delay = float(delay)
+
     def on_feedback(self, feedback) -> None:
         """The controller's execute_task_trajectory feedback: the first `stopping` one starts the replan."""
         if feedback.state != "stopping" or self._thread is not None:
             return
-        cancel = self._outcome.origin + float(feedback.time_from_start)
+        cancel = self._outcome.origin + self._delay + float(feedback.time_from_start)
         self._thread = threading.Thread(target=self._run, args=(cancel,), name="planner-early-replan", daemon=True)
         self._thread.start()
 
@@ -79,7 +84,8 @@ class EarlyReplan:
             self.why_not = "no measured state after the cancel"
             return
         reference = outcome.reference
-        on_node_clock = TaskReference(reference.t + outcome.offset, reference.y, reference.yd, reference.ydd)
+        on_node_clock = TaskReference(reference.t + outcome.offset + self._delay, reference.y, reference.yd,
+                                      reference.ydd)
         root = braked_root(node.prediction_loop(), on_node_clock, cancel, measured, cancel + self._horizon,
                            self._period)
         self.root = root
