@@ -142,7 +142,8 @@ def _run_mujoco(args, loop, start, reference) -> int:
     if args.contact_friction >= 0:
         contact = dataclasses.replace(contact, friction=args.contact_friction)
     plant = MujocoPlant(robot, scenario.obstacles, tuple(args.disturbance), dt=args.dt,
-                        model_error=model_error_from_args(args), contact_properties=contact)
+                        model_error=model_error_from_args(args), contact_properties=contact,
+                        surface=scenario.surface)
     if args.contact_preload < 0:
         fail("--contact-preload must be >= 0")
     run = execute_on_mujoco(loop, plant, start, reference, args.dt, disturbances, loop.simulator.config.check_every,
