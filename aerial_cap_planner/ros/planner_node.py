@@ -611,12 +611,13 @@ class PlannerNode(Node):
 
     def _early_plan(self, early: EarlyReplan):
         """The replan made while the robot braked, (outcome, request id), when usable now; else None."""
-        try:
-            measured = self._measured_state(check_speed=False)
-        except RequestError as exc:
-            early.why_not = str(exc)
-            measured = None
-        result = early.ready(measured) if measured is not None else None
+        measured = None
+        if not early.taken:             # taken: sent while the robot brakes, on the verdict given then
+            try:
+                measured = self._measured_state(check_speed=False)
+            except RequestError as exc:
+                early.why_not = str(exc)
+        result = early.ready(measured) if early.taken or measured is not None else None
         early.close()
         if result is None:
             self.get_logger().info(f"plan_and_execute: planning from the resting robot ({early.why_not})")

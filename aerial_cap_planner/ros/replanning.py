@@ -55,6 +55,7 @@ class EarlyReplan:
         self.root = None
         self.result = None                  # the Outcome of the search, when it ran
         self.rid = 0                        # ... and its request id
+        self.taken = False                  # `usable` said yes: the node stopped waiting for the rest to send it
         self.why_not = ""                   # why no early plan is used
 
     def started_late(self, delay: float) -> None:
@@ -117,11 +118,15 @@ class EarlyReplan:
             measured = self._node.measured_state()
         except ValueError:
             return False
-        return self.ready(measured) is not None
+        self.taken = self.ready(measured) is not None
+        return self.taken
 
     def ready(self, measured) -> object | None:
         """After the stop: the early plan's Outcome when usable now (`measured`: the current ClosedLoopState),
-        else None with `why_not` set. Waits for the search, which ends by its deadline."""
+        else None with `why_not` set. Waits for the search, which ends by its deadline. Once `usable` said yes
+        the verdict stands (the node stopped waiting for the robot to rest on it)."""
+        if self.taken:
+            return self.result
         if self._thread is None:
             self.why_not = "no stopping feedback from the controller"
             return None
