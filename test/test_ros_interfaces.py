@@ -320,18 +320,25 @@ class TestExecuteTaskTrajectory:
             assert result.max_tracking_error >= max(m.max_tracking_error for m in messages)
             assert result.max_tracking_error < 0.05
 
+    @staticmethod
+    def move_under_way(system, loop):
+        """From the reset start, a 0.5 m move along the pipe executing 1.4 s in: (reference, handle, feedback, its
+        displacement)."""
+        system.reset()
+        tip = system.tip()
+        displacement = 0.5 if tip[0] < -0.75 else -0.5
+        reference = surface_move(loop, tip, (displacement, 0.0), 0.1, 3.0, 0.5)
+        feedback = []
+        handle = system.send(system.execute, ExecuteTaskTrajectory.Goal(trajectory=reference_msg(reference, loop)),
+                             feedback)
+        assert handle.accepted
+        wait_until(lambda: feedback and feedback[-1][1].time_from_start > 1.4, 60.0, what="the move under way")
+        return reference, handle, feedback, displacement
+
     def test_cancel_mid_execution_brakes_along_the_path_and_holds(self, system, loop):
         recorder = system.recorder
         with system.processes.explain():
-            system.reset()
-            tip = system.tip()
-            displacement = 0.5 if tip[0] < -0.75 else -0.5
-            reference = surface_move(loop, tip, (displacement, 0.0), 0.1, 3.0, 0.5)
-            feedback = []
-            goal = ExecuteTaskTrajectory.Goal(trajectory=reference_msg(reference, loop))
-            handle = system.send(system.execute, goal, feedback)
-            assert handle.accepted
-            wait_until(lambda: feedback and feedback[-1][1].time_from_start > 1.4, 60.0, what="the move under way")
+            reference, handle, feedback, _ = self.move_under_way(system, loop)
             cancel = wait_until_done(system.on_executor(handle.cancel_goal_async), 30.0, "the cancel response")
             assert cancel.return_code == 0 and len(cancel.goals_canceling) == 1
             outcome = system.result_of(handle, 60.0)
@@ -365,15 +372,8 @@ class TestExecuteTaskTrajectory:
         origin (the tip never leaves the braked path), and the new goal executes to its end."""
         recorder = system.recorder
         with system.processes.explain():
-            system.reset()
-            tip = system.tip()
-            displacement = 0.5 if tip[0] < -0.75 else -0.5
-            reference = surface_move(loop, tip, (displacement, 0.0), 0.1, 3.0, 0.5)
-            feedback, second_feedback = [], []
-            handle = system.send(system.execute, ExecuteTaskTrajectory.Goal(trajectory=reference_msg(reference, loop)),
-                                 feedback)
-            assert handle.accepted
-            wait_until(lambda: feedback and feedback[-1][1].time_from_start > 1.4, 60.0, what="the move under way")
+            reference, handle, feedback, displacement = self.move_under_way(system, loop)
+            second_feedback = []
             wait_until_done(system.on_executor(handle.cancel_goal_async), 30.0, "the cancel response")
             stopping = wait_until(lambda: next((m for _, m in feedback if m.state == "stopping"), None), 30.0,
                                   what="the stopping feedback")

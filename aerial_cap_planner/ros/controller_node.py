@@ -173,7 +173,9 @@ class ControllerNode(Node):
         self._hold = None               # packed hold row when no reference is active
         self._braking = None            # BrakingReference of a canceled reference (instead of the hold row)
         self._braking_origin = 0.0      # its cancel time [s, node clock]
-        self._stopping = False          # a canceled goal waits for rest: a new goal may take over from it
+        # The last goal was canceled (it may still wait for rest): a new goal may take over from it. Cleared when a
+        # reference is accepted, not when the canceled goal ends, so that none arriving as it ends is rejected.
+        self._stopping = False
         self._max_error = 0.0
         self._error = 0.0
         self._saturated = 0
@@ -284,6 +286,7 @@ class ControllerNode(Node):
         self._active = True
         braking = self._braking if continuous and origin > now else None
         self._reference, self._origin, self._hold, self._braking = reference, origin, None, braking
+        self._stopping = False
         self._set_mode(EXECUTING, "")
         self._max_error = 0.0
         self.get_logger().info(f"executing a {reference.duration:.3f} s reference ({reference.t.shape[0]} points) "
@@ -571,8 +574,6 @@ class ControllerNode(Node):
             feedback.tracking_error, feedback.max_tracking_error = error, max_error
             goal_handle.publish_feedback(feedback)
             wake.wait(self._feedback_period)
-        with self._lock:
-            self._stopping = False
         rest = ("at rest" if at_rest else "a new trajectory took over while stopping" if superseded
                 else f"not at rest after rest_timeout {self._rest_timeout:g} s")
         return self._finish(goal_handle, "cancel", ErrorCode.CANCELED,
