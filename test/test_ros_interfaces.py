@@ -380,7 +380,8 @@ class TestExecuteTaskTrajectory:
             braking = BrakingReference.of(reference, stopping.time_from_start, slice(0, 3),
                                           loop.simulator.control_period)
             held = braking.interpolate(braking.duration)[0][:3]
-            back = surface_move(loop, held, (-0.5 * displacement, 0.0), 0.1, 2.0, 0.5)
+            # on along the move (not back towards the start: the next test's reset must be a state jump)
+            back = surface_move(loop, held, (0.2 * displacement, 0.0), 0.1, 2.0, 0.5)
             message = reference_msg(back, loop)
             origin = system.sim_now() + 1.0
             message.header.stamp = C.time_msg(origin)

@@ -302,10 +302,18 @@ class MissionServer:
     def _retract_after_cancel(self, goal_handle, legs, feedback) -> str:
         """A canceled mission whose robot stopped with the tip in contact retracts along the surface's normal
         (Legs.retract, planned and checked like every leg, then executed); what happened, for the result message."""
+        deadline = time.perf_counter() + 10.0
+        while True:                     # the controller's rest (its rest_speed) may not be the planner's start yet
+            try:
+                state = self._current_state(deadline)
+                break
+            except ValueError as exc:
+                if time.perf_counter() + POLL > deadline or self._stop.is_set():
+                    return f"; not retracted: {exc}"
+                time.sleep(POLL)
         try:
-            state = self._current_state(time.perf_counter() + 10.0)
             here = self._contact(state)
-        except (ValueError, MissionRequestError):
+        except MissionRequestError:
             return "; the tip was not in contact: no retract"
         try:
             segment = legs.retract(here.surface, state)
